@@ -1,0 +1,50 @@
+cmake_minimum_required(VERSION 3.18)
+project(posegen LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+
+find_package(Torch REQUIRED)
+find_package(nlohmann_json REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(CAIRO REQUIRED IMPORTED_TARGET cairo)
+find_package(GIF REQUIRED)
+
+# The built-in skeletons are JSON files compiled into the binary, so the
+# JSON stays the single source of truth.
+set(POSEGEN_SKELETON_JSON ${CMAKE_SOURCE_DIR}/skeletons/humanact12.json)
+file(READ ${POSEGEN_SKELETON_JSON} HUMANACT12_SKELETON_JSON)
+configure_file(src/skeleton/builtin_skeletons.h.in
+               ${CMAKE_BINARY_DIR}/generated/builtin_skeletons.h @ONLY)
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${POSEGEN_SKELETON_JSON})
+
+file(GLOB_RECURSE POSEGEN_LIB_SOURCES CONFIGURE_DEPENDS src/*.cpp)
+list(FILTER POSEGEN_LIB_SOURCES EXCLUDE REGEX ".*/src/cli/main\\.cpp$")
+add_library(posegen_core STATIC ${POSEGEN_LIB_SOURCES})
+target_include_directories(posegen_core PUBLIC src ${CMAKE_BINARY_DIR}/generated)
+target_link_libraries(posegen_core PUBLIC ${TORCH_LIBRARIES} nlohmann_json::nlohmann_json
+                      PkgConfig::CAIRO GIF::GIF)
+target_compile_options(posegen_core PRIVATE -Wall -Wextra)
+target_compile_definitions(posegen_core PUBLIC
+  POSEGEN_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+
+add_executable(posegen src/cli/main.cpp)
+target_link_libraries(posegen PRIVATE posegen_core CLI11::CLI11)
+
+option(POSEGEN_TESTS "Build the tests" ON)
+if(POSEGEN_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+
+option(POSEGEN_BENCH "Build the benchmarks" ON)
+if(POSEGEN_BENCH)
+  find_package(benchmark QUIET)
+  if(benchmark_FOUND)
+    add_subdirectory(bench)
+  endif()
+endif()

@@ -1,0 +1,58 @@
+#include "cli/commands.h"
+
+#include <functional>
+#include <iostream>
+#include <memory>
+
+#include "data/humanact12.h"
+#include "data/motion_file.h"
+#include "skeleton/skeleton.h"
+
+namespace posegen::cli {
+namespace {
+
+// The action of the subcommand that was parsed; set by its CLI11 callback and
+// run after parsing, so library errors are reported by main(), not by CLI11.
+std::function<void()> g_selected;
+
+void add_data_command(CLI::App& app) {
+  auto* command = app.add_subcommand("data", "Summarise a HumanAct12 folder: clips, frames, classes, lengths, bones");
+  auto directory = std::make_shared<std::string>();
+  auto fine = std::make_shared<bool>(false);
+  command->add_option("--data", *directory, "HumanAct12 folder (Action2Motion layout)")->required();
+  command->add_flag("--fine", *fine, "use the 34 fine classes instead of the 12 coarse ones");
+  command->callback([=] {
+    g_selected = [=] {
+      std::cout << dataset_summary(load_humanact12(*directory, *fine ? LabelLevel::fine : LabelLevel::coarse));
+    };
+  });
+}
+
+void add_convert_command(CLI::App& app) {
+  auto* command = app.add_subcommand("convert", "Convert joints files to Lie parameters and back");
+  auto options = std::make_shared<ConvertOptions>();
+  auto skeleton = std::make_shared<std::string>("humanact12");
+  command->add_option("input", options->input, "input .npy: (N, T, 72), (T, 72) or (T, 24, 3)")->required();
+  command->add_option("--out", options->output, "output .npy")->required();
+  command->add_option("--to", options->to, "target representation")->required()->check(CLI::IsMember({"lie", "joints"}));
+  command->add_option("--bones-from", options->bones_from_clip, "joints clip whose bone lengths FK uses");
+  command->add_option("--bones-frame", options->bones_frame, "frame of --bones-from to measure")->capture_default_str();
+  command->add_option("--bones-mean", options->bones_mean_data, "HumanAct12 folder whose mean bone lengths FK uses");
+  command->add_option("--skeleton", *skeleton, "built-in skeleton name or skeleton JSON file")->capture_default_str();
+  command->callback([=] {
+    g_selected = [=] { std::cout << convert_motion_file(*options, skeleton_by_name(*skeleton)) << "\n"; };
+  });
+}
+
+}  // namespace
+
+void register_commands(CLI::App& app) {
+  add_data_command(app);
+  add_convert_command(app);
+}
+
+void run_selected(CLI::App&) {
+  if (g_selected) g_selected();
+}
+
+}  // namespace posegen::cli

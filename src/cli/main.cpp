@@ -1,0 +1,36 @@
+// posegen's command line: parses arguments and calls library functions.
+// Every posegen::Error becomes one line on stderr and exit status 1.
+#include <iostream>
+
+#include <CLI/CLI.hpp>
+
+#include "cli/commands.h"
+#include "util/error.h"
+#include "util/threads.h"
+
+int main(int argc, char** argv) {
+  CLI::App app{"posegen: action-conditioned 3D human motion generation and evaluation"};
+  app.require_subcommand(1);
+  int threads = 0;
+  app.add_option("--threads", threads, "compute threads (0 = all cores)")->capture_default_str();
+  posegen::cli::register_commands(app);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  }
+  try {
+    posegen::set_thread_count(threads);
+    posegen::cli::run_selected(app);
+  } catch (const posegen::Error& e) {
+    std::cerr << "posegen: error: " << e.what() << "\n";
+    return 1;
+  } catch (const c10::Error& e) {
+    std::cerr << "posegen: error: " << e.what_without_backtrace() << "\n";
+    return 1;
+  } catch (const std::exception& e) {
+    std::cerr << "posegen: error: " << e.what() << "\n";
+    return 1;
+  }
+  return 0;
+}

@@ -1,0 +1,37 @@
+// Owns motion files on disk: joints or Lie-parameter arrays in the shapes
+// users bring ((N, T, 3J), (T, 3J), (T, J, 3)), bone lengths taken from a
+// reference clip, and the joints <-> Lie conversion behind `posegen convert`.
+#pragma once
+#include <string>
+
+#include <torch/torch.h>
+
+#include "skeleton/skeleton.h"
+
+namespace posegen {
+
+// Reads a motions file and returns (N, T, J, 3) float64 plus the layout it came in,
+// so a conversion can write the same layout back.
+struct MotionArray {
+  torch::Tensor values;   // (N, T, J, 3)
+  bool flat = true;       // stored as (..., 3J) rather than (..., J, 3)
+  bool batched = true;    // had a leading N
+};
+MotionArray read_motion_array(const std::string& path, const Skeleton& skeleton);
+// Writes (N, T, J, 3) back in the given layout, as float32.
+void write_motion_array(const std::string& path, const torch::Tensor& values, bool flat, bool batched);
+
+// Bone lengths (J,) from one frame of a joints clip ((T, J, 3) or (T, 3J)).
+torch::Tensor bone_lengths_from_clip(const std::string& path, const Skeleton& skeleton, int frame = 0);
+
+struct ConvertOptions {
+  std::string input, output;
+  std::string to;               // "lie" or "joints"
+  std::string bones_from_clip;  // for lie -> joints: a reference clip ...
+  int bones_frame = 0;          // ... and which of its frames
+  std::string bones_mean_data;  // ... or the mean over a HumanAct12 folder
+};
+// Returns a one-line description of what was written.
+std::string convert_motion_file(const ConvertOptions& options, const Skeleton& skeleton);
+
+}  // namespace posegen

@@ -1,0 +1,132 @@
+#include "skeleton/skeleton.h"
+
+#include <cmath>
+#include <filesystem>
+
+#include "builtin_skeletons.h"
+#include "util/error.h"
+#include "util/files.h"
+
+namespace posegen {
+
+std::vector<int> Skeleton::rotation_parents() const {
+  std::vector<int> result(num_joints(), -1);
+  for (const auto& chain : chains)
+    for (size_t i = 2; i < chain.size(); ++i) result[chain[i]] = chain[i - 1];
+  return result;
+}
+
+std::vector<std::pair<int, int>> Skeleton::bones() const {
+  std::vector<std::pair<int, int>> result;
+  for (const auto& chain : chains)
+    for (size_t i = 1; i < chain.size(); ++i) result.emplace_back(chain[i - 1], chain[i]);
+  return result;
+}
+
+std::string Skeleton::side_of_joint(int joint) const {
+  for (size_t c = 0; c < chains.size(); ++c)
+    for (size_t i = 1; i < chains[c].size(); ++i)
+      if (chains[c][i] == joint) return chain_sides.empty() ? "centre" : chain_sides[c];
+  return "centre";
+}
+
+void Skeleton::validate(const std::string& source) const {
+  const int joint_count = num_joints();
+  if (joint_count < 2) fail(source, "skeleton needs at least 2 joints");
+  if (static_cast<int>(parents.size()) != joint_count)
+    fail(source, "parents has " + std::to_string(parents.size()) + " entries, expected " +
+                     std::to_string(joint_count));
+  if (static_cast<int>(rest_directions.size()) != joint_count)
+    fail(source, "rest_directions has " + std::to_string(rest_directions.size()) +
+                     " entries, expected " + std::to_string(joint_count));
+  if (parents[0] != -1) fail(source, "joint 0 must be the root (parent -1)");
+  if (!chain_sides.empty() && chain_sides.size() != chains.size())
+    fail(source, "chain_sides must have one entry per chain");
+  for (const auto& side : chain_sides)
+    if (side != "left" && side != "right" && side != "centre")
+      fail(source, "chain side '" + side + "' is not left, right or centre");
+
+  // Every non-root joint must appear exactly once as a non-first chain member,
+  // and its chain predecessor must be its declared parent.
+  std::vector<int> seen(joint_count, 0);
+  for (const auto& chain : chains) {
+    if (chain.size() < 2) fail(source, "every chain needs at least 2 joints");
+    for (int joint : chain)
+      if (joint < 0 || joint >= joint_count)
+        fail(source, "chain joint " + std::to_string(joint) + " out of range");
+    for (size_t i = 1; i < chain.size(); ++i) {
+      if (parents[chain[i]] != chain[i - 1])
+        fail(source, "joint " + std::to_string(chain[i]) + " follows " + std::to_string(chain[i - 1]) +
+                         " in a chain but its parent is " + std::to_string(parents[chain[i]]));
+      ++seen[chain[i]];
+    }
+  }
+  for (int j = 1; j < joint_count; ++j) {
+    if (seen[j] != 1)
+      fail(source, "joint " + std::to_string(j) + " (" + joint_names[j] + ") appears " +
+                       std::to_string(seen[j]) + " times as a chain member, expected once");
+    const auto& d = rest_directions[j];
+    const double norm = std::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+    if (std::abs(norm - 1.0) > 1e-6)
+      fail(source, "rest direction of joint " + std::to_string(j) + " is not a unit vector");
+  }
+  // A chain's first joint must already be placed by an earlier chain (or be the root).
+  std::vector<bool> placed(joint_count, false);
+  placed[0] = true;
+  for (const auto& chain : chains) {
+    if (!placed[chain[0]])
+      fail(source, "chain starting at joint " + std::to_string(chain[0]) +
+                       " comes before the chain that places that joint");
+    for (int joint : chain) placed[joint] = true;
+  }
+}
+
+Skeleton skeleton_from_json(const nlohmann::json& json, const std::string& source) {
+  Skeleton skeleton;
+  try {
+    skeleton.name = json.at("name").get<std::string>();
+    skeleton.joint_names = json.at("joints").get<std::vector<std::string>>();
+    skeleton.parents = json.at("parents").get<std::vector<int>>();
+    skeleton.chains = json.at("chains").get<std::vector<std::vector<int>>>();
+    if (json.contains("chain_sides"))
+      skeleton.chain_sides = json.at("chain_sides").get<std::vector<std::string>>();
+    skeleton.rest_directions = json.at("rest_directions").get<std::vector<std::array<double, 3>>>();
+  } catch (const nlohmann::json::exception& e) {
+    fail(source, std::string("bad skeleton JSON: ") + e.what());
+  }
+  skeleton.validate(source);
+  return skeleton;
+}
+
+nlohmann::json skeleton_to_json(const Skeleton& skeleton) {
+  return {{"name", skeleton.name},
+          {"joints", skeleton.joint_names},
+          {"parents", skeleton.parents},
+          {"chains", skeleton.chains},
+          {"chain_sides", skeleton.chain_sides},
+          {"rest_directions", skeleton.rest_directions}};
+}
+
+Skeleton load_skeleton(const std::string& path) {
+  nlohmann::json json;
+  try {
+    json = nlohmann::json::parse(read_file(path));
+  } catch (const nlohmann::json::parse_error& e) {
+    fail(path, std::string("not valid JSON: ") + e.what());
+  }
+  return skeleton_from_json(json, path);
+}
+
+const Skeleton& humanact12_skeleton() {
+  static const Skeleton skeleton =
+      skeleton_from_json(nlohmann::json::parse(builtin::kHumanAct12SkeletonJson), "built-in humanact12");
+  return skeleton;
+}
+
+Skeleton skeleton_by_name(const std::string& name_or_path) {
+  if (name_or_path == "humanact12") return humanact12_skeleton();
+  if (std::filesystem::is_regular_file(name_or_path)) return load_skeleton(name_or_path);
+  fail(name_or_path, "unknown skeleton (use 'humanact12' or a skeleton JSON file)");
+}
+
+}  // namespace posegen

@@ -1,0 +1,45 @@
+// Owns the skeleton description: joint names, parents, kinematic chains and
+// rest directions, read from JSON. Nothing here knows about a dataset; the
+// HumanAct12 SMPL skeleton is just the JSON compiled in.
+#pragma once
+#include <array>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+namespace posegen {
+
+struct Skeleton {
+  std::string name;
+  std::vector<std::string> joint_names;
+  std::vector<int> parents;                          // parents[0] == -1 (the root)
+  std::vector<std::vector<int>> chains;              // each starts at an existing joint
+  std::vector<std::string> chain_sides;              // "left" | "right" | "centre", for drawing
+  std::vector<std::array<double, 3>> rest_directions;  // unit vectors; the root's is zero
+
+  int num_joints() const { return static_cast<int>(joint_names.size()); }
+  // Values per frame in the pose layout: root xyz, then one axis-angle per non-root joint.
+  int pose_size() const { return 3 * num_joints(); }
+
+  // For each joint j > 0: the joint before it in its chain whose world rotation
+  // it inherits, or -1 when j is the second joint of a chain (the chain starts
+  // from the identity rotation, as in Action2Motion, also for arms at spine3).
+  std::vector<int> rotation_parents() const;
+  // Bones as (parent, child) pairs, in chain order.
+  std::vector<std::pair<int, int>> bones() const;
+  // Side of the chain that ends in joint j ("centre" for the root).
+  std::string side_of_joint(int joint) const;
+
+  // Throws posegen::Error (naming `source`) when the description is inconsistent.
+  void validate(const std::string& source) const;
+};
+
+Skeleton skeleton_from_json(const nlohmann::json& json, const std::string& source);
+nlohmann::json skeleton_to_json(const Skeleton& skeleton);
+Skeleton load_skeleton(const std::string& path);
+// The built-in skeleton by name ("humanact12"); a path to a JSON file also works.
+Skeleton skeleton_by_name(const std::string& name_or_path);
+const Skeleton& humanact12_skeleton();
+
+}  // namespace posegen

@@ -1,0 +1,137 @@
+#include <gtest/gtest.h>
+
+#include "skeleton/kinematics.h"
+#include "skeleton/skeleton.h"
+
+using namespace posegen;
+
+namespace {
+
+torch::Tensor random_axis_angles(int64_t count, double min_angle, double max_angle, torch::Dtype dtype) {
+  auto axes = torch::randn({count, 3}, torch::kFloat64);
+  axes = axes / axes.norm(2, -1, true);
+  auto angles = torch::rand({count, 1}, torch::kFloat64) * (max_angle - min_angle) + min_angle;
+  return (axes * angles).to(dtype);
+}
+
+double max_abs(const torch::Tensor& t) { return t.abs().max().item<double>(); }
+
+}  // namespace
+
+TEST(ExpLog, RoundTripsRandomRotations) {
+  torch::manual_seed(1);
+  auto v = random_axis_angles(10000, 0.0, M_PI - 1e-3, torch::kFloat64);
+  EXPECT_LT(max_abs(log_map(exp_map(v)) - v), 1e-9);
+}
+
+TEST(ExpLog, RoundTripsNearZero) {
+  torch::manual_seed(2);
+  for (double scale : {0.0, 1e-12, 1e-8, 1e-5, 1e-3}) {
+    auto v = random_axis_angles(1000, 0.0, scale, torch::kFloat64);
+    auto back = log_map(exp_map(v));
+    EXPECT_LT(max_abs(back - v), 1e-12 + scale * 1e-6) << "scale " << scale;
+    EXPECT_TRUE(torch::isfinite(back).all().item<bool>());
+  }
+}
+
+TEST(ExpLog, NearPiGivesTheSameRotation) {
+  torch::manual_seed(3);
+  // At pi, v and -v are the same rotation, so compare matrices, and angles.
+  for (double gap : {1e-2, 1e-4, 1e-6, 0.0}) {
+    auto v = random_axis_angles(1000, M_PI - gap, M_PI - gap, torch::kFloat64);
+    auto back = log_map(exp_map(v));
+    EXPECT_LT(max_abs(exp_map(back) - exp_map(v)), 1e-9) << "gap " << gap;
+    EXPECT_LT(max_abs(back.norm(2, -1) - v.norm(2, -1)), 1e-6) << "gap " << gap;
+    if (gap >= 1e-4) {
+      EXPECT_LT(max_abs(back - v), 1e-6) << "gap " << gap;
+    }
+  }
+}
+
+TEST(ExpLog, ExpMapIsOrthonormalInFloat32) {
+  torch::manual_seed(4);
+  auto r = exp_map(random_axis_angles(1000, 0, 3.1, torch::kFloat32));
+  auto identity = torch::eye(3).expand({1000, 3, 3});
+  EXPECT_LT(max_abs(torch::matmul(r, r.transpose(1, 2)) - identity), 1e-5);
+  EXPECT_LT(max_abs(torch::linalg_det(r) - 1.0), 1e-5);
+}
+
+TEST(ExpLog, GradientIsFiniteAtZero) {
+  auto v = torch::zeros({4, 3}, torch::TensorOptions().dtype(torch::kFloat64).requires_grad(true));
+  exp_map(v).sum().backward();
+  EXPECT_TRUE(torch::isfinite(v.grad()).all().item<bool>());
+  auto w = torch::zeros({4, 3, 3}, torch::kFloat64);
+  w.copy_(torch::eye(3, torch::kFloat64).expand({4, 3, 3}));
+  w.requires_grad_(true);
+  log_map(w).sum().backward();
+  EXPECT_TRUE(torch::isfinite(w.grad()).all().item<bool>());
+}
+
+TEST(Swing, TakesFromToTo) {
+  torch::manual_seed(5);
+  auto from = torch::randn({2000, 3}, torch::kFloat64);
+  from = from / from.norm(2, -1, true);
+  auto to = torch::randn({2000, 3}, torch::kFloat64);
+  to = to / to.norm(2, -1, true);
+  to.narrow(0, 0, 10).copy_(-from.narrow(0, 0, 10));  // antiparallel
+  to.narrow(0, 10, 10).copy_(from.narrow(0, 10, 10));  // identical
+  auto rotation = exp_map(quaternion_log(swing_quaternion(from, to)));
+  auto moved = torch::matmul(rotation, from.unsqueeze(-1)).squeeze(-1);
+  EXPECT_LT(max_abs(moved - to), 1e-9);
+  // Minimal: the rotation axis is perpendicular to both vectors.
+  auto axis = quaternion_log(swing_quaternion(from, to));
+  EXPECT_LT(max_abs((axis * from).sum(-1)), 1e-9);
+}
+
+TEST(ForwardKinematics, GradientsMatchFiniteDifferences) {
+  const Skeleton& skeleton = humanact12_skeleton();
+  torch::manual_seed(6);
+  auto pose = (torch::randn({2, 24, 3}, torch::kFloat64) * 0.8).requires_grad_(true);
+  auto lengths = (torch::rand({2, 24}, torch::kFloat64) * 0.3 + 0.05).requires_grad_(true);
+  auto weights = torch::randn({2, 24, 3}, torch::kFloat64);
+  auto objective = [&](const torch::Tensor& p, const torch::Tensor& l) {
+    return (forward_kinematics(skeleton, p, l) * weights).sum();
+  };
+  objective(pose, lengths).backward();
+  const double step = 1e-6;
+  auto check = [&](const torch::Tensor& variable, const torch::Tensor& gradient, const char* name) {
+    auto flat = variable.detach().flatten();
+    for (int64_t i = 0; i < flat.numel(); i += 7) {
+      auto plus = flat.clone(), minus = flat.clone();
+      plus[i] += step;
+      minus[i] -= step;
+      const bool is_pose = variable.dim() == 3;
+      auto p_plus = is_pose ? plus.view_as(variable) : pose.detach();
+      auto l_plus = is_pose ? lengths.detach() : plus.view_as(variable);
+      auto p_minus = is_pose ? minus.view_as(variable) : pose.detach();
+      auto l_minus = is_pose ? lengths.detach() : minus.view_as(variable);
+      const double numeric =
+          (objective(p_plus, l_plus).item<double>() - objective(p_minus, l_minus).item<double>()) / (2 * step);
+      EXPECT_NEAR(gradient.flatten()[i].item<double>(), numeric, 1e-6) << name << " element " << i;
+    }
+  };
+  check(pose, pose.grad(), "pose");
+  check(lengths, lengths.grad(), "bone lengths");
+}
+
+TEST(Kinematics, InverseThenForwardOnRandomSkeletonPoses) {
+  const Skeleton& skeleton = humanact12_skeleton();
+  torch::manual_seed(7);
+  auto pose = torch::randn({50, 24, 3}, torch::kFloat64);
+  auto lengths = torch::rand({50, 24}, torch::kFloat64) * 0.3 + 0.05;
+  auto joints = forward_kinematics(skeleton, pose, lengths);
+  auto recovered = forward_kinematics(skeleton, inverse_kinematics(skeleton, joints), bone_lengths(skeleton, joints));
+  EXPECT_LT(max_abs(recovered - joints), 1e-10);
+}
+
+TEST(Kinematics, RootRowIsTheRootPosition) {
+  const Skeleton& skeleton = humanact12_skeleton();
+  auto pose = torch::zeros({24, 3}, torch::kFloat64);
+  pose[0] = torch::tensor({1.0, 2.0, 3.0}, torch::kFloat64);
+  auto lengths = torch::ones({24}, torch::kFloat64);
+  auto joints = forward_kinematics(skeleton, pose, lengths);
+  // Zero rotations put every bone along its rest direction.
+  EXPECT_LT(max_abs(joints[0] - pose[0]), 1e-12);
+  EXPECT_LT(max_abs(joints[1] - joints[0] - torch::tensor({1.0, 0.0, 0.0}, torch::kFloat64)), 1e-12);
+  EXPECT_LT(max_abs(joints[15] - joints[12] - torch::tensor({0.0, 0.0, 1.0}, torch::kFloat64)), 1e-12);
+}
