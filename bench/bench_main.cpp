@@ -1,2 +1,87 @@
+// posegen benchmarks: one training iteration (batch 128, 60 frames) and sampling
+// 1000 sequences of 60 frames, for each variant; peak memory is reported as a
+// counter (max RSS of the process so far, in MiB).
+//
+//   build/bench/posegen_bench [--benchmark_filter=...]   (threads: POSEGEN_THREADS, default all)
 #include <benchmark/benchmark.h>
-BENCHMARK_MAIN();
+#include <sys/resource.h>
+
+#include <cstdlib>
+
+#include "data/humanact12.h"
+#include "models/generator.h"
+#include "training/generator_training.h"
+#include "util/files.h"
+#include "util/threads.h"
+
+using namespace posegen;
+
+namespace {
+
+double peak_rss_mib() {
+  rusage usage{};
+  getrusage(RUSAGE_SELF, &usage);
+  return usage.ru_maxrss / 1024.0;
+}
+
+// Real HumanAct12 when ../shared is there; otherwise random clips of the same shape.
+const MotionDataset& bench_dataset() {
+  static const MotionDataset dataset = [] {
+    const std::string shared = shared_dir();
+    if (!shared.empty()) return load_humanact12(shared + "/data/HumanAct12");
+    MotionDataset synthetic;
+    synthetic.skeleton = humanact12_skeleton();
+    torch::manual_seed(0);
+    for (int i = 0; i < 64; ++i) {
+      Clip clip;
+      clip.info.coarse_label = i % 12;
+      clip.joints = torch::randn({80, 24, 3}, torch::kFloat64) * 0.3;
+      synthetic.clips.push_back(clip);
+    }
+    return synthetic;
+  }();
+  return dataset;
+}
+
+void BM_TrainIteration(benchmark::State& state, const std::string& preset) {
+  TrainConfig train;
+  GeneratorTrainingTask task(model_preset(preset), train, bench_dataset(), torch::kCPU);
+  for (auto _ : state) {
+    auto losses = task.compute_losses();
+    task.apply(losses.at("total"));
+  }
+  state.counters["peak_rss_MiB"] = peak_rss_mib();
+}
+
+void BM_Sample1000(benchmark::State& state, const std::string& preset) {
+  torch::manual_seed(0);
+  MotionGenerator model(model_preset(preset), humanact12_skeleton());
+  model->eval();
+  torch::NoGradGuard no_grad;
+  auto labels = torch::arange(1000, torch::kLong) % 12;
+  auto rng = at::detail::createCPUGenerator(0);
+  for (auto _ : state) {
+    auto noise = draw_sample_noise(1000, 60, 30, rng);
+    benchmark::DoNotOptimize(model->sample(labels, noise));
+  }
+  state.counters["peak_rss_MiB"] = peak_rss_mib();
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  const char* threads = std::getenv("POSEGEN_THREADS");
+  set_thread_count(threads ? std::atoi(threads) : 0);
+  for (const auto& preset : model_preset_names()) {
+    benchmark::RegisterBenchmark(("train_iteration/" + preset).c_str(), BM_TrainIteration, preset)
+        ->Unit(benchmark::kMillisecond)
+        ->MinTime(5.0);
+    benchmark::RegisterBenchmark(("sample_1000x60/" + preset).c_str(), BM_Sample1000, preset)
+        ->Unit(benchmark::kMillisecond)
+        ->MinTime(2.0);
+  }
+  benchmark::Initialize(&argc, argv);
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}

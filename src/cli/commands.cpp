@@ -6,7 +6,9 @@
 
 #include "data/humanact12.h"
 #include "data/motion_file.h"
+#include "models/sampling.h"
 #include "skeleton/skeleton.h"
+#include "training/generator_training.h"
 
 namespace posegen::cli {
 namespace {
@@ -44,11 +46,48 @@ void add_convert_command(CLI::App& app) {
   });
 }
 
+void add_train_command(CLI::App& app) {
+  auto* command = app.add_subcommand("train", "Train a generator variant on HumanAct12");
+  auto options = std::make_shared<TrainOptions>();
+  command->add_option("--preset", options->preset, "variant: a2m, init, gcn or proposed")
+      ->required()
+      ->check(CLI::IsMember(model_preset_names()));
+  command->add_option("--data", options->data_dir, "HumanAct12 folder")->required();
+  command->add_option("--out", options->loop.out_dir, "run directory (checkpoint.pt, config.json, log.csv, loss.png)")
+      ->required();
+  command->add_option("--iters", options->loop.iterations, "total iterations")->capture_default_str();
+  command->add_option("--seed", options->train.seed, "seed for initialisation, batches and noise")->capture_default_str();
+  command->add_flag("--resume", options->loop.resume, "continue from the run directory's checkpoint");
+  command->add_option("--device", options->device, "cpu or cuda")->capture_default_str();
+  command->add_option("--checkpoint-every", options->loop.checkpoint_every, "iterations between checkpoints")
+      ->capture_default_str();
+  command->add_option("--log-every", options->loop.log_every, "iterations between log rows")->capture_default_str();
+  command->add_option("--batch-size", options->train.batch_size, "clips per batch")->capture_default_str();
+  command->callback([=] { g_selected = [=] { train_generator(*options); }; });
+}
+
+void add_generate_command(CLI::App& app) {
+  auto* command = app.add_subcommand("generate", "Sample motions for an action from a trained model");
+  auto options = std::make_shared<GenerateOptions>();
+  command->add_option("--model", options->model_dir, "run directory or checkpoint")->required();
+  command->add_option("--action", options->action, "action name or index")->required();
+  command->add_option("--count", options->count, "sequences")->capture_default_str();
+  command->add_option("--frames", options->frames, "frames per sequence (may exceed 60)")->capture_default_str();
+  command->add_option("--seed", options->seed, "noise seed")->capture_default_str();
+  command->add_option("--out", options->output, "joints .npy, (N, T, 72) float32 metres")->required();
+  command->add_option("--labels-out", options->labels_output, "labels .npy (default: OUT_labels.npy)");
+  command->add_option("--bones-from", options->bones_from, "take bone lengths from frame 0 of this joints clip");
+  command->add_option("--device", options->device, "cpu or cuda")->capture_default_str();
+  command->callback([=] { g_selected = [=] { std::cout << generate_motions(*options) << "\n"; }; });
+}
+
 }  // namespace
 
 void register_commands(CLI::App& app) {
   add_data_command(app);
   add_convert_command(app);
+  add_train_command(app);
+  add_generate_command(app);
 }
 
 void run_selected(CLI::App&) {

@@ -1,0 +1,45 @@
+// Owns the model configuration: which of the paper's two changes a model has,
+// and its sizes. A variant is a preset of this struct, not a separate class;
+// the config is saved as JSON beside every checkpoint.
+#pragma once
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+namespace posegen {
+
+struct ModelConfig {
+  std::string variant = "a2m";       // a2m | init | gcn | proposed (informational name)
+  std::string skeleton = "humanact12";
+  int num_joints = 24;
+  int num_classes = 12;
+  // Change (1): initial-frame VAE (E_f, D_f) and learnable GRU initial states.
+  bool initial_frame_vae = false;
+  bool learnable_initial_hidden = false;
+  // Change (2): GRU -> 2 Linear -> MS-GCN layers -> per-joint linear decoder.
+  bool gcn_decoder = false;
+
+  int hidden_size = 128;
+  int latent_size = 30;             // dim_z, also dim z_f
+  int prior_layers = 1;
+  int posterior_layers = 1;
+  int decoder_layers = 2;
+  int initial_frame_hidden = 128;   // width of the E_f and D_f MLPs
+  int gcn_channels = 16;            // C: features per joint
+  int gcn_scales = 4;               // K: hop distances 0..K-1
+  int gcn_layers = 3;
+  int gcn_projection_hidden = 256;  // width of the first of the 2 Linear layers
+
+  int pose_size() const { return 3 * num_joints; }
+  int condition_size() const { return num_classes + 1; }  // one-hot + relative time
+};
+
+// The four variants of the paper's ablation: "a2m", "init", "gcn", "proposed".
+ModelConfig model_preset(const std::string& name);
+const std::vector<std::string>& model_preset_names();
+
+nlohmann::json to_json(const ModelConfig& config);
+// Throws posegen::Error naming `source` on a missing or mistyped field.
+ModelConfig model_config_from_json(const nlohmann::json& json, const std::string& source);
+
+}  // namespace posegen

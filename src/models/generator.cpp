@@ -1,0 +1,177 @@
+#include "models/generator.h"
+
+namespace posegen {
+namespace {
+
+torch::Tensor normal(at::IntArrayRef shape, at::Generator& generator, const torch::Device& device) {
+  // Drawn on the CPU from our own generator so results are the same on any device.
+  return torch::randn(shape, generator, torch::kFloat32).to(device);
+}
+
+}  // namespace
+
+torch::Tensor frame_conditions(const torch::Tensor& labels, int num_classes, int frames) {
+  const int64_t batch = labels.size(0);
+  auto options = torch::TensorOptions().dtype(torch::kFloat32).device(labels.device());
+  auto one_hot = torch::one_hot(labels, num_classes).to(options).unsqueeze(1).expand({batch, frames, num_classes});
+  auto time = (frames > 1 ? torch::arange(frames, options) / static_cast<double>(frames - 1)
+                          : torch::zeros({1}, options))
+                  .view({1, frames, 1})
+                  .expand({batch, frames, 1});
+  return torch::cat({one_hot, time}, -1);
+}
+
+torch::Tensor gaussian_kl(const torch::Tensor& mu_q, const torch::Tensor& logvar_q, const torch::Tensor& mu_p,
+                          const torch::Tensor& logvar_p) {
+  auto kl = 0.5 * (logvar_p - logvar_q) + (logvar_q.exp() + (mu_q - mu_p).pow(2)) / (2.0 * logvar_p.exp()) - 0.5;
+  return kl.sum(-1);
+}
+
+torch::Tensor standard_normal_kl(const torch::Tensor& mu, const torch::Tensor& logvar) {
+  return -0.5 * (1.0 + logvar - mu.pow(2) - logvar.exp()).sum(-1);
+}
+
+SampleNoise draw_sample_noise(int64_t batch, int frames, int latent_size, at::Generator& generator) {
+  SampleNoise noise;
+  noise.initial = torch::randn({batch, latent_size}, generator, torch::kFloat32);
+  noise.frames = torch::randn({batch, frames, latent_size}, generator, torch::kFloat32);
+  return noise;
+}
+
+MotionGeneratorImpl::MotionGeneratorImpl(const ModelConfig& config_, const Skeleton& skeleton_)
+    : config(config_), skeleton(skeleton_) {
+  const int pose = config.pose_size(), condition = config.condition_size(), hidden = config.hidden_size,
+            latent = config.latent_size;
+  const bool learn_h0 = config.learnable_initial_hidden;
+  posterior = register_module("posterior", GaussianGRU(pose + condition, hidden, latent, config.posterior_layers, learn_h0));
+  prior = register_module("prior", GaussianGRU(pose + condition, hidden, latent, config.prior_layers, learn_h0));
+  decoder_embed = register_module("decoder_embed", torch::nn::Linear(pose + condition + latent, hidden));
+  decoder_gru = register_module("decoder_gru", GRUStack(hidden, hidden, config.decoder_layers, learn_h0));
+  if (config.gcn_decoder) {
+    gcn_head = register_module("gcn_head", GCNPoseHead(skeleton, hidden, config.gcn_projection_hidden,
+                                                       config.gcn_channels, config.gcn_scales, config.gcn_layers));
+  } else {
+    lie_head = register_module("lie_head", LiePoseHead(hidden, skeleton.num_joints()));
+  }
+  if (config.initial_frame_vae) {
+    initial_encoder = register_module("initial_encoder", MLP(pose + condition, config.initial_frame_hidden, 2 * latent));
+    initial_decoder = register_module("initial_decoder", MLP(latent, config.initial_frame_hidden, pose));
+  }
+}
+
+std::vector<torch::Tensor> MotionGeneratorImpl::prepare_decoder() {
+  return config.gcn_decoder ? gcn_head->mixing_matrices() : std::vector<torch::Tensor>();
+}
+
+torch::Tensor MotionGeneratorImpl::decode(const torch::Tensor& hidden, const std::vector<torch::Tensor>& mixing) {
+  return config.gcn_decoder ? gcn_head->forward(hidden, mixing) : lie_head->forward(hidden);
+}
+
+MotionGeneratorImpl::FirstFrame MotionGeneratorImpl::first_frame(const torch::Tensor& first_pose,
+                                                                const torch::Tensor& first_condition,
+                                                                const torch::Tensor& initial_noise) {
+  FirstFrame result;
+  const int64_t batch = first_condition.size(0);
+  if (!config.initial_frame_vae) {
+    // Action2Motion: a zero "previous pose" before frame 1.
+    result.previous_pose = torch::zeros({batch, config.pose_size()}, first_condition.options());
+    return result;
+  }
+  if (first_pose.defined()) {
+    auto stats = initial_encoder->forward(torch::cat({first_pose, first_condition}, -1)).chunk(2, -1);
+    result.initial = reparameterise(stats[0], stats[1], initial_noise);
+  } else {
+    // Sampling: z_f ~ N(0, I).
+    result.initial = Gaussian{initial_noise, torch::Tensor(), torch::Tensor()};
+  }
+  result.previous_pose = initial_decoder->forward(result.initial.z);  // p0_hat, (B, P)
+  return result;
+}
+
+TrainingForward MotionGeneratorImpl::forward_train(const torch::Tensor& poses, const torch::Tensor& labels,
+                                                   bool feed_predictions, at::Generator& generator) {
+  const int64_t batch = poses.size(0), frames = poses.size(1);
+  const int pose_size = config.pose_size(), latent = config.latent_size;
+  const auto device = poses.device();
+  auto flat = poses.reshape({batch, frames, pose_size});                        // (B, T, P)
+  auto conditions = frame_conditions(labels, config.num_classes, frames);       // (B, T, C)
+  // With the initial-frame VAE, frame 1 is generated from z_f; the per-frame
+  // prior and posterior start at frame 2.
+  const int64_t first_latent_frame = config.initial_frame_vae ? 1 : 0;
+  const int64_t latent_frames = frames - first_latent_frame;
+
+  auto initial_noise = normal({batch, latent}, generator, device);
+  auto frame_noise = normal({batch, latent_frames, latent}, generator, device);
+  FirstFrame start = first_frame(flat.select(1, 0), conditions.select(1, 0), initial_noise);
+
+  auto posterior_inputs = torch::cat({flat, conditions}, -1).narrow(1, first_latent_frame, latent_frames);
+  Gaussian q = posterior->sequence(posterior_inputs, frame_noise);  // (B, T', Z)
+  auto latents = config.initial_frame_vae ? torch::cat({start.initial.z.unsqueeze(1), q.z}, 1) : q.z;  // (B, T, Z)
+
+  torch::Tensor prior_mu, prior_logvar, predicted;
+  const auto mixing = prepare_decoder();
+  if (!feed_predictions) {
+    // Every input is known up front: run each GRU over the whole sequence at once.
+    auto previous = torch::cat({start.previous_pose.unsqueeze(1), flat.narrow(1, 0, frames - 1)}, 1);  // (B, T, P)
+    auto prior_inputs = torch::cat({previous, conditions}, -1);
+    Gaussian p = prior->sequence(prior_inputs.narrow(1, first_latent_frame, latent_frames), torch::Tensor());
+    prior_mu = p.mu, prior_logvar = p.logvar;
+    predicted = decode(decoder_gru->sequence(decoder_embed(torch::cat({prior_inputs, latents}, -1))), mixing);
+  } else {
+    auto prior_state = prior->gru->initial_state(batch);
+    auto decoder_state = decoder_gru->initial_state(batch);
+    std::vector<torch::Tensor> mus, logvars, outputs;
+    torch::Tensor previous = start.previous_pose;  // (B, P)
+    for (int64_t t = 0; t < frames; ++t) {
+      auto prior_input = torch::cat({previous, conditions.select(1, t)}, -1);
+      if (t >= first_latent_frame) {
+        Gaussian p = prior->step(prior_input, prior_state, torch::Tensor());
+        mus.push_back(p.mu);
+        logvars.push_back(p.logvar);
+      }
+      auto hidden = decoder_gru->step(decoder_embed(torch::cat({prior_input, latents.select(1, t)}, -1)), decoder_state);
+      auto pose = decode(hidden, mixing);  // (B, J, 3)
+      outputs.push_back(pose);
+      previous = pose.reshape({batch, pose_size});
+    }
+    prior_mu = torch::stack(mus, 1), prior_logvar = torch::stack(logvars, 1);
+    predicted = torch::stack(outputs, 1);
+  }
+
+  TrainingForward result;
+  result.poses = predicted;  // (B, T, J, 3)
+  result.kld = gaussian_kl(q.mu, q.logvar, prior_mu, prior_logvar).mean(0).sum();
+  result.kld_f = config.initial_frame_vae ? standard_normal_kl(start.initial.mu, start.initial.logvar).mean()
+                                          : torch::zeros({}, poses.options());
+  return result;
+}
+
+torch::Tensor MotionGeneratorImpl::sample(const torch::Tensor& labels, const SampleNoise& noise) {
+  const int64_t batch = labels.size(0);
+  const int frames = static_cast<int>(noise.frames.size(1));
+  const int pose_size = config.pose_size();
+  const auto device = labels.device();
+  auto conditions = frame_conditions(labels, config.num_classes, frames);
+  FirstFrame start = first_frame(torch::Tensor(), conditions.select(1, 0), noise.initial.to(device));
+  auto frame_noise = noise.frames.to(device);
+  auto prior_state = prior->gru->initial_state(batch);
+  auto decoder_state = decoder_gru->initial_state(batch);
+  std::vector<torch::Tensor> outputs;
+  const auto mixing = prepare_decoder();
+  torch::Tensor previous = start.previous_pose;
+  for (int t = 0; t < frames; ++t) {
+    auto prior_input = torch::cat({previous, conditions.select(1, t)}, -1);
+    torch::Tensor z;
+    if (t == 0 && config.initial_frame_vae) {
+      z = start.initial.z;
+    } else {
+      z = prior->step(prior_input, prior_state, frame_noise.select(1, t)).z;
+    }
+    auto pose = decode(decoder_gru->step(decoder_embed(torch::cat({prior_input, z}, -1)), decoder_state), mixing);
+    outputs.push_back(pose);
+    previous = pose.reshape({batch, pose_size});
+  }
+  return torch::stack(outputs, 1);  // (B, T, J, 3)
+}
+
+}  // namespace posegen

@@ -1,0 +1,74 @@
+// Owns the motion generator: the per-frame conditional VAE of Action2Motion,
+// with the paper's initial-frame VAE and GCN decoder switched on by the
+// config. All four ablation variants are this one module.
+#pragma once
+#include <optional>
+
+#include <torch/torch.h>
+
+#include "models/config.h"
+#include "models/layers.h"
+#include "skeleton/skeleton.h"
+
+namespace posegen {
+
+// The condition c_t = [one-hot action, t / (T - 1)]: (B,) labels -> (B, T, classes + 1).
+torch::Tensor frame_conditions(const torch::Tensor& labels, int num_classes, int frames);
+
+// KL(N(mu_q, var_q) || N(mu_p, var_p)), summed over the latent dims: (..., Z) -> (...).
+torch::Tensor gaussian_kl(const torch::Tensor& mu_q, const torch::Tensor& logvar_q, const torch::Tensor& mu_p,
+                          const torch::Tensor& logvar_p);
+// KL(N(mu, var) || N(0, I)) = -1/2 sum_j (1 + log var_j - mu_j^2 - var_j): (..., Z) -> (...).
+torch::Tensor standard_normal_kl(const torch::Tensor& mu, const torch::Tensor& logvar);
+
+struct TrainingForward {
+  torch::Tensor poses;  // (B, T, J, 3) predicted poses
+  torch::Tensor kld;    // scalar: sum over frames of the batch-mean KL(q_t || p_t)
+  torch::Tensor kld_f;  // scalar: batch-mean initial-frame KL (0 without the initial-frame VAE)
+};
+
+// Standard-normal draws for one sampling call, drawn up front in a fixed order,
+// so interpolation can change z_f while holding the per-frame noise.
+struct SampleNoise {
+  torch::Tensor initial;  // (B, Z): z_f for the initial-frame VAE
+  torch::Tensor frames;   // (B, T, Z): per-frame prior noise
+};
+SampleNoise draw_sample_noise(int64_t batch, int frames, int latent_size, at::Generator& generator);
+
+struct MotionGeneratorImpl : torch::nn::Module {
+  MotionGeneratorImpl(const ModelConfig& config, const Skeleton& skeleton);
+
+  // Teacher-forced pass over ground-truth poses (B, T, J, 3) with labels (B,).
+  // With feed_predictions the prior and decoder see the model's own previous
+  // prediction, otherwise the ground truth; the posterior always sees the truth.
+  TrainingForward forward_train(const torch::Tensor& poses, const torch::Tensor& labels, bool feed_predictions,
+                                at::Generator& generator);
+
+  // Samples poses (B, T, J, 3) for labels (B,) from the learned prior.
+  torch::Tensor sample(const torch::Tensor& labels, const SampleNoise& noise);
+
+  ModelConfig config;
+  Skeleton skeleton;
+  GaussianGRU prior{nullptr}, posterior{nullptr};
+  torch::nn::Linear decoder_embed{nullptr};
+  GRUStack decoder_gru{nullptr};
+  LiePoseHead lie_head{nullptr};   // a2m / init
+  GCNPoseHead gcn_head{nullptr};   // gcn / proposed
+  MLP initial_encoder{nullptr};    // E_f: [p_1, c_1] -> (mu_f, logvar_f)
+  MLP initial_decoder{nullptr};    // D_f: z_f -> p0_hat
+
+ private:
+  // (..., H) -> (..., J, 3); `mixing` is the GCN head's per-sequence precomputation (empty for a2m).
+  torch::Tensor decode(const torch::Tensor& hidden, const std::vector<torch::Tensor>& mixing);
+  std::vector<torch::Tensor> prepare_decoder();
+  // The "previous pose" for frame 1 and, with the initial-frame VAE, z_f's Gaussian.
+  struct FirstFrame {
+    torch::Tensor previous_pose;  // (B, P)
+    Gaussian initial;             // undefined without the initial-frame VAE
+  };
+  FirstFrame first_frame(const torch::Tensor& first_pose, const torch::Tensor& first_condition,
+                         const torch::Tensor& initial_noise);
+};
+TORCH_MODULE(MotionGenerator);
+
+}  // namespace posegen

@@ -1,0 +1,56 @@
+#include "models/sampling.h"
+
+#include "data/humanact12.h"
+#include "data/motion_file.h"
+#include "data/npy.h"
+#include "skeleton/kinematics.h"
+#include "util/error.h"
+#include "util/threads.h"
+
+namespace posegen {
+
+torch::Tensor sample_joints_with_noise(TrainedGenerator& generator, const torch::Tensor& labels,
+                                       const SampleNoise& noise, const torch::Tensor& bone_lengths) {
+  torch::NoGradGuard no_grad;
+  auto parameters = generator.model->parameters();
+  const auto model_device = parameters.empty() ? torch::Device(torch::kCPU) : parameters.front().device();
+  auto poses = generator.model->sample(labels.to(model_device), noise);  // (N, T, J, 3)
+  auto lengths = (bone_lengths.defined() ? bone_lengths : generator.mean_bone_lengths).to(poses.options());
+  auto joints = forward_kinematics(generator.skeleton, poses, lengths);
+  joints = joints - joints.select(1, 0).select(1, 0).unsqueeze(1).unsqueeze(1);  // frame 0's root at the origin
+  return joints.to(torch::kCPU);
+}
+
+torch::Tensor sample_joints(TrainedGenerator& generator, const torch::Tensor& labels, int frames, uint64_t seed,
+                            const torch::Tensor& bone_lengths) {
+  auto rng = at::detail::createCPUGenerator(seed);
+  SampleNoise noise = draw_sample_noise(labels.size(0), frames, generator.model_config.latent_size, rng);
+  return sample_joints_with_noise(generator, labels, noise, bone_lengths);
+}
+
+std::string default_labels_path(const std::string& output) {
+  const std::string stem = output.size() > 4 && output.substr(output.size() - 4) == ".npy"
+                               ? output.substr(0, output.size() - 4)
+                               : output;
+  return stem + "_labels.npy";
+}
+
+std::string generate_motions(const GenerateOptions& options) {
+  if (options.count < 1) fail("--count", "must be at least 1");
+  if (options.frames < 2) fail("--frames", "must be at least 2");
+  TrainedGenerator generator = load_generator(options.model_dir, parse_device(options.device));
+  const int label = action_index(options.action, LabelLevel::coarse);
+  if (label >= generator.model_config.num_classes)
+    fail("--action " + options.action, "model has only " + std::to_string(generator.model_config.num_classes) + " classes");
+  torch::Tensor lengths;
+  if (!options.bones_from.empty()) lengths = bone_lengths_from_clip(options.bones_from, generator.skeleton, 0).to(torch::kFloat32);
+  auto labels = torch::full({options.count}, label, torch::kLong);
+  auto joints = sample_joints(generator, labels, options.frames, options.seed, lengths);
+  write_npy(options.output, joints.flatten(-2).to(torch::kFloat32));
+  const std::string labels_path = options.labels_output.empty() ? default_labels_path(options.output) : options.labels_output;
+  write_npy(labels_path, labels);
+  return "wrote " + options.output + " " + shape_string(joints.flatten(-2).sizes()) + " (" +
+         coarse_action_names()[label] + ") and " + labels_path;
+}
+
+}  // namespace posegen

@@ -1,0 +1,35 @@
+// Owns sampling motions from a trained generator: noise from a seed, FK with
+// chosen bone lengths, and the files `posegen generate` writes.
+#pragma once
+#include <string>
+
+#include <torch/torch.h>
+
+#include "training/generator_training.h"
+
+namespace posegen {
+
+// Samples joints (N, T, J, 3) in metres for `labels` (N,), frame 0's root at the
+// origin. `bone_lengths` (J,) defaults to the training set's mean.
+torch::Tensor sample_joints(TrainedGenerator& generator, const torch::Tensor& labels, int frames, uint64_t seed,
+                            const torch::Tensor& bone_lengths = torch::Tensor());
+// The same from explicit noise (for interpolation).
+torch::Tensor sample_joints_with_noise(TrainedGenerator& generator, const torch::Tensor& labels,
+                                       const SampleNoise& noise, const torch::Tensor& bone_lengths);
+
+struct GenerateOptions {
+  std::string model_dir;
+  std::string action;  // name or index
+  int count = 1;
+  int frames = 60;
+  uint64_t seed = 0;
+  std::string output;         // joints (N, T, 3J) float32
+  std::string labels_output;  // (N,) int64; default: <output>_labels.npy
+  std::string bones_from;     // optional reference clip (frame 0)
+  std::string device = "cpu";
+};
+std::string default_labels_path(const std::string& output);
+// Returns a one-line description of what was written.
+std::string generate_motions(const GenerateOptions& options);
+
+}  // namespace posegen

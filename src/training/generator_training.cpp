@@ -1,0 +1,159 @@
+#include "training/generator_training.h"
+
+#include "skeleton/kinematics.h"
+#include "util/error.h"
+#include "util/threads.h"
+
+namespace posegen {
+
+#define POSEGEN_TRAIN_FIELDS(X)                                                                          \
+  X(batch_size) X(frames) X(learning_rate) X(beta1) X(beta2) X(weight_decay) X(lambda_kld) X(lambda_kld_f) \
+  X(feed_predictions_probability) X(seed)
+
+nlohmann::json to_json(const TrainConfig& config) {
+  nlohmann::json json;
+#define POSEGEN_WRITE(field) json[#field] = config.field;
+  POSEGEN_TRAIN_FIELDS(POSEGEN_WRITE)
+#undef POSEGEN_WRITE
+  return json;
+}
+
+TrainConfig train_config_from_json(const nlohmann::json& json, const std::string& source) {
+  TrainConfig config;
+  try {
+#define POSEGEN_READ(field) json.at(#field).get_to(config.field);
+    POSEGEN_TRAIN_FIELDS(POSEGEN_READ)
+#undef POSEGEN_READ
+  } catch (const nlohmann::json::exception& e) {
+    fail(source, std::string("bad training config: ") + e.what());
+  }
+  return config;
+}
+
+torch::Tensor reconstruction_loss(const Skeleton& skeleton, const torch::Tensor& predicted_poses,
+                                  const torch::Tensor& target_joints, const torch::Tensor& target_bone_lengths) {
+  auto predicted_joints = forward_kinematics(skeleton, predicted_poses, target_bone_lengths);  // (B, T, J, 3)
+  return (predicted_joints - target_joints).pow(2).mean({0, 2, 3}).sum();
+}
+
+GeneratorTrainingTask::GeneratorTrainingTask(const ModelConfig& model_config, const TrainConfig& train_config,
+                                             const MotionDataset& dataset, const torch::Device& device)
+    : model_config_(model_config),
+      train_config_(train_config),
+      dataset_(dataset),
+      device_(device),
+      sampler_(dataset, train_config.frames, train_config.seed),
+      noise_(at::detail::createCPUGenerator(train_config.seed + 1)) {
+  if (model_config_.num_classes != dataset.num_classes())
+    fail("--data", "model has " + std::to_string(model_config_.num_classes) + " classes, data set has " +
+                       std::to_string(dataset.num_classes()));
+  torch::manual_seed(train_config.seed);  // parameter initialisation
+  model_ = MotionGenerator(model_config_, dataset.skeleton);
+  model_->to(device_);
+  model_->train();
+  optimizer_ = std::make_unique<torch::optim::Adam>(
+      model_->parameters(), torch::optim::AdamOptions(train_config.learning_rate)
+                                .betas({train_config.beta1, train_config.beta2})
+                                .weight_decay(train_config.weight_decay));
+  mean_bone_lengths_ = dataset.mean_bone_lengths().to(torch::kFloat32);
+}
+
+std::map<std::string, torch::Tensor> GeneratorTrainingTask::compute_losses() {
+  Batch batch = sampler_.next(train_config_.batch_size);
+  const bool feed_predictions =
+      std::bernoulli_distribution(train_config_.feed_predictions_probability)(sampler_.engine());
+  const Skeleton& skeleton = dataset_.skeleton;
+  auto joints = batch.joints.to(device_);                    // (B, T, J, 3)
+  auto poses = inverse_kinematics(skeleton, joints);        // the model's representation
+  auto lengths = bone_lengths(skeleton, joints);             // (B, T, J): the target clip's
+  auto forward = model_->forward_train(poses, batch.labels.to(device_), feed_predictions, noise_);
+  auto recon = reconstruction_loss(skeleton, forward.poses, joints, lengths);
+  auto total = recon + train_config_.lambda_kld * forward.kld + train_config_.lambda_kld_f * forward.kld_f;
+  return {{"total", total}, {"recon", recon}, {"kld", forward.kld}, {"kld_f", forward.kld_f}};
+}
+
+void GeneratorTrainingTask::apply(const torch::Tensor& total) {
+  optimizer_->zero_grad();
+  total.backward();
+  optimizer_->step();
+}
+
+nlohmann::json GeneratorTrainingTask::config_json() const {
+  return {{"model", to_json(model_config_)},
+          {"training", to_json(train_config_)},
+          {"skeleton", skeleton_to_json(dataset_.skeleton)}};
+}
+
+void GeneratorTrainingTask::check_compatible(const nlohmann::json& saved, const std::string& source) const {
+  const ModelConfig other = model_config_from_json(saved.at("model"), source);
+  if (other.variant != model_config_.variant)
+    fail(source, "is a '" + other.variant + "' model, not '" + model_config_.variant + "'");
+  if (to_json(other) != to_json(model_config_))
+    fail(source, "model config differs from this run's (" + to_json(other).dump() + ")");
+  if (saved.at("skeleton") != skeleton_to_json(dataset_.skeleton))
+    fail(source, "was trained on another skeleton ('" + saved.at("skeleton").value("name", "?") + "')");
+}
+
+void GeneratorTrainingTask::save_state(torch::serialize::OutputArchive& archive) {
+  save_module(*model_, archive, "model");
+  torch::serialize::OutputArchive optimizer_archive;
+  optimizer_->save(optimizer_archive);
+  archive.write("optimizer", optimizer_archive);
+  write_string(archive, "sampler_state", sampler_.state());
+  archive.write("noise_state", noise_.get_state());
+  archive.write("mean_bone_lengths", mean_bone_lengths_);
+}
+
+void GeneratorTrainingTask::load_state(torch::serialize::InputArchive& archive, const std::string& source) {
+  load_module(*model_, archive, "model", source);
+  torch::serialize::InputArchive optimizer_archive;
+  if (!archive.try_read("optimizer", optimizer_archive)) fail(source, "checkpoint has no optimizer state");
+  try {
+    optimizer_->load(optimizer_archive);
+  } catch (const c10::Error& e) {
+    fail(source, "optimizer state does not fit this model");
+  }
+  sampler_.set_state(read_string(archive, "sampler_state", source));
+  noise_.set_state(read_tensor(archive, "noise_state", source));
+}
+
+TrainedGenerator load_generator(const std::string& run_dir, const torch::Device& device,
+                                const std::string& expected_variant) {
+  const std::string path = checkpoint_path(run_dir);
+  torch::serialize::InputArchive archive;
+  CheckpointHeader header = open_checkpoint(path, archive);
+  if (header.kind != "generator") fail(path, "is a '" + header.kind + "' checkpoint, not a generator");
+  TrainedGenerator trained;
+  try {
+    trained.model_config = model_config_from_json(header.config.at("model"), path);
+    trained.train_config = train_config_from_json(header.config.at("training"), path);
+    trained.skeleton = skeleton_from_json(header.config.at("skeleton"), path);
+  } catch (const nlohmann::json::exception& e) {
+    fail(path, std::string("checkpoint config incomplete: ") + e.what());
+  }
+  if (!expected_variant.empty() && trained.model_config.variant != expected_variant)
+    fail(path, "is a '" + trained.model_config.variant + "' model, not '" + expected_variant + "'");
+  trained.model = MotionGenerator(trained.model_config, trained.skeleton);
+  load_module(*trained.model, archive, "model", path);
+  trained.model->to(device);
+  trained.model->eval();
+  trained.mean_bone_lengths = read_tensor(archive, "mean_bone_lengths", path).to(torch::kFloat32);
+  if (trained.mean_bone_lengths.dim() != 1 || trained.mean_bone_lengths.size(0) != trained.skeleton.num_joints())
+    fail(path, "mean_bone_lengths has the wrong shape");
+  trained.iteration = header.iteration;
+  return trained;
+}
+
+}  // namespace posegen
+
+namespace posegen {
+
+void train_generator(const TrainOptions& options) {
+  const ModelConfig model_config = model_preset(options.preset);
+  const torch::Device device = parse_device(options.device);
+  const MotionDataset dataset = load_humanact12(options.data_dir, LabelLevel::coarse);
+  GeneratorTrainingTask task(model_config, options.train, dataset, device);
+  run_training(task, options.loop);
+}
+
+}  // namespace posegen

@@ -1,0 +1,92 @@
+// Owns training and loading of the motion generator: the training config, the
+// loss (FK reconstruction + KL terms), teacher forcing, and restoring a trained
+// generator from its run directory for sampling.
+#pragma once
+#include <memory>
+#include <random>
+#include <string>
+
+#include <nlohmann/json.hpp>
+#include <torch/torch.h>
+
+#include "data/humanact12.h"
+#include "models/config.h"
+#include "models/generator.h"
+#include "training/train_loop.h"
+
+namespace posegen {
+
+struct TrainConfig {
+  int batch_size = 128;
+  int frames = 60;
+  double learning_rate = 2e-4;
+  double beta1 = 0.9, beta2 = 0.999;
+  double weight_decay = 1e-5;
+  double lambda_kld = 0.001;    // weight of sum_t KL(q_t || p_t)
+  double lambda_kld_f = 0.001;  // weight of the initial-frame KL
+  double feed_predictions_probability = 0.6;  // per batch: feed the model's own previous pose
+  uint64_t seed = 0;
+};
+nlohmann::json to_json(const TrainConfig& config);
+TrainConfig train_config_from_json(const nlohmann::json& json, const std::string& source);
+
+// The reconstruction loss: sum over frames of the per-frame MSE between
+// FK(predicted poses) and the target joints, FK batched over all frames.
+torch::Tensor reconstruction_loss(const Skeleton& skeleton, const torch::Tensor& predicted_poses,
+                                  const torch::Tensor& target_joints, const torch::Tensor& target_bone_lengths);
+
+class GeneratorTrainingTask : public TrainingTask {
+ public:
+  GeneratorTrainingTask(const ModelConfig& model_config, const TrainConfig& train_config,
+                        const MotionDataset& dataset, const torch::Device& device);
+  std::string kind() const override { return "generator"; }
+  std::vector<std::string> loss_names() const override { return {"total", "recon", "kld", "kld_f"}; }
+  std::map<std::string, torch::Tensor> compute_losses() override;
+  void apply(const torch::Tensor& total) override;
+  nlohmann::json config_json() const override;
+  void check_compatible(const nlohmann::json& saved, const std::string& source) const override;
+  void save_state(torch::serialize::OutputArchive& archive) override;
+  void load_state(torch::serialize::InputArchive& archive, const std::string& source) override;
+
+  MotionGenerator& model() { return model_; }
+
+ private:
+  ModelConfig model_config_;
+  TrainConfig train_config_;
+  const MotionDataset& dataset_;
+  torch::Device device_;
+  MotionGenerator model_{nullptr};
+  std::unique_ptr<torch::optim::Adam> optimizer_;
+  ClipSampler sampler_;
+  at::Generator noise_;
+  torch::Tensor mean_bone_lengths_;
+};
+
+// A trained generator restored from a run directory (or checkpoint file).
+struct TrainedGenerator {
+  ModelConfig model_config;
+  TrainConfig train_config;
+  Skeleton skeleton;
+  MotionGenerator model{nullptr};
+  torch::Tensor mean_bone_lengths;  // (J,) float32, the training set's mean
+  int64_t iteration = 0;
+};
+// `expected_variant` empty accepts any; otherwise a checkpoint of another variant is an error.
+TrainedGenerator load_generator(const std::string& run_dir, const torch::Device& device,
+                                const std::string& expected_variant = "");
+
+}  // namespace posegen
+
+namespace posegen {
+
+struct TrainOptions {
+  std::string preset = "a2m";
+  std::string data_dir;
+  std::string device = "cpu";
+  LoopConfig loop;
+  TrainConfig train;
+};
+// `posegen train`: builds the preset, loads HumanAct12, runs (or resumes) the loop.
+void train_generator(const TrainOptions& options);
+
+}  // namespace posegen

@@ -1,0 +1,219 @@
+#include "training/train_loop.h"
+
+#include <unistd.h>
+
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <iomanip>
+#include <iostream>
+#include <sstream>
+
+#include "output/plot.h"
+#include "util/error.h"
+#include "util/files.h"
+
+namespace posegen {
+namespace fs = std::filesystem;
+
+nlohmann::json to_json(const LoopConfig& config) {
+  return {{"iterations", config.iterations},
+          {"checkpoint_every", config.checkpoint_every},
+          {"log_every", config.log_every}};
+}
+
+std::string checkpoint_path(const std::string& run_dir_or_file) {
+  return fs::is_directory(run_dir_or_file) ? (fs::path(run_dir_or_file) / "checkpoint.pt").string()
+                                           : run_dir_or_file;
+}
+
+torch::Tensor read_tensor(torch::serialize::InputArchive& archive, const std::string& key, const std::string& source) {
+  torch::Tensor tensor;
+  if (!archive.try_read(key, tensor)) fail(source, "checkpoint has no '" + key + "'");
+  return tensor;
+}
+
+std::string read_string(torch::serialize::InputArchive& archive, const std::string& key, const std::string& source) {
+  c10::IValue value;
+  if (!archive.try_read(key, value) || !value.isString()) fail(source, "checkpoint has no string '" + key + "'");
+  return value.toStringRef();
+}
+
+void write_string(torch::serialize::OutputArchive& archive, const std::string& key, const std::string& value) {
+  archive.write(key, c10::IValue(value));
+}
+
+void save_module(const torch::nn::Module& module, torch::serialize::OutputArchive& archive, const std::string& key) {
+  torch::serialize::OutputArchive sub;
+  module.save(sub);
+  archive.write(key, sub);
+}
+
+void load_module(torch::nn::Module& module, torch::serialize::InputArchive& archive, const std::string& key,
+                 const std::string& source) {
+  torch::serialize::InputArchive sub;
+  if (!archive.try_read(key, sub)) fail(source, "checkpoint has no '" + key + "'");
+  torch::NoGradGuard no_grad;
+  try {
+    module.load(sub);
+  } catch (const c10::Error& e) {
+    std::string message = e.what_without_backtrace();
+    message = message.substr(0, message.find('\n'));
+    fail(source, "checkpoint does not fit this model (" + message + ")");
+  }
+}
+
+CheckpointHeader open_checkpoint(const std::string& path, torch::serialize::InputArchive& archive) {
+  if (!fs::is_regular_file(path)) fail(path, "no checkpoint found");
+  try {
+    archive.load_from(path);
+  } catch (const c10::Error& e) {
+    fail(path, "not a posegen checkpoint (unreadable archive)");
+  }
+  CheckpointHeader header;
+  header.kind = read_string(archive, "kind", path);
+  try {
+    header.config = nlohmann::json::parse(read_string(archive, "config", path));
+  } catch (const nlohmann::json::parse_error&) {
+    fail(path, "checkpoint config is not valid JSON");
+  }
+  header.iteration = read_tensor(archive, "iteration", path).item<int64_t>();
+  return header;
+}
+
+namespace {
+
+struct LogTable {
+  std::vector<std::string> columns;          // "iteration", losses..., "iterations_per_second"
+  std::vector<std::vector<double>> rows;
+
+  void load(const std::string& path, int64_t up_to_iteration) {
+    std::ifstream in(path);
+    std::string line;
+    if (!std::getline(in, line)) return;
+    while (std::getline(in, line)) {
+      std::vector<double> row;
+      std::stringstream fields(line);
+      std::string field;
+      while (std::getline(fields, field, ',')) row.push_back(std::stod(field));
+      if (row.size() == columns.size() && row[0] <= up_to_iteration) rows.push_back(row);
+    }
+  }
+  std::string csv() const {
+    std::ostringstream out;
+    for (size_t i = 0; i < columns.size(); ++i) out << (i ? "," : "") << columns[i];
+    out << "\n" << std::setprecision(8);
+    for (const auto& row : rows) {
+      for (size_t i = 0; i < row.size(); ++i) out << (i ? "," : "") << row[i];
+      out << "\n";
+    }
+    return out.str();
+  }
+};
+
+std::string format_duration(double seconds) {
+  const int64_t total = static_cast<int64_t>(seconds);
+  std::ostringstream out;
+  if (total >= 3600) out << total / 3600 << "h";
+  out << std::setw(2) << std::setfill('0') << (total % 3600) / 60 << "m" << std::setw(2) << total % 60 << "s";
+  return out.str();
+}
+
+void save_checkpoint(TrainingTask& task, const LoopConfig& config, int64_t iteration, const LogTable& log) {
+  torch::serialize::OutputArchive archive;
+  write_string(archive, "kind", task.kind());
+  write_string(archive, "config", task.config_json().dump());
+  archive.write("iteration", torch::tensor(iteration, torch::kLong));
+  task.save_state(archive);
+  const std::string path = checkpoint_path(config.out_dir);
+  write_atomically(path, [&](std::ostream& out) { archive.save_to(out); });
+  write_text_atomically((fs::path(config.out_dir) / "log.csv").string(), log.csv());
+  std::vector<std::string> loss_columns(log.columns.begin() + 1, log.columns.end() - 1);
+  std::vector<std::vector<double>> series(loss_columns.size());
+  std::vector<double> iterations;
+  for (const auto& row : log.rows) {
+    iterations.push_back(row[0]);
+    for (size_t i = 0; i < loss_columns.size(); ++i) series[i].push_back(row[i + 1]);
+  }
+  plot_loss_curves((fs::path(config.out_dir) / "loss.png").string(), iterations, loss_columns, series);
+}
+
+}  // namespace
+
+void run_training(TrainingTask& task, const LoopConfig& config) {
+  fs::create_directories(config.out_dir);
+  const std::string checkpoint = checkpoint_path(config.out_dir);
+  LogTable log;
+  log.columns.push_back("iteration");
+  for (const auto& name : task.loss_names()) log.columns.push_back(name);
+  log.columns.push_back("iterations_per_second");
+
+  int64_t iteration = 0;
+  if (config.resume) {
+    torch::serialize::InputArchive archive;
+    CheckpointHeader header = open_checkpoint(checkpoint, archive);
+    if (header.kind != task.kind())
+      fail(checkpoint, "is a '" + header.kind + "' checkpoint, not '" + task.kind() + "'");
+    task.check_compatible(header.config, checkpoint);
+    task.load_state(archive, checkpoint);
+    iteration = header.iteration;
+    log.load((fs::path(config.out_dir) / "log.csv").string(), iteration);
+  } else if (fs::exists(checkpoint)) {
+    fail(checkpoint, "already exists: pass --resume to continue it, or choose another --out");
+  }
+  write_text_atomically((fs::path(config.out_dir) / "config.json").string(),
+                        nlohmann::json{{"kind", task.kind()}, {"config", task.config_json()}, {"loop", to_json(config)}}
+                            .dump(2));
+
+  const bool interactive = isatty(STDERR_FILENO);
+  auto last_time = std::chrono::steady_clock::now();
+  const auto start_time = last_time;
+  const int64_t start_iteration = iteration;
+  int64_t last_logged = iteration;
+  while (iteration < config.iterations) {
+    auto losses = task.compute_losses();
+    for (const auto& [name, value] : losses) {
+      const double number = value.item<double>();
+      if (!std::isfinite(number))
+        fail(config.out_dir, "loss '" + name + "' is " + (std::isnan(number) ? "NaN" : "Inf") + " at iteration " +
+                                 std::to_string(iteration + 1) + "; stopped, last good checkpoint kept at " + checkpoint);
+    }
+    task.apply(losses.at("total"));
+    ++iteration;
+
+    if (iteration % config.log_every == 0 || iteration == config.iterations) {
+      const auto now = std::chrono::steady_clock::now();
+      const double seconds = std::chrono::duration<double>(now - last_time).count();
+      const double rate = (iteration - last_logged) / std::max(seconds, 1e-9);
+      last_time = now;
+      last_logged = iteration;
+      std::vector<double> row = {static_cast<double>(iteration)};
+      for (const auto& name : task.loss_names()) row.push_back(losses.at(name).item<double>());
+      row.push_back(rate);
+      log.rows.push_back(row);
+      if (!config.quiet) {
+        const double overall = (iteration - start_iteration) /
+                                std::max(std::chrono::duration<double>(now - start_time).count(), 1e-9);
+        std::ostringstream line;
+        const int width = 24;
+        const int filled = static_cast<int>(width * iteration / config.iterations);
+        line << "[" << std::string(filled, '=') << std::string(width - filled, ' ') << "] " << iteration << "/"
+             << config.iterations << std::fixed << std::setprecision(4);
+        for (const auto& name : task.loss_names()) line << " " << name << " " << losses.at(name).item<double>();
+        line << std::setprecision(2) << " | " << overall << " it/s | ETA "
+             << format_duration((config.iterations - iteration) / std::max(overall, 1e-9));
+        if (interactive) {
+          std::cerr << "\r" << line.str() << "   " << std::flush;
+        } else if (iteration % (config.log_every * 10) == 0 || iteration == config.iterations) {
+          std::cerr << line.str() << "\n";
+        }
+      }
+    }
+    if (iteration % config.checkpoint_every == 0 || iteration == config.iterations)
+      save_checkpoint(task, config, iteration, log);
+  }
+  if (interactive && !config.quiet) std::cerr << "\n";
+}
+
+}  // namespace posegen

@@ -1,0 +1,64 @@
+// Owns the training machinery every model shares: the iteration loop,
+// progress bar, CSV log, loss-curve plot, atomic checkpoints, bit-for-bit
+// resume, and stopping on a non-finite loss. A model plugs in as a TrainingTask.
+#pragma once
+#include <map>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+#include <torch/torch.h>
+
+namespace posegen {
+
+// One model's side of training: how to compute its losses for the next batch,
+// apply them, and save or restore everything a bit-for-bit resume needs.
+class TrainingTask {
+ public:
+  virtual ~TrainingTask() = default;
+  virtual std::string kind() const = 0;                   // e.g. "generator"; stored in checkpoints
+  virtual std::vector<std::string> loss_names() const = 0;  // logged columns, "total" first
+  // Losses for the next batch; "total" is what gets minimised.
+  virtual std::map<std::string, torch::Tensor> compute_losses() = 0;
+  virtual void apply(const torch::Tensor& total) = 0;  // backward and optimiser step
+  virtual nlohmann::json config_json() const = 0;      // the full config, saved beside checkpoints
+  // Throws posegen::Error naming `source` when a saved config is of another model.
+  virtual void check_compatible(const nlohmann::json& saved, const std::string& source) const = 0;
+  virtual void save_state(torch::serialize::OutputArchive& archive) = 0;
+  virtual void load_state(torch::serialize::InputArchive& archive, const std::string& source) = 0;
+};
+
+struct LoopConfig {
+  std::string out_dir;
+  int iterations = 50000;
+  int checkpoint_every = 500;
+  int log_every = 10;
+  bool resume = false;
+  bool quiet = false;  // no progress output (tests)
+};
+nlohmann::json to_json(const LoopConfig& config);
+
+// Runs (or resumes) training to `iterations`. Writes into out_dir:
+// checkpoint.pt, config.json, log.csv and loss.png.
+void run_training(TrainingTask& task, const LoopConfig& config);
+
+// Checkpoint helpers shared with the loaders of trained models.
+std::string checkpoint_path(const std::string& run_dir_or_file);
+struct CheckpointHeader {
+  std::string kind;
+  nlohmann::json config;
+  int64_t iteration = 0;
+};
+// Opens a checkpoint, reads its header; the archive stays open for the task's state.
+CheckpointHeader open_checkpoint(const std::string& path, torch::serialize::InputArchive& archive);
+
+// Tensors and strings in archives, with errors naming the file.
+torch::Tensor read_tensor(torch::serialize::InputArchive& archive, const std::string& key, const std::string& source);
+std::string read_string(torch::serialize::InputArchive& archive, const std::string& key, const std::string& source);
+void write_string(torch::serialize::OutputArchive& archive, const std::string& key, const std::string& value);
+// Loads a module's parameters and buffers from sub-archive `key`, failing clearly on any mismatch.
+void load_module(torch::nn::Module& module, torch::serialize::InputArchive& archive, const std::string& key,
+                 const std::string& source);
+void save_module(const torch::nn::Module& module, torch::serialize::OutputArchive& archive, const std::string& key);
+
+}  // namespace posegen

@@ -1,0 +1,176 @@
+#include <gtest/gtest.h>
+
+#include "models/generator.h"
+#include "models/layers.h"
+#include "skeleton/kinematics.h"
+#include "training/generator_training.h"
+
+using namespace posegen;
+
+namespace {
+
+struct Inputs {
+  torch::Tensor joints, poses, labels;
+};
+
+Inputs random_inputs(int batch, int frames) {
+  torch::manual_seed(3);
+  Inputs in;
+  // Plausible joints: FK of small random rotations with unit-ish bones.
+  auto pose = torch::randn({batch, frames, 24, 3}) * 0.3;
+  in.joints = forward_kinematics(humanact12_skeleton(), pose, torch::full({24}, 0.2));
+  in.poses = inverse_kinematics(humanact12_skeleton(), in.joints);
+  in.labels = torch::arange(batch, torch::kLong) % 12;
+  return in;
+}
+
+}  // namespace
+
+class EveryVariant : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(EveryVariant, ShapesOfTrainingAndSampling) {
+  torch::manual_seed(0);
+  MotionGenerator model(model_preset(GetParam()), humanact12_skeleton());
+  auto in = random_inputs(4, 10);
+  auto rng = at::detail::createCPUGenerator(1);
+  for (bool feed : {false, true}) {
+    auto out = model->forward_train(in.poses, in.labels, feed, rng);
+    EXPECT_EQ(out.poses.sizes(), (std::vector<int64_t>{4, 10, 24, 3}));
+    EXPECT_EQ(out.kld.dim(), 0);
+    EXPECT_EQ(out.kld_f.dim(), 0);
+    EXPECT_GT(out.kld.item<float>(), 0.0f);
+    if (model->config.initial_frame_vae) {
+      EXPECT_GT(out.kld_f.item<float>(), 0.0f);
+    } else {
+      EXPECT_EQ(out.kld_f.item<float>(), 0.0f);
+    }
+  }
+  torch::NoGradGuard no_grad;
+  auto samples = model->sample(in.labels, draw_sample_noise(4, 75, 30, rng));
+  EXPECT_EQ(samples.sizes(), (std::vector<int64_t>{4, 75, 24, 3}));
+  // Axis-angles are bounded by pi.
+  EXPECT_LE(samples.narrow(2, 1, 23).abs().max().item<float>(), static_cast<float>(M_PI));
+}
+
+TEST_P(EveryVariant, EveryParameterGetsAGradient) {
+  torch::manual_seed(0);
+  const ModelConfig config = model_preset(GetParam());
+  MotionGenerator model(config, humanact12_skeleton());
+  auto in = random_inputs(4, 8);
+  auto rng = at::detail::createCPUGenerator(2);
+  for (bool feed : {false, true}) {
+    model->zero_grad();
+    auto out = model->forward_train(in.poses, in.labels, feed, rng);
+    auto lengths = bone_lengths(humanact12_skeleton(), in.joints);
+    auto loss = reconstruction_loss(humanact12_skeleton(), out.poses, in.joints, lengths) + 0.001 * out.kld +
+                0.001 * out.kld_f;
+    loss.backward();
+    for (const auto& item : model->named_parameters()) {
+      ASSERT_TRUE(item.value().grad().defined()) << item.key() << " (feed " << feed << ")";
+      EXPECT_GT(item.value().grad().abs().sum().item<double>(), 0.0) << item.key() << " (feed " << feed << ")";
+    }
+  }
+  bool has_initial_frame_modules = false, has_learned_h0 = false, has_gcn = false;
+  for (const auto& item : model->named_parameters()) {
+    has_initial_frame_modules |= item.key().rfind("initial_", 0) == 0;
+    has_learned_h0 |= item.key().find("initial_hidden") != std::string::npos;
+    has_gcn |= item.key().find("residual_mask") != std::string::npos;
+  }
+  EXPECT_EQ(has_initial_frame_modules, config.initial_frame_vae);  // E_f and D_f only where (1) is on
+  EXPECT_EQ(has_learned_h0, config.learnable_initial_hidden);
+  EXPECT_EQ(has_gcn, config.gcn_decoder);
+}
+
+INSTANTIATE_TEST_SUITE_P(Presets, EveryVariant, ::testing::Values("a2m", "init", "gcn", "proposed"));
+
+TEST(KL, MatchesTheClosedForm) {
+  // KL(N(1, 1) || N(0, 1)) = 1/2 per dimension.
+  auto ones = torch::ones({2, 3}), zeros = torch::zeros({2, 3});
+  EXPECT_NEAR(gaussian_kl(ones, zeros, zeros, zeros)[0].item<double>(), 1.5, 1e-6);
+  // KL(N(0, 2) || N(1, 4)) = 1/2 log(4/2) + (2 + 1) / (2 * 4) - 1/2.
+  const double expected = 0.5 * std::log(2.0) + 3.0 / 8.0 - 0.5;
+  auto kl = gaussian_kl(torch::zeros({1}), torch::full({1}, std::log(2.0)), torch::ones({1}), torch::full({1}, std::log(4.0)));
+  EXPECT_NEAR(kl.item<double>(), expected, 1e-6);
+  // The initial-frame KL is the same divergence against N(0, I).
+  auto mu = torch::tensor({0.5, -1.0, 2.0}), logvar = torch::tensor({0.1, -0.3, 0.7});
+  EXPECT_NEAR(standard_normal_kl(mu, logvar).item<double>(),
+              gaussian_kl(mu, logvar, torch::zeros({3}), torch::zeros({3})).item<double>(), 1e-6);
+  double by_hand = 0;
+  for (int j = 0; j < 3; ++j) {
+    const double m = mu[j].item<double>(), lv = logvar[j].item<double>();
+    by_hand += -0.5 * (1 + lv - m * m - std::exp(lv));
+  }
+  EXPECT_NEAR(standard_normal_kl(mu, logvar).item<double>(), by_hand, 1e-6);
+  EXPECT_NEAR(standard_normal_kl(torch::zeros({5}), torch::zeros({5})).item<double>(), 0.0, 1e-9);
+}
+
+TEST(Conditions, OneHotPlusRelativeTime) {
+  auto c = frame_conditions(torch::tensor({2, 0}, torch::kLong), 12, 5);
+  EXPECT_EQ(c.sizes(), (std::vector<int64_t>{2, 5, 13}));
+  EXPECT_EQ(c[0][3][2].item<float>(), 1.0f);
+  EXPECT_EQ(c[0][3].narrow(0, 0, 12).sum().item<float>(), 1.0f);
+  EXPECT_FLOAT_EQ(c[1][0][12].item<float>(), 0.0f);
+  EXPECT_FLOAT_EQ(c[1][2][12].item<float>(), 0.5f);
+  EXPECT_FLOAT_EQ(c[1][4][12].item<float>(), 1.0f);
+}
+
+TEST(MSGCN, HumanAct12GraphAndHopCounts) {
+  const Skeleton& skeleton = humanact12_skeleton();
+  const auto hops = hop_distances(skeleton);
+  int edges = 0;
+  for (int i = 0; i < 24; ++i)
+    for (int j = i + 1; j < 24; ++j) edges += hops[i][j] == 1;
+  EXPECT_EQ(edges, 23);
+  // Independent check: Floyd-Warshall over the parent array.
+  std::vector<std::vector<int>> d(24, std::vector<int>(24, 1000));
+  for (int j = 0; j < 24; ++j) d[j][j] = 0;
+  for (int j = 1; j < 24; ++j) d[j][skeleton.parents[j]] = d[skeleton.parents[j]][j] = 1;
+  for (int k = 0; k < 24; ++k)
+    for (int i = 0; i < 24; ++i)
+      for (int j = 0; j < 24; ++j) d[i][j] = std::min(d[i][j], d[i][k] + d[k][j]);
+  EXPECT_EQ(hops, d);
+  EXPECT_EQ(hops[10][11], 8);  // left foot to right foot through the pelvis
+  EXPECT_EQ(hops[22][23], 10);
+}
+
+TEST(MSGCN, AdjacencyScalesAreNormalisedHopMasks) {
+  const auto hops = hop_distances(humanact12_skeleton());
+  auto a = multiscale_adjacency(humanact12_skeleton(), 4);
+  EXPECT_EQ(a.sizes(), (std::vector<int64_t>{4, 24, 24}));
+  EXPECT_TRUE(torch::allclose(a[0], torch::eye(24)));  // scale 0: self only
+  for (int k = 1; k < 4; ++k)
+    for (int i = 0; i < 24; ++i)
+      for (int j = 0; j < 24; ++j) {
+        const bool linked = i == j || hops[i][j] == k;
+        EXPECT_EQ(a[k][i][j].item<float>() > 0, linked) << k << " " << i << " " << j;
+      }
+  // Symmetric normalisation: D^-1/2 A D^-1/2 is symmetric, and its largest eigenvalue is 1.
+  EXPECT_TRUE(torch::allclose(a[2], a[2].t()));
+  EXPECT_NEAR(torch::linalg_eigvalsh(a[1], "L").max().item<float>(), 1.0, 1e-5);
+}
+
+TEST(MSGCN, FusedLayerEqualsTheLiteralOneAndTheMaskLearns) {
+  torch::manual_seed(4);
+  MSGCN layer(humanact12_skeleton(), 16, 16, 4);
+  {
+    torch::NoGradGuard no_grad;
+    layer->residual_mask.normal_(0, 0.1);  // make the mask matter
+  }
+  auto x = torch::randn({5, 24, 16});
+  EXPECT_TRUE(torch::allclose(layer->forward(x), layer->forward_reference(x), 1e-4, 1e-5));
+  EXPECT_TRUE(layer->residual_mask.requires_grad());
+  layer->forward(x).pow(2).sum().backward();
+  EXPECT_GT(layer->residual_mask.grad().abs().sum().item<double>(), 0.0);
+  EXPECT_EQ(layer->adjacency.requires_grad(), false);
+}
+
+TEST(PerJointLinear, EachJointHasItsOwnWeights) {
+  torch::manual_seed(5);
+  PerJointLinear linear(24, 16, 3);
+  auto x = torch::randn({7, 24, 16});
+  auto y = linear(x);
+  for (int j : {0, 5, 23}) {
+    auto expected = torch::matmul(x.select(1, j), linear->weight[j]) + linear->bias[j];
+    EXPECT_TRUE(torch::allclose(y.select(1, j), expected, 1e-5, 1e-6)) << j;
+  }
+}

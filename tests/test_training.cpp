@@ -1,0 +1,275 @@
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "data/npy.h"
+#include "models/sampling.h"
+#include "skeleton/kinematics.h"
+#include "test_helpers.h"
+#include "training/generator_training.h"
+#include "util/error.h"
+
+using namespace posegen;
+namespace fs = std::filesystem;
+
+namespace {
+
+// Clips of random but smooth motion, so these tests run without ../shared.
+MotionDataset synthetic_dataset(int clips) {
+  MotionDataset dataset;
+  dataset.skeleton = humanact12_skeleton();
+  torch::manual_seed(9);
+  for (int i = 0; i < clips; ++i) {
+    const int frames = 30 + 7 * i;
+    auto start = torch::randn({1, 24, 3}, torch::kFloat64) * 0.4;
+    auto velocity = torch::randn({1, 24, 3}, torch::kFloat64) * 0.01;
+    auto time = torch::arange(frames, torch::kFloat64).view({frames, 1, 1});
+    auto poses = start + velocity * time;
+    auto joints = forward_kinematics(dataset.skeleton, poses, torch::full({24}, 0.2, torch::kFloat64));
+    Clip clip;
+    clip.info.coarse_label = i % 12;
+    clip.joints = joints - joints.index({0, 0}).view({1, 1, 3});
+    dataset.clips.push_back(clip);
+  }
+  return dataset;
+}
+
+std::string fresh_dir(const std::string& name) {
+  const std::string dir = test::temp_path(name);
+  fs::remove_all(dir);
+  return dir;
+}
+
+std::vector<torch::Tensor> checkpoint_parameters(const std::string& dir) {
+  TrainedGenerator trained = load_generator(dir, torch::kCPU);
+  std::vector<torch::Tensor> params;
+  for (const auto& p : trained.model->parameters()) params.push_back(p.detach().clone());
+  return params;
+}
+
+TrainConfig small_training() {
+  TrainConfig train;
+  train.batch_size = 8;
+  train.frames = 20;
+  train.seed = 5;
+  return train;
+}
+
+}  // namespace
+
+TEST(Resume, TwoHalvesEqualOneRunBitForBit) {
+  const MotionDataset dataset = synthetic_dataset(16);
+  for (const std::string preset : {"a2m", "proposed"}) {
+    LoopConfig loop;
+    loop.iterations = 6;
+    loop.checkpoint_every = 3;
+    loop.log_every = 1;
+    loop.quiet = true;
+    loop.out_dir = fresh_dir("resume_full_" + preset);
+    {
+      GeneratorTrainingTask task(model_preset(preset), small_training(), dataset, torch::kCPU);
+      run_training(task, loop);
+    }
+    LoopConfig first_half = loop;
+    first_half.iterations = 3;
+    first_half.out_dir = fresh_dir("resume_half_" + preset);
+    {
+      GeneratorTrainingTask task(model_preset(preset), small_training(), dataset, torch::kCPU);
+      run_training(task, first_half);
+    }
+    LoopConfig second_half = loop;
+    second_half.out_dir = first_half.out_dir;
+    second_half.resume = true;
+    {
+      // A fresh process state: different global seed, new task.
+      torch::manual_seed(12345);
+      GeneratorTrainingTask task(model_preset(preset), small_training(), dataset, torch::kCPU);
+      run_training(task, second_half);
+    }
+    auto full = checkpoint_parameters(loop.out_dir), resumed = checkpoint_parameters(second_half.out_dir);
+    ASSERT_EQ(full.size(), resumed.size());
+    for (size_t i = 0; i < full.size(); ++i) EXPECT_TRUE(torch::equal(full[i], resumed[i])) << preset << " parameter " << i;
+    EXPECT_EQ(read_file(loop.out_dir + "/log.csv").substr(0, 400).size() > 0, true);
+    // The logs agree on every loss (the speed column differs).
+    auto losses = [](const std::string& dir) {
+      std::ifstream in(dir + "/log.csv");
+      std::string line, out;
+      while (std::getline(in, line)) out += line.substr(0, line.rfind(',')) + "\n";
+      return out;
+    };
+    EXPECT_EQ(losses(loop.out_dir), losses(second_half.out_dir)) << preset;
+    EXPECT_TRUE(fs::exists(loop.out_dir + "/loss.png"));
+    EXPECT_TRUE(fs::exists(loop.out_dir + "/config.json"));
+  }
+}
+
+TEST(Resume, WrongVariantOrExistingRunIsAClearError) {
+  const MotionDataset dataset = synthetic_dataset(8);
+  LoopConfig loop;
+  loop.iterations = 1;
+  loop.quiet = true;
+  loop.out_dir = fresh_dir("wrong_variant");
+  {
+    GeneratorTrainingTask task(model_preset("gcn"), small_training(), dataset, torch::kCPU);
+    run_training(task, loop);
+  }
+  GeneratorTrainingTask other(model_preset("a2m"), small_training(), dataset, torch::kCPU);
+  EXPECT_THROW(run_training(other, loop), Error);  // exists, no --resume
+  loop.resume = true;
+  try {
+    run_training(other, loop);
+    FAIL() << "expected an error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("'gcn' model, not 'a2m'"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(load_generator(loop.out_dir, torch::kCPU, "proposed"), Error);
+}
+
+namespace {
+
+// A one-parameter task whose loss turns NaN at a chosen iteration.
+class NaNAtTask : public TrainingTask {
+ public:
+  explicit NaNAtTask(int bad_iteration) : bad_iteration_(bad_iteration) {}
+  std::string kind() const override { return "test"; }
+  std::vector<std::string> loss_names() const override { return {"total"}; }
+  std::map<std::string, torch::Tensor> compute_losses() override {
+    ++calls_;
+    auto loss = (weight_ - 3.0).pow(2).sum();
+    if (calls_ == bad_iteration_) loss = loss * std::nan("");
+    return {{"total", loss}};
+  }
+  void apply(const torch::Tensor& total) override {
+    optimizer_.zero_grad();
+    total.backward();
+    optimizer_.step();
+  }
+  nlohmann::json config_json() const override { return {{"test", true}}; }
+  void check_compatible(const nlohmann::json&, const std::string&) const override {}
+  void save_state(torch::serialize::OutputArchive& archive) override { archive.write("weight", weight_); }
+  void load_state(torch::serialize::InputArchive& archive, const std::string& source) override {
+    weight_.data().copy_(read_tensor(archive, "weight", source));
+  }
+  torch::Tensor weight_ = torch::zeros({1}, torch::requires_grad());
+  torch::optim::SGD optimizer_{{weight_}, torch::optim::SGDOptions(0.1)};
+  int bad_iteration_, calls_ = 0;
+};
+
+}  // namespace
+
+TEST(TrainLoop, NaNLossStopsNamingTheStepAndKeepsTheLastCheckpoint) {
+  NaNAtTask task(7);
+  LoopConfig loop;
+  loop.iterations = 20;
+  loop.checkpoint_every = 5;
+  loop.quiet = true;
+  loop.out_dir = fresh_dir("nan_run");
+  try {
+    run_training(task, loop);
+    FAIL() << "expected an error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("NaN at iteration 7"), std::string::npos) << e.what();
+  }
+  torch::serialize::InputArchive archive;
+  EXPECT_EQ(open_checkpoint(checkpoint_path(loop.out_dir), archive).iteration, 5);
+  EXPECT_TRUE(torch::isfinite(read_tensor(archive, "weight", "x")).all().item<bool>());
+}
+
+TEST(TrainLoop, CorruptCheckpointIsAClearError) {
+  const std::string path = test::temp_path("corrupt_checkpoint.pt");
+  std::ofstream(path) << "definitely not a checkpoint";
+  try {
+    load_generator(path, torch::kCPU);
+    FAIL() << "expected an error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find(path), std::string::npos);
+  }
+}
+
+TEST(Sampling, DeterministicPerSeedAndFirstFramesVaryWithTheInitialFrameVAE) {
+  const MotionDataset dataset = synthetic_dataset(8);
+  for (const std::string preset : {"a2m", "init", "proposed"}) {
+    LoopConfig loop;
+    loop.iterations = 2;
+    loop.quiet = true;
+    loop.out_dir = fresh_dir("sampling_" + preset);
+    {
+      GeneratorTrainingTask task(model_preset(preset), small_training(), dataset, torch::kCPU);
+      run_training(task, loop);
+    }
+    TrainedGenerator generator = load_generator(loop.out_dir, torch::kCPU);
+    auto labels = torch::full({6}, 3, torch::kLong);
+    auto a = sample_joints(generator, labels, 30, 1), b = sample_joints(generator, labels, 30, 1);
+    auto c = sample_joints(generator, labels, 30, 2);
+    EXPECT_TRUE(torch::equal(a, b)) << preset;
+    EXPECT_FALSE(torch::equal(a, c)) << preset;
+    EXPECT_EQ(a.sizes(), (std::vector<int64_t>{6, 30, 24, 3}));
+    EXPECT_EQ(a.select(1, 0).select(1, 0).abs().max().item<float>(), 0.0f);  // frame 0 root at the origin
+    if (generator.model_config.initial_frame_vae) {
+      // z_f ~ N(0, I) makes the first pose differ between seeds.
+      EXPECT_GT((a.select(1, 0) - c.select(1, 0)).abs().max().item<float>(), 1e-4) << preset;
+    }
+  }
+}
+
+TEST(CommandLine, TrainGenerateAndBadInputs) {
+  POSEGEN_REQUIRE_SHARED(shared);
+  const std::string run = fresh_dir("cli_run");
+  auto trained = test::run_posegen("train --preset init --data " + test::humanact12_dir() + " --out " + run +
+                                   " --iters 4 --batch-size 8 --checkpoint-every 2 --log-every 1");
+  ASSERT_EQ(trained.exit_code, 0) << trained.output;
+  const std::string out = test::temp_path("cli_generated.npy");
+  auto generated = test::run_posegen("generate --model " + run + " --action drink --count 3 --frames 90 --seed 4 --out " + out);
+  ASSERT_EQ(generated.exit_code, 0) << generated.output;
+  auto joints = read_npy(out);
+  EXPECT_EQ(joints.sizes(), (std::vector<int64_t>{3, 90, 72}));
+  EXPECT_EQ(joints.scalar_type(), torch::kFloat32);
+  auto labels = read_npy(test::temp_path("cli_generated_labels.npy"));
+  EXPECT_EQ(labels.scalar_type(), torch::kInt64);
+  EXPECT_TRUE(torch::equal(labels, torch::full({3}, 4, torch::kLong)));
+  // The same seed gives the same file.
+  const std::string again = test::temp_path("cli_generated_again.npy");
+  ASSERT_EQ(test::run_posegen("generate --model " + run + " --action 4 --count 3 --frames 90 --seed 4 --out " + again).exit_code, 0);
+  EXPECT_TRUE(torch::equal(read_npy(again), joints));
+  // Bone lengths from a clip.
+  const std::string clip = test::humanact12_dir() + "/P01G01R01F0001T0064A0101.npy";
+  ASSERT_EQ(test::run_posegen("generate --model " + run + " --action 4 --count 1 --out " + again + " --bones-from " + clip).exit_code, 0);
+  auto clip_lengths = bone_lengths(humanact12_skeleton(), read_npy(clip)[0]).to(torch::kFloat32);
+  auto sample_lengths = bone_lengths(humanact12_skeleton(), read_npy(again).view({1, 60, 24, 3})[0][10]);
+  EXPECT_TRUE(torch::allclose(sample_lengths, clip_lengths, 1e-4, 1e-4));
+
+  auto unknown = test::run_posegen("generate --model " + run + " --action moonwalk --out " + out);
+  EXPECT_NE(unknown.exit_code, 0);
+  EXPECT_NE(unknown.output.find("unknown action"), std::string::npos) << unknown.output;
+  auto wrong = test::run_posegen("train --preset gcn --data " + test::humanact12_dir() + " --out " + run +
+                                 " --iters 6 --resume");
+  EXPECT_NE(wrong.exit_code, 0);
+  EXPECT_NE(wrong.output.find("'init' model, not 'gcn'"), std::string::npos) << wrong.output;
+  EXPECT_EQ(std::count(wrong.output.begin(), wrong.output.end(), '\n'), 1) << wrong.output;
+  auto missing = test::run_posegen("generate --model /nonexistent/run --action walk --out " + out);
+  EXPECT_NE(missing.exit_code, 0);
+  EXPECT_NE(missing.output.find("/nonexistent/run"), std::string::npos) << missing.output;
+}
+
+TEST(RealData, ThreeHundredIterationsHalveTheReconstructionLoss) {
+  POSEGEN_REQUIRE_SHARED(shared);
+  MotionDataset dataset = load_humanact12(test::humanact12_dir());
+  dataset.clips.resize(64);  // the first 64 clips (warm_up and walk)
+  for (const std::string preset : {"a2m", "proposed"}) {
+    TrainConfig train;
+    train.batch_size = 32;
+    train.seed = 1;
+    GeneratorTrainingTask task(model_preset(preset), train, dataset, torch::kCPU);
+    double first = 0, last = 0;
+    for (int i = 0; i < 300; ++i) {
+      auto losses = task.compute_losses();
+      const double recon = losses.at("recon").item<double>();
+      if (i < 10) first += recon / 10;
+      if (i >= 290) last += recon / 10;
+      task.apply(losses.at("total"));
+    }
+    std::cout << preset << ": recon over the first 10 iterations " << first << ", over the last 10 " << last << "\n";
+    EXPECT_LT(last, 0.5 * first) << preset;
+  }
+}
