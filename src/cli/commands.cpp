@@ -6,6 +6,7 @@
 
 #include "data/humanact12.h"
 #include "data/motion_file.h"
+#include "evaluation/evaluate.h"
 #include "models/sampling.h"
 #include "skeleton/skeleton.h"
 #include "training/generator_training.h"
@@ -81,6 +82,32 @@ void add_generate_command(CLI::App& app) {
   command->callback([=] { g_selected = [=] { std::cout << generate_motions(*options) << "\n"; }; });
 }
 
+void add_evaluate_command(CLI::App& app) {
+  auto* command = app.add_subcommand("evaluate", "FID, accuracy, diversity, multimodality and first-frame diversity");
+  auto options = std::make_shared<EvaluationOptions>();
+  auto h0 = std::make_shared<std::string>("randn");
+  command->add_option("--model", options->model_dir, "evaluate a trained model (run directory)");
+  command->add_option("--motions", options->motions, "evaluate a motions file: (N, T, 72) joints in metres");
+  command->add_option("--labels", options->labels, "labels for --motions: (N,) integers");
+  command->add_flag("--real", options->real, "the real-vs-real reference row");
+  command->add_option("--data", options->data_dir, "HumanAct12 folder (the real motions)")->required();
+  command->add_option("--classifier", options->classifier, "Action2Motion classifier (.tar)")->required();
+  command->add_option("--samples", options->samples, "motions per replication")->capture_default_str();
+  command->add_option("--replications", options->replications, "replications")->capture_default_str();
+  command->add_option("--seed", options->seed, "seed")->capture_default_str();
+  command->add_option("--h0", *h0, "classifier initial hidden state: randn (published) or zero")->capture_default_str();
+  command->add_flag("--mean-bones", options->mean_bone_lengths, "generated FK uses the dataset mean bone lengths");
+  command->add_option("--device", options->device, "cpu or cuda")->capture_default_str();
+  command->add_option("--json", options->json_output, "write every metric (mean, ci95, values) as JSON");
+  command->add_option("--predictions", options->predictions_output, "write the predicted labels (.npy)");
+  command->callback([=] {
+    g_selected = [=] {
+      options->initial_hidden = parse_initial_hidden(*h0);
+      std::cout << run_evaluation(*options);
+    };
+  });
+}
+
 }  // namespace
 
 void register_commands(CLI::App& app) {
@@ -88,6 +115,7 @@ void register_commands(CLI::App& app) {
   add_convert_command(app);
   add_train_command(app);
   add_generate_command(app);
+  add_evaluate_command(app);
 }
 
 void run_selected(CLI::App&) {

@@ -1,0 +1,58 @@
+// Owns the evaluation protocol of Action2Motion's final_evaluation: real and
+// generated motion sets, classifier features, the metrics over replications
+// (mean and 95% interval), and the JSON and table that `posegen evaluate` writes.
+#pragma once
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+#include <torch/torch.h>
+
+#include "evaluation/classifier.h"
+
+namespace posegen {
+
+struct EvaluationOptions {
+  // Exactly one source: a model, a motions file, or real-vs-real.
+  std::string model_dir;
+  std::string motions, labels;
+  bool real = false;
+
+  std::string data_dir;
+  std::string classifier;
+  int samples = 3000;
+  int replications = 20;
+  int frames = 60;
+  uint64_t seed = 0;
+  InitialHidden initial_hidden = InitialHidden::randn;
+  bool mean_bone_lengths = false;  // generated FK: dataset mean instead of a random real clip's first frame
+  std::string device = "cpu";
+  std::string json_output, predictions_output;
+};
+
+struct MetricSummary {
+  std::vector<double> values;  // one per replication
+  double mean = 0, ci95 = 0;   // ci95 = 1.96 * std / sqrt(n)
+};
+MetricSummary summarise(const std::vector<double>& values);
+
+struct EvaluationResult {
+  std::string source;  // "model RUN", "motions FILE", "real"
+  std::map<std::string, MetricSummary> metrics;  // fid, accuracy, diversity, multimodality, first_frame_diversity
+  std::vector<MetricSummary> first_frame_diversity_per_class;
+  std::vector<MetricSummary> accuracy_per_class;
+  torch::Tensor confusion;        // (C, C) counts summed over replications
+  torch::Tensor predictions;      // (N,) predicted labels of the last replication
+  nlohmann::json settings;
+  double seconds = 0;
+};
+
+EvaluationResult evaluate(const EvaluationOptions& options);
+nlohmann::json to_json(const EvaluationResult& result);
+std::string format_table(const EvaluationResult& result);
+// Runs evaluate(), prints the table, writes the JSON and predictions if asked.
+std::string run_evaluation(const EvaluationOptions& options);
+
+}  // namespace posegen

@@ -1,0 +1,214 @@
+#include <gtest/gtest.h>
+
+#include <fstream>
+#include <random>
+
+#include "data/humanact12.h"
+#include "data/npy.h"
+#include "data/torch_legacy.h"
+#include "evaluation/classifier.h"
+#include "evaluation/evaluate.h"
+#include "evaluation/metrics.h"
+#include "test_helpers.h"
+#include "util/error.h"
+
+using namespace posegen;
+
+namespace {
+
+std::string classifier_path(const std::string& shared, const std::string& suffix = "") {
+  return shared + "/models/action2motion/action_recognition_model_humanact12" + suffix + ".tar";
+}
+
+std::string golden(const std::string& name) { return std::string(POSEGEN_TEST_DATA_DIR) + "/" + name; }
+
+// Loads `bytes` as a classifier file and returns the error, or "" if it loaded.
+std::string classifier_error(const std::string& bytes, const std::string& name) {
+  const std::string path = test::temp_path(name);
+  std::ofstream(path, std::ios::binary) << bytes;
+  try {
+    load_action_classifier(path);
+  } catch (const Error& e) {
+    const std::string message = e.what();
+    EXPECT_EQ(message.rfind(path + ": ", 0), 0u) << message;
+    EXPECT_EQ(message.find('\n'), std::string::npos) << message;
+    return message;
+  }
+  return "";
+}
+
+}  // namespace
+
+TEST(Classifier, MatchesThePyTorchGoldens) {
+  POSEGEN_REQUIRE_SHARED(shared);
+  auto inputs = read_npy(golden("classifier_golden_inputs.npy"));
+  auto rng = at::detail::createCPUGenerator(0);
+  for (const auto& [name, suffix] : std::vector<std::pair<std::string, std::string>>{{"coarse", ""}, {"fine", "_fineG"}}) {
+    const ActionClassifier classifier = load_action_classifier(classifier_path(shared, suffix));
+    EXPECT_EQ(classifier.num_classes, name == "coarse" ? 12 : 34);
+    auto out = classifier.run(inputs, InitialHidden::zero, rng);
+    auto features = read_npy(golden("classifier_golden_" + name + "_features.npy"));
+    auto logits = read_npy(golden("classifier_golden_" + name + "_logits.npy"));
+    EXPECT_LT((out.features - features).abs().max().item<double>(), 1e-5) << name;
+    EXPECT_LT((out.logits - logits).abs().max().item<double>(), 1e-5) << name;
+  }
+}
+
+TEST(Classifier, MalformedFilesGetClearErrors) {
+  POSEGEN_REQUIRE_SHARED(shared);
+  const std::string good = read_file(classifier_path(shared));
+  EXPECT_EQ(classifier_error(good, "good.tar"), "");
+
+  EXPECT_NE(classifier_error(good.substr(0, good.size() / 2), "half.tar").find("truncated"), std::string::npos);
+  // Cut inside the pickle: the declared storages cannot fit in what is left.
+  EXPECT_NE(classifier_error(good.substr(0, 3000), "header_only.tar").find("impossible for this file"), std::string::npos);
+  EXPECT_NE(classifier_error(good.substr(0, 200), "cut_pickle.tar"), "");
+  EXPECT_NE(classifier_error(good.substr(0, good.size() - 1), "one_short.tar").find("truncated"), std::string::npos);
+  EXPECT_NE(classifier_error(good + "extra", "extra.tar").find("unexpected bytes"), std::string::npos);
+  EXPECT_NE(classifier_error("", "empty.tar").find("not a torch.save"), std::string::npos);
+  EXPECT_NE(classifier_error("PK\x03\x04zipfile", "zip.tar").find("zip-format"), std::string::npos);
+
+  std::string missing = good;
+  const size_t key = missing.find("linear1.weight");
+  ASSERT_NE(key, std::string::npos);
+  missing[key + 6] = '9';  // "linear9.weight"
+  EXPECT_NE(classifier_error(missing, "missing_key.tar").find("missing 'linear1.weight'"), std::string::npos);
+
+  // linear1.weight's size tuple (30, 128) is pickled as BININT1 30, BININT1 128, TUPLE2.
+  std::string wrong_shape = good;
+  const size_t size_tuple = wrong_shape.find(std::string("K\x1eK\x80\x86", 5), key);
+  ASSERT_NE(size_tuple, std::string::npos);
+  wrong_shape[size_tuple + 1] = 29;
+  EXPECT_NE(classifier_error(wrong_shape, "wrong_shape.tar").find("'linear1.weight' has shape (29, 128)"), std::string::npos);
+
+  std::mt19937 random(3);
+  for (int trial = 0; trial < 50; ++trial) {
+    std::string garbage = good;
+    // Garbage bytes in the pickle part (the first 5000 bytes), and a fully random file.
+    for (int i = 0; i < 20; ++i) garbage[random() % 5000] = static_cast<char>(random());
+    classifier_error(garbage, "garbage.tar");  // must not crash; error or load are both fine
+  }
+  std::string noise(4096, '\0');
+  for (auto& c : noise) c = static_cast<char>(random());
+  noise[0] = '\x80';
+  EXPECT_NE(classifier_error(noise, "noise.tar"), "");
+}
+
+TEST(Classifier, HostilePicklesAreRefusedQuickly) {
+  // A container nested a million levels deep, then STOP: must neither overflow the stack nor hang.
+  std::string deep = "\x80\x02";
+  for (int i = 0; i < 200000; ++i) deep += "]";
+  for (int i = 0; i < 199999; ++i) deep += "a";
+  deep += ".";
+  EXPECT_THROW(parse_torch_legacy(deep, "deep.tar"), Error);
+  // A huge declared storage and string length.
+  EXPECT_THROW(parse_torch_legacy(std::string("\x80\x02X\xff\xff\xff\x7f", 8), "long_string.tar"), Error);
+}
+
+TEST(Metrics, KnownAnswers) {
+  torch::manual_seed(1);
+  auto a = torch::randn({500, 30}, torch::kFloat64);
+  EXPECT_NEAR(fid(a, a), 0.0, 1e-8);
+  auto shift = torch::zeros({30}, torch::kFloat64);
+  shift[0] = 2.0;
+  shift[5] = -1.0;
+  EXPECT_NEAR(fid(a, a + shift), 5.0, 1e-8);  // |shift|^2
+  // Scaled covariance: N(0, I) vs N(0, 4I) -> D * (1 + 4 - 2 * 2) = D.
+  GaussianFit unit{torch::zeros({3}, torch::kFloat64), torch::eye(3, torch::kFloat64)};
+  GaussianFit wide{torch::zeros({3}, torch::kFloat64), 4 * torch::eye(3, torch::kFloat64)};
+  EXPECT_NEAR(frechet_distance(unit, wide), 3.0, 1e-9);
+  // Singular covariances are fine.
+  GaussianFit flat{torch::zeros({3}, torch::kFloat64), torch::zeros({3, 3}, torch::kFloat64)};
+  EXPECT_NEAR(frechet_distance(flat, unit), 3.0, 1e-9);
+
+  std::mt19937_64 rng(0);
+  auto same = torch::ones({50, 30});
+  EXPECT_EQ(diversity(same, 200, rng), 0.0);
+  EXPECT_EQ(multimodality(same, torch::arange(50, torch::kLong) % 5, 5, 20, rng), 0.0);
+  // Two clusters 10 apart: cross pairs are 10 apart, so diversity ~ 5 and multimodality 0.
+  auto two = torch::zeros({1000, 2});
+  two.narrow(0, 500, 500).select(1, 0).fill_(10.0);
+  EXPECT_NEAR(diversity(two, 20000, rng), 5.0, 0.3);
+  auto labels = (torch::arange(1000, torch::kLong) >= 500).to(torch::kLong);
+  EXPECT_EQ(multimodality(two, labels, 2, 20, rng), 0.0);
+
+  // First-frame diversity: two poses differing by 1 m in every joint: D = 1/(J 4) * 2 * J * 1 = 0.5.
+  auto frames = torch::zeros({2, 24, 3}, torch::kFloat64);
+  frames[1].select(1, 0).fill_(1.0);
+  EXPECT_NEAR(first_frame_diversity(frames), 0.5, 1e-12);
+  EXPECT_EQ(first_frame_diversity(torch::ones({7, 24, 3})), 0.0);
+
+  auto confusion = confusion_matrix(torch::tensor({0, 0, 1, 2}), torch::tensor({0, 1, 1, 2}), 3);
+  EXPECT_EQ(confusion[0][0].item<int64_t>(), 1);
+  EXPECT_EQ(confusion[0][1].item<int64_t>(), 1);
+  EXPECT_EQ(confusion.sum().item<int64_t>(), 4);
+
+  auto summary = summarise({1.0, 2.0, 3.0});
+  EXPECT_DOUBLE_EQ(summary.mean, 2.0);
+  EXPECT_NEAR(summary.ci95, 1.96 * 1.0 / std::sqrt(3.0), 1e-12);
+}
+
+TEST(RealData, ClassifierRecognisesTheRealClips) {
+  POSEGEN_REQUIRE_SHARED(shared);
+  const MotionDataset dataset = load_humanact12(test::humanact12_dir());
+  const ActionClassifier classifier = load_action_classifier(classifier_path(shared));
+  std::vector<torch::Tensor> crops;
+  std::vector<int64_t> labels;
+  for (const auto& clip : dataset.clips) {
+    crops.push_back(crop_clip(clip.joints, 60, 0).to(torch::kFloat32).flatten(1));
+    labels.push_back(clip.info.coarse_label);
+  }
+  auto rng = at::detail::createCPUGenerator(0);
+  auto out = classifier.run(torch::stack(crops), InitialHidden::zero, rng);
+  const double accuracy = out.logits.argmax(1).eq(torch::tensor(labels)).to(torch::kFloat64).mean().item<double>();
+  std::cout << "classifier accuracy on the 1191 clips (zero h0, first 60 frames): " << accuracy << "\n";
+  EXPECT_GE(accuracy, 0.99);
+}
+
+TEST(RealData, RealVersusRealFidIsSmall) {
+  POSEGEN_REQUIRE_SHARED(shared);
+  EvaluationOptions options;
+  options.real = true;
+  options.data_dir = test::humanact12_dir();
+  options.classifier = classifier_path(shared);
+  options.samples = 1500;
+  options.replications = 2;
+  const EvaluationResult result = evaluate(options);
+  std::cout << format_table(result);
+  EXPECT_LT(result.metrics.at("fid").mean, 0.3);
+  EXPECT_GT(result.metrics.at("accuracy").mean, 0.98);
+  EXPECT_NEAR(result.metrics.at("diversity").mean, 6.85, 0.6);
+  EXPECT_EQ(result.metrics.at("fid").values.size(), 2u);
+}
+
+TEST(CommandLine, EvaluateWritesJsonAndPredictionsAndRejectsBadInput) {
+  POSEGEN_REQUIRE_SHARED(shared);
+  const std::string samples = shared + "/data/action2motion-samples/";
+  const std::string json = test::temp_path("eval.json"), predictions = test::temp_path("eval_predictions.npy");
+  const std::string common = " --data " + test::humanact12_dir() + " --classifier " + classifier_path(shared) +
+                             " --samples 500 --replications 2";
+  auto ok = test::run_posegen("evaluate --motions " + samples + "joints_motion_joints500000.npy --labels " + samples +
+                              "joints_motion_class.npy" + common + " --json " + json + " --predictions " + predictions);
+  ASSERT_EQ(ok.exit_code, 0) << ok.output;
+  EXPECT_NE(ok.output.find("fid"), std::string::npos);
+  auto parsed = nlohmann::json::parse(read_file(json));
+  for (const char* metric : {"fid", "accuracy", "diversity", "multimodality", "first_frame_diversity"}) {
+    EXPECT_TRUE(parsed["metrics"][metric].contains("mean")) << metric;
+    EXPECT_TRUE(parsed["metrics"][metric].contains("ci95")) << metric;
+  }
+  EXPECT_EQ(parsed["settings"]["replications"], 2);
+  EXPECT_EQ(read_npy(predictions).sizes(), (std::vector<int64_t>{20}));
+  // Action2Motion's own samples are recognised far above chance.
+  EXPECT_GT(parsed["metrics"]["accuracy"]["mean"].get<double>(), 0.5);
+
+  const std::string wrong_labels = test::temp_path("wrong_labels.npy");
+  write_npy(wrong_labels, torch::zeros({7}, torch::kLong));
+  auto mismatch = test::run_posegen("evaluate --motions " + samples + "joints_motion_joints500000.npy --labels " +
+                                    wrong_labels + common);
+  EXPECT_NE(mismatch.exit_code, 0);
+  EXPECT_NE(mismatch.output.find("7 labels for 20 motions"), std::string::npos) << mismatch.output;
+  auto bad_classifier = test::run_posegen("evaluate --real --data " + test::humanact12_dir() + " --classifier " +
+                                          wrong_labels);
+  EXPECT_NE(bad_classifier.exit_code, 0);
+  EXPECT_NE(bad_classifier.output.find(wrong_labels), std::string::npos) << bad_classifier.output;
+}
