@@ -209,6 +209,15 @@ TEST(Sampling, DeterministicPerSeedAndFirstFramesVaryWithTheInitialFrameVAE) {
     if (generator.model_config.initial_frame_vae) {
       // z_f ~ N(0, I) makes the first pose differ between seeds.
       EXPECT_GT((a.select(1, 0) - c.select(1, 0)).abs().max().item<float>(), 1e-4) << preset;
+      // Interpolation starts exactly at seed A's sample and moves its first frame steadily.
+      auto path = interpolate_initial_latent(generator, 3, 30, 1, 2, 5);
+      EXPECT_EQ(path.size(0), 5);
+      EXPECT_TRUE(torch::allclose(path[0], a[0], 1e-5, 1e-6)) << preset;
+      auto first_frames = path.select(1, 0);
+      auto steps = (first_frames.narrow(0, 1, 4) - first_frames.narrow(0, 0, 4)).flatten(1).norm(2, 1);
+      EXPECT_GT(steps.min().item<float>(), 0.0f) << preset;
+    } else {
+      EXPECT_THROW(interpolate_initial_latent(generator, 3, 30, 1, 2, 5), Error);
     }
   }
 }

@@ -8,6 +8,7 @@
 #include "data/motion_file.h"
 #include "evaluation/evaluate.h"
 #include "models/sampling.h"
+#include "output/render.h"
 #include "skeleton/skeleton.h"
 #include "training/generator_training.h"
 
@@ -79,6 +80,9 @@ void add_generate_command(CLI::App& app) {
   command->add_option("--labels-out", options->labels_output, "labels .npy (default: OUT_labels.npy)");
   command->add_option("--bones-from", options->bones_from, "take bone lengths from frame 0 of this joints clip");
   command->add_option("--device", options->device, "cpu or cuda")->capture_default_str();
+  command->add_option("--interpolate", options->interpolate, "SEED_A SEED_B: move z_f linearly between two seeds")
+      ->expected(2);
+  command->add_option("--steps", options->steps, "sequences along the interpolation")->capture_default_str();
   command->callback([=] { g_selected = [=] { std::cout << generate_motions(*options) << "\n"; }; });
 }
 
@@ -108,6 +112,37 @@ void add_evaluate_command(CLI::App& app) {
   });
 }
 
+void add_motion_file_options(CLI::App* command, MotionFileOptions& options) {
+  command->add_option("motions", options.input, "motions .npy: (N, T, 72), (T, 72) or (T, 24, 3)")->required();
+  command->add_option("--index", options.index, "which sequence")->capture_default_str();
+  command->add_option("--labels", options.labels, "labels .npy, for captions");
+  command->add_option("--skeleton", options.skeleton, "built-in skeleton name or skeleton JSON file")->capture_default_str();
+}
+
+void add_render_command(CLI::App& app) {
+  auto* command = app.add_subcommand("render", "Draw motions: a grid of frames, an overview, or a GIF");
+  auto options = std::make_shared<RenderFileOptions>();
+  add_motion_file_options(command, *options);
+  command->add_option("--out", options->output, "figure: .png, .svg or .pdf");
+  command->add_option("--gif", options->gif, "animated GIF of sequence --index");
+  command->add_option("--every", options->every, "frame step between panels")->capture_default_str();
+  command->add_option("--fps", options->fps, "GIF frame rate")->capture_default_str();
+  command->add_option("--up", options->up, "up axis (x, y, z, -x, -y, -z); default: from the skeleton's spine");
+  command->add_flag("--overview", options->overview, "one row per sequence");
+  command->callback([=] { g_selected = [=] { std::cout << render_motion_file(*options) << "\n"; }; });
+}
+
+void add_export_command(CLI::App& app) {
+  auto* command = app.add_subcommand("export", "Export a sequence as BVH, per-frame JSON or npy");
+  auto options = std::make_shared<ExportFileOptions>();
+  add_motion_file_options(command, *options);
+  command->add_option("--bvh", options->bvh, "BVH file");
+  command->add_option("--json", options->json, "per-frame joints JSON (for web viewers)");
+  command->add_option("--npy", options->npy, "(T, J, 3) float32 joints");
+  command->add_option("--fps", options->fps, "frame rate written to the file")->capture_default_str();
+  command->callback([=] { g_selected = [=] { std::cout << export_motion_file(*options) << "\n"; }; });
+}
+
 }  // namespace
 
 void register_commands(CLI::App& app) {
@@ -116,6 +151,8 @@ void register_commands(CLI::App& app) {
   add_train_command(app);
   add_generate_command(app);
   add_evaluate_command(app);
+  add_render_command(app);
+  add_export_command(app);
 }
 
 void run_selected(CLI::App&) {

@@ -28,6 +28,22 @@ torch::Tensor sample_joints(TrainedGenerator& generator, const torch::Tensor& la
   return sample_joints_with_noise(generator, labels, noise, bone_lengths);
 }
 
+torch::Tensor interpolate_initial_latent(TrainedGenerator& generator, int label, int frames, uint64_t seed_a,
+                                         uint64_t seed_b, int steps, const torch::Tensor& bone_lengths) {
+  if (!generator.model_config.initial_frame_vae)
+    fail("--interpolate", "the '" + generator.model_config.variant + "' model has no initial-frame latent z_f (use init or proposed)");
+  if (steps < 2) fail("--steps", "must be at least 2");
+  const int latent = generator.model_config.latent_size;
+  auto rng_a = at::detail::createCPUGenerator(seed_a), rng_b = at::detail::createCPUGenerator(seed_b);
+  SampleNoise a = draw_sample_noise(1, frames, latent, rng_a), b = draw_sample_noise(1, frames, latent, rng_b);
+  auto weights = torch::linspace(0, 1, steps).unsqueeze(1);  // (K, 1)
+  SampleNoise noise;
+  noise.initial = (1 - weights) * a.initial + weights * b.initial;  // (K, Z)
+  noise.frames = a.frames.expand({steps, frames, latent}).contiguous();
+  auto labels = torch::full({steps}, label, torch::kLong);
+  return sample_joints_with_noise(generator, labels, noise, bone_lengths);
+}
+
 std::string default_labels_path(const std::string& output) {
   const std::string stem = output.size() > 4 && output.substr(output.size() - 4) == ".npy"
                                ? output.substr(0, output.size() - 4)
@@ -44,8 +60,15 @@ std::string generate_motions(const GenerateOptions& options) {
     fail("--action " + options.action, "model has only " + std::to_string(generator.model_config.num_classes) + " classes");
   torch::Tensor lengths;
   if (!options.bones_from.empty()) lengths = bone_lengths_from_clip(options.bones_from, generator.skeleton, 0).to(torch::kFloat32);
-  auto labels = torch::full({options.count}, label, torch::kLong);
-  auto joints = sample_joints(generator, labels, options.frames, options.seed, lengths);
+  torch::Tensor joints;
+  if (!options.interpolate.empty()) {
+    if (options.interpolate.size() != 2) fail("--interpolate", "needs two seeds: SEED_A SEED_B");
+    joints = interpolate_initial_latent(generator, label, options.frames, options.interpolate[0], options.interpolate[1],
+                                        options.steps, lengths);
+  } else {
+    joints = sample_joints(generator, torch::full({options.count}, label, torch::kLong), options.frames, options.seed, lengths);
+  }
+  auto labels = torch::full({joints.size(0)}, label, torch::kLong);
   write_npy(options.output, joints.flatten(-2).to(torch::kFloat32));
   const std::string labels_path = options.labels_output.empty() ? default_labels_path(options.output) : options.labels_output;
   write_npy(labels_path, labels);

@@ -17,6 +17,11 @@ torch::Tensor sample_joints(TrainedGenerator& generator, const torch::Tensor& la
 torch::Tensor sample_joints_with_noise(TrainedGenerator& generator, const torch::Tensor& labels,
                                        const SampleNoise& noise, const torch::Tensor& bone_lengths);
 
+// K sequences whose z_f moves linearly from seed A's to seed B's, with seed A's
+// per-frame noise held fixed. Needs the initial-frame VAE (init, proposed).
+torch::Tensor interpolate_initial_latent(TrainedGenerator& generator, int label, int frames, uint64_t seed_a,
+                                         uint64_t seed_b, int steps, const torch::Tensor& bone_lengths = torch::Tensor());
+
 struct GenerateOptions {
   std::string model_dir;
   std::string action;  // name or index
@@ -27,6 +32,8 @@ struct GenerateOptions {
   std::string labels_output;  // (N,) int64; default: <output>_labels.npy
   std::string bones_from;     // optional reference clip (frame 0)
   std::string device = "cpu";
+  std::vector<uint64_t> interpolate;  // empty, or {SEED_A, SEED_B}
+  int steps = 8;
 };
 std::string default_labels_path(const std::string& output);
 // Returns a one-line description of what was written.

@@ -1,5 +1,7 @@
 // Owns line plots drawn with Cairo: the training loss curves.
 #pragma once
+#include <cairo.h>
+
 #include <string>
 #include <vector>
 
@@ -11,7 +13,6 @@ void plot_loss_curves(const std::string& path, const std::vector<double>& iterat
                       const std::vector<std::string>& names, const std::vector<std::vector<double>>& series);
 
 // Writes a Cairo surface as PNG through an atomic write; shared by every PNG writer.
-struct _cairo_surface;
-void write_png_atomically(const std::string& path, _cairo_surface* surface);
+void write_png_atomically(const std::string& path, cairo_surface_t* surface);
 
 }  // namespace posegen

@@ -1,0 +1,16 @@
+# Fuzz targets for the two readers of untrusted files. Needs clang:
+#   scripts/fuzz.sh [SECONDS]
+cmake_minimum_required(VERSION 3.18)
+project(posegen_fuzz LANGUAGES CXX)
+set(CMAKE_CXX_STANDARD 17)
+find_package(Torch REQUIRED)
+set(SRC ${CMAKE_CURRENT_SOURCE_DIR}/../src)
+set(READERS ${SRC}/data/npy.cpp ${SRC}/data/torch_legacy.cpp ${SRC}/util/files.cpp)
+foreach(target fuzz_torch_legacy fuzz_npy)
+  add_executable(${target} ${target}.cpp ${READERS})
+  target_include_directories(${target} PRIVATE ${SRC})
+  target_compile_definitions(${target} PRIVATE POSEGEN_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}/..")
+  target_compile_options(${target} PRIVATE -g -O1 -fsanitize=fuzzer,address,undefined)
+  target_link_options(${target} PRIVATE -fsanitize=fuzzer,address,undefined)
+  target_link_libraries(${target} PRIVATE ${TORCH_LIBRARIES})
+endforeach()

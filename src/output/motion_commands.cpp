@@ -1,0 +1,99 @@
+// The file-level entry points of `posegen render` and `posegen export`.
+#include <filesystem>
+
+#include "data/humanact12.h"
+#include "data/motion_file.h"
+#include "data/npy.h"
+#include "output/bvh.h"
+#include "output/render.h"
+#include "util/error.h"
+
+namespace posegen {
+namespace {
+
+struct LoadedMotions {
+  Skeleton skeleton;
+  torch::Tensor joints;  // (N, T, J, 3)
+  std::vector<std::string> captions;
+};
+
+LoadedMotions load_motions(const MotionFileOptions& options) {
+  LoadedMotions loaded;
+  loaded.skeleton = skeleton_by_name(options.skeleton);
+  loaded.joints = read_motion_array(options.input, loaded.skeleton).values;
+  if (options.index < 0 || options.index >= loaded.joints.size(0))
+    fail("--index " + std::to_string(options.index),
+         "out of range: " + options.input + " has " + std::to_string(loaded.joints.size(0)) + " sequences");
+  if (!options.labels.empty()) {
+    auto labels = read_npy(options.labels).flatten();
+    if (labels.is_floating_point()) fail(options.labels, "labels must be integers");
+    if (labels.size(0) != loaded.joints.size(0))
+      fail(options.labels, std::to_string(labels.size(0)) + " labels for " + std::to_string(loaded.joints.size(0)) + " motions");
+    const auto& names = coarse_action_names();
+    for (int64_t i = 0; i < labels.size(0); ++i) {
+      const int64_t label = labels[i].item<int64_t>();
+      if (label < 0 || label >= static_cast<int64_t>(names.size())) fail(options.labels, "label " + std::to_string(label) + " out of range");
+      loaded.captions.push_back(names[label]);
+    }
+  }
+  return loaded;
+}
+
+void check_writable(const std::string& path) {
+  const auto parent = std::filesystem::path(path).parent_path();
+  if (!parent.empty() && !std::filesystem::is_directory(parent)) fail(path, "cannot write: directory does not exist");
+}
+
+}  // namespace
+
+std::string render_motion_file(const RenderFileOptions& options) {
+  if (options.output.empty() && options.gif.empty()) fail("posegen render", "give --out FIGURE and/or --gif FILE");
+  const LoadedMotions motions = load_motions(options);
+  RenderOptions render;
+  render.every = options.every;
+  render.captions = motions.captions;
+  if (!options.up.empty()) render.up = parse_up_axis(options.up);
+  std::string done;
+  if (!options.output.empty()) {
+    check_writable(options.output);
+    if (options.overview) {
+      render_overview(options.output, motions.skeleton, motions.joints, render);
+    } else {
+      render_grid(options.output, motions.skeleton, motions.joints, options.index, render);
+    }
+    done += "wrote " + options.output;
+  }
+  if (!options.gif.empty()) {
+    check_writable(options.gif);
+    write_gif(options.gif, motions.skeleton, motions.joints, options.index, options.fps, render);
+    done += std::string(done.empty() ? "" : "; ") + "wrote " + options.gif;
+  }
+  return done;
+}
+
+std::string export_motion_file(const ExportFileOptions& options) {
+  if (options.bvh.empty() && options.json.empty() && options.npy.empty())
+    fail("posegen export", "give --bvh, --json and/or --npy");
+  const LoadedMotions motions = load_motions(options);
+  auto motion = motions.joints[options.index];  // (T, J, 3)
+  std::string done;
+  auto note = [&](const std::string& path) { done += std::string(done.empty() ? "" : "; ") + "wrote " + path; };
+  if (!options.bvh.empty()) {
+    check_writable(options.bvh);
+    write_bvh(options.bvh, motions.skeleton, motion, options.fps);
+    note(options.bvh);
+  }
+  if (!options.json.empty()) {
+    check_writable(options.json);
+    write_joints_json(options.json, motions.skeleton, motion, options.fps);
+    note(options.json);
+  }
+  if (!options.npy.empty()) {
+    check_writable(options.npy);
+    write_npy(options.npy, motion.to(torch::kFloat32));
+    note(options.npy);
+  }
+  return done;
+}
+
+}  // namespace posegen

@@ -1,0 +1,89 @@
+// Owns drawing motions with Cairo: the paper's grid of frames (PNG, SVG, PDF),
+// the one-row-per-sample overview, and animated GIFs (giflib). One camera and
+// scale for every panel of a figure; the up axis comes from the skeleton's
+// spine as it lies in the data.
+#pragma once
+#include <array>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <torch/torch.h>
+
+#include "skeleton/skeleton.h"
+
+namespace posegen {
+
+// The signed data axis closest to "up": from the root towards the end of the
+// skeleton's centre chain (the head), averaged over frames. joints: (..., J, 3).
+std::array<double, 3> infer_up_axis(const Skeleton& skeleton, const torch::Tensor& joints);
+// "x", "-y", ... -> unit axis; throws posegen::Error otherwise.
+std::array<double, 3> parse_up_axis(const std::string& name);
+
+// A perspective camera looking at a set of points from the front, slightly
+// above and to the side, that fits them all in a square panel.
+struct Camera {
+  std::array<double, 3> position, right, up, forward;
+  double focal = 1;  // pixels per unit of x/z, for a panel of `panel_size`
+  double panel_size = 240;
+  // (J, 3) -> (J, 2) pixel coordinates in a panel, y down.
+  std::vector<std::array<double, 2>> project(const torch::Tensor& joints) const;
+};
+Camera fit_camera(const torch::Tensor& points, const std::array<double, 3>& up, double panel_size);
+
+struct RenderOptions {
+  int every = 4;          // frame step between panels
+  int columns = 8;        // panels per row in the grid
+  double panel_size = 240;
+  std::optional<std::array<double, 3>> up;  // default: inferred
+  std::vector<std::string> captions;        // per sample (action name); empty -> none
+};
+
+struct PanelBox {
+  double x, y, size;
+  int sample, frame;
+};
+// Panel rectangles of the grid for T frames: frame 0 top left, every k-th frame after it.
+std::vector<PanelBox> grid_layout(int frames, const RenderOptions& options);
+
+// motions (N, T, J, 3). The grid shows sample `index`; the overview one row per sample.
+// The format follows the extension: .png, .svg or .pdf.
+void render_grid(const std::string& path, const Skeleton& skeleton, const torch::Tensor& motions, int index,
+                 const RenderOptions& options);
+void render_overview(const std::string& path, const Skeleton& skeleton, const torch::Tensor& motions,
+                     const RenderOptions& options);
+// One frame per motion frame of sample `index`, looping, at `fps`.
+void write_gif(const std::string& path, const Skeleton& skeleton, const torch::Tensor& motions, int index, double fps,
+               const RenderOptions& options);
+
+// The colours bones are drawn in, by chain side (for tests and legends).
+std::array<double, 3> side_colour(const std::string& side);
+
+}  // namespace posegen
+
+namespace posegen {
+
+// `posegen render` and `posegen export`: read a motions file, draw or export it.
+struct MotionFileOptions {
+  std::string input;
+  std::string labels;  // optional: action labels for captions
+  std::string skeleton = "humanact12";
+  int index = 0;
+};
+struct RenderFileOptions : MotionFileOptions {
+  std::string output;  // .png / .svg / .pdf
+  std::string gif;
+  std::string up;      // empty: inferred
+  bool overview = false;
+  int every = 4;
+  double fps = 20;
+};
+std::string render_motion_file(const RenderFileOptions& options);
+
+struct ExportFileOptions : MotionFileOptions {
+  std::string bvh, json, npy;
+  double fps = 20;
+};
+std::string export_motion_file(const ExportFileOptions& options);
+
+}  // namespace posegen

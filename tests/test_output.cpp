@@ -1,0 +1,326 @@
+#include <gtest/gtest.h>
+
+#include <cairo.h>
+#include <gif_lib.h>
+
+#include <fstream>
+#include <sstream>
+
+#include "data/humanact12.h"
+#include "data/npy.h"
+#include "output/bvh.h"
+#include "output/render.h"
+#include "skeleton/kinematics.h"
+#include "test_helpers.h"
+#include "util/error.h"
+
+using namespace posegen;
+
+namespace {
+
+const std::string kWalkClip = "/data/HumanAct12/P01G01R02F0927T1025A0201.npy";
+
+struct Image {
+  int width = 0, height = 0;
+  std::vector<uint32_t> pixels;
+  std::array<int, 3> rgb(int x, int y) const {
+    const uint32_t p = pixels[y * width + x];
+    return {int((p >> 16) & 0xff), int((p >> 8) & 0xff), int(p & 0xff)};
+  }
+};
+
+Image load_png(const std::string& path) {
+  cairo_surface_t* surface = cairo_image_surface_create_from_png(path.c_str());
+  EXPECT_EQ(cairo_surface_status(surface), CAIRO_STATUS_SUCCESS) << path;
+  Image image;
+  image.width = cairo_image_surface_get_width(surface);
+  image.height = cairo_image_surface_get_height(surface);
+  const int stride = cairo_image_surface_get_stride(surface);
+  const unsigned char* data = cairo_image_surface_get_data(surface);
+  for (int y = 0; y < image.height; ++y)
+    for (int x = 0; x < image.width; ++x) image.pixels.push_back(reinterpret_cast<const uint32_t*>(data + y * stride)[x]);
+  cairo_surface_destroy(surface);
+  return image;
+}
+
+// Which chain side's colour a pixel is close to ("" for none).
+std::string bone_side(const std::array<int, 3>& rgb) {
+  for (const std::string side : {"left", "right", "centre"}) {
+    const auto c = side_colour(side);
+    int distance = 0;
+    for (int k = 0; k < 3; ++k) distance += std::abs(rgb[k] - int(c[k] * 255));
+    if (distance < 40) return side;
+  }
+  return "";
+}
+
+std::string humanact12_clip(const std::string& shared) { return shared + kWalkClip; }
+
+// Our own BVH reader and forward kinematics, independent of the writer's code.
+struct BvhJoint {
+  std::string name;
+  int parent;
+  double offset[3];
+  std::vector<std::string> channels;
+};
+
+torch::Tensor rotation_about(char axis, double degrees) {
+  const double a = degrees * M_PI / 180, c = std::cos(a), s = std::sin(a);
+  if (axis == 'X') return torch::tensor({1.0, 0.0, 0.0, 0.0, c, -s, 0.0, s, c}, torch::kFloat64).view({3, 3});
+  if (axis == 'Y') return torch::tensor({c, 0.0, s, 0.0, 1.0, 0.0, -s, 0.0, c}, torch::kFloat64).view({3, 3});
+  return torch::tensor({c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0}, torch::kFloat64).view({3, 3});
+}
+
+// Returns per-frame world positions of every named JOINT/ROOT: name -> (T, 3).
+std::map<std::string, torch::Tensor> bvh_forward_kinematics(const std::string& text) {
+  std::istringstream in(text);
+  std::vector<BvhJoint> joints;
+  std::vector<int> stack;
+  std::string token;
+  bool end_site = false;
+  while (in >> token) {
+    if (token == "ROOT" || token == "JOINT") {
+      BvhJoint joint;
+      in >> joint.name;
+      joint.parent = stack.empty() ? -1 : stack.back();
+      joints.push_back(joint);
+    } else if (token == "End") {
+      in >> token;  // Site
+      end_site = true;
+    } else if (token == "{") {
+      stack.push_back(end_site ? -2 : static_cast<int>(joints.size()) - 1);
+    } else if (token == "}") {
+      if (stack.back() == -2) end_site = false;
+      stack.pop_back();
+    } else if (token == "OFFSET") {
+      double x, y, z;
+      in >> x >> y >> z;
+      if (!end_site) {
+        auto& j = joints.back();
+        j.offset[0] = x, j.offset[1] = y, j.offset[2] = z;
+      }
+    } else if (token == "CHANNELS") {
+      int count;
+      in >> count;
+      joints.back().channels.resize(count);
+      for (auto& c : joints.back().channels) in >> c;
+    } else if (token == "MOTION") {
+      break;
+    }
+  }
+  std::string label;
+  int frames;
+  double frame_time;
+  in >> label >> frames >> label >> label >> frame_time;
+  std::map<std::string, std::vector<torch::Tensor>> positions;
+  for (int t = 0; t < frames; ++t) {
+    std::vector<torch::Tensor> global_rotation(joints.size()), global_position(joints.size());
+    for (size_t j = 0; j < joints.size(); ++j) {
+      auto& joint = joints[j];
+      auto translation = torch::tensor({joint.offset[0], joint.offset[1], joint.offset[2]}, torch::kFloat64);
+      auto rotation = torch::eye(3, torch::kFloat64);
+      for (const auto& channel : joint.channels) {
+        double value;
+        in >> value;
+        const int axis = channel[0] - 'X';
+        if (channel.find("position") != std::string::npos) {
+          translation[axis] = value;  // absolute local offset, as the writer documents
+        } else {
+          rotation = torch::matmul(rotation, rotation_about(channel[0], value));
+        }
+      }
+      if (joint.parent < 0) {
+        global_position[j] = translation;
+        global_rotation[j] = rotation;
+      } else {
+        global_position[j] = global_position[joint.parent] + torch::matmul(global_rotation[joint.parent], translation);
+        global_rotation[j] = torch::matmul(global_rotation[joint.parent], rotation);
+      }
+      positions[joint.name].push_back(global_position[j]);
+    }
+  }
+  std::map<std::string, torch::Tensor> result;
+  for (auto& [name, list] : positions) result[name] = torch::stack(list);
+  return result;
+}
+
+double bvh_round_trip_error(const Skeleton& skeleton, const torch::Tensor& joints) {
+  auto positions = bvh_forward_kinematics(bvh_text(skeleton, joints, 20));
+  double worst = 0;
+  for (int j = 0; j < skeleton.num_joints(); ++j) {
+    const auto found = positions.find(skeleton.joint_names[j]);
+    EXPECT_NE(found, positions.end()) << skeleton.joint_names[j];
+    if (found == positions.end()) return 1e9;
+    worst = std::max(worst, (found->second - joints.select(1, j).to(torch::kFloat64)).abs().max().item<double>());
+  }
+  return worst;
+}
+
+}  // namespace
+
+TEST(Render, GridHasTheExpectedPanelsAndBonesInsideThem) {
+  POSEGEN_REQUIRE_SHARED(shared);
+  auto clip = read_npy(humanact12_clip(shared)).narrow(0, 0, 60).unsqueeze(0);  // (1, 60, 24, 3)
+  RenderOptions options;
+  options.every = 4;
+  options.captions = {"walk"};
+  const std::string path = test::temp_path("grid.png");
+  render_grid(path, humanact12_skeleton(), clip, 0, options);
+  const Image image = load_png(path);
+  const auto boxes = grid_layout(60, options);
+  ASSERT_EQ(boxes.size(), 15u);  // frames 1, 5, ..., 57
+  EXPECT_EQ(image.width, 8 * 240);
+  EXPECT_EQ(image.height, 2 * 240);
+  int64_t background = 0;
+  for (uint32_t p : image.pixels) background += (p & 0xffffff) == 0xffffff;
+  EXPECT_LT(background, static_cast<int64_t>(image.pixels.size()) * 98 / 100);  // not all background
+  EXPECT_GT(background, static_cast<int64_t>(image.pixels.size()) / 2);
+  for (const auto& box : boxes) {
+    std::map<std::string, int> counts;
+    int near_edge = 0;
+    for (int y = static_cast<int>(box.y); y < box.y + box.size; ++y)
+      for (int x = static_cast<int>(box.x); x < box.x + box.size; ++x) {
+        const std::string side = bone_side(image.rgb(x, y));
+        if (side.empty()) continue;
+        ++counts[side];
+        if (x < box.x + 2 || x >= box.x + box.size - 2 || y >= box.y + box.size - 2) ++near_edge;
+      }
+    EXPECT_GT(counts["left"], 20) << "panel at frame " << box.frame;
+    EXPECT_GT(counts["right"], 20) << "panel at frame " << box.frame;
+    EXPECT_GT(counts["centre"], 20) << "panel at frame " << box.frame;
+    EXPECT_EQ(near_edge, 0) << "bones touch the edge of the panel at frame " << box.frame;
+  }
+  // The unused panel slot in the last row stays blank.
+  int drawn = 0;
+  for (int y = 250; y < 470; ++y)
+    for (int x = 7 * 240 + 5; x < 8 * 240 - 5; ++x) drawn += !bone_side(image.rgb(x, y)).empty();
+  EXPECT_EQ(drawn, 0);
+}
+
+TEST(Render, StandingPersonIsRightWayUp) {
+  POSEGEN_REQUIRE_SHARED(shared);
+  auto clip = read_npy(humanact12_clip(shared)).narrow(0, 0, 1).unsqueeze(0);  // one standing frame
+  const auto up = infer_up_axis(humanact12_skeleton(), clip);
+  EXPECT_EQ(up, (std::array<double, 3>{0, -1, 0}));  // HumanAct12 is y-down
+  const std::string path = test::temp_path("standing.png");
+  render_grid(path, humanact12_skeleton(), clip, 0, RenderOptions{});
+  const Image image = load_png(path);
+  int top = -1, bottom = -1;
+  std::string top_side, bottom_side;
+  for (int y = 20; y < image.height; ++y)  // below the caption
+    for (int x = 0; x < image.width; ++x) {
+      const std::string side = bone_side(image.rgb(x, y));
+      if (side.empty()) continue;
+      if (top < 0) top = y, top_side = side;
+      bottom = y, bottom_side = side;
+    }
+  ASSERT_GE(top, 0);
+  EXPECT_EQ(top_side, "centre");  // the head
+  EXPECT_NE(bottom_side, "centre");  // a foot
+  // The camera agrees: the head projects above the feet.
+  const Camera camera = fit_camera(clip[0][0], up, 240);
+  const auto points = camera.project(clip[0][0]);
+  EXPECT_LT(points[15][1], points[10][1]);
+  EXPECT_LT(points[15][1], points[11][1]);
+  // Forcing the wrong up axis turns the figure upside down.
+  RenderOptions flipped;
+  flipped.up = parse_up_axis("y");
+  render_grid(path, humanact12_skeleton(), clip, 0, flipped);
+  const Image upside_down = load_png(path);
+  for (int y = 20; y < upside_down.height && top_side != "x"; ++y)
+    for (int x = 0; x < upside_down.width; ++x)
+      if (!bone_side(upside_down.rgb(x, y)).empty()) {
+        EXPECT_NE(bone_side(upside_down.rgb(x, y)), "centre");
+        top_side = "x";
+        break;
+      }
+}
+
+TEST(Render, VectorFormatsAndGifFrameCount) {
+  POSEGEN_REQUIRE_SHARED(shared);
+  auto clip = read_npy(humanact12_clip(shared)).narrow(0, 0, 60).unsqueeze(0);
+  RenderOptions options;
+  options.every = 20;
+  render_grid(test::temp_path("grid.svg"), humanact12_skeleton(), clip, 0, options);
+  render_grid(test::temp_path("grid.pdf"), humanact12_skeleton(), clip, 0, options);
+  EXPECT_NE(read_file(test::temp_path("grid.svg")).find("<svg"), std::string::npos);
+  EXPECT_EQ(read_file(test::temp_path("grid.pdf")).substr(0, 5), "%PDF-");
+  const std::string gif_path = test::temp_path("clip.gif");
+  write_gif(gif_path, humanact12_skeleton(), clip, 0, 20, RenderOptions{});
+  int error = 0;
+  GifFileType* gif = DGifOpenFileName(gif_path.c_str(), &error);
+  ASSERT_NE(gif, nullptr);
+  ASSERT_EQ(DGifSlurp(gif), GIF_OK);
+  EXPECT_EQ(gif->ImageCount, 60);
+  GraphicsControlBlock control;
+  DGifSavedExtensionToGCB(gif, 0, &control);
+  EXPECT_EQ(control.DelayTime, 5);  // 20 fps
+  DGifCloseFile(gif, &error);
+}
+
+TEST(Bvh, EulerRoundTrip) {
+  torch::manual_seed(2);
+  for (int i = 0; i < 200; ++i) {
+    auto r = exp_map(torch::randn({3}, torch::kFloat64) * 1.5);
+    const auto e = euler_zxy(r);
+    auto back = torch::matmul(torch::matmul(rotation_about('Z', e[0] * 180 / M_PI), rotation_about('X', e[1] * 180 / M_PI)),
+                              rotation_about('Y', e[2] * 180 / M_PI));
+    ASSERT_LT((back - r).abs().max().item<double>(), 1e-9);
+  }
+  auto lock = torch::matmul(rotation_about('Z', 30), rotation_about('X', 90));
+  const auto e = euler_zxy(lock);
+  auto back = torch::matmul(torch::matmul(rotation_about('Z', e[0] * 180 / M_PI), rotation_about('X', e[1] * 180 / M_PI)),
+                            rotation_about('Y', e[2] * 180 / M_PI));
+  EXPECT_LT((back - lock).abs().max().item<double>(), 1e-9);
+}
+
+TEST(Bvh, RoundTripsRealClipsAndGeneratedMotion) {
+  POSEGEN_REQUIRE_SHARED(shared);
+  const Skeleton& skeleton = humanact12_skeleton();
+  const MotionDataset dataset = load_humanact12(test::humanact12_dir());
+  double worst = 0;
+  for (size_t i = 0; i < dataset.clips.size(); i += 97) worst = std::max(worst, bvh_round_trip_error(skeleton, dataset.clips[i].joints));
+  EXPECT_LT(worst, 1e-4);
+  // Fixed bone lengths (as generated motions have): rotation channels only.
+  torch::manual_seed(3);
+  auto generated = forward_kinematics(skeleton, torch::randn({40, 24, 3}, torch::kFloat64), dataset.mean_bone_lengths());
+  const std::string text = bvh_text(skeleton, generated, 20);
+  EXPECT_EQ(text.find("CHANNELS 6", text.find("JOINT")), std::string::npos);
+  EXPECT_LT(bvh_round_trip_error(skeleton, generated), 1e-4);
+  // Action2Motion's generated samples.
+  auto samples = read_npy(shared + "/data/action2motion-samples/joints_motion_joints500000.npy").view({20, 60, 24, 3});
+  EXPECT_LT(bvh_round_trip_error(skeleton, samples[3]), 1e-4);
+  std::cout << "BVH round trip max error over " << (dataset.clips.size() + 96) / 97 << " real clips: " << worst << " m\n";
+}
+
+TEST(CommandLine, RenderAndExportRejectBadInputs) {
+  POSEGEN_REQUIRE_SHARED(shared);
+  const std::string clip = humanact12_clip(shared);
+  const std::string wrong = test::temp_path("wrong_shape_motion.npy");
+  write_npy(wrong, torch::zeros({4, 5, 6}));
+  struct Case {
+    std::string arguments, expected;
+  };
+  const std::vector<Case> cases = {
+      {"render " + wrong + " --out " + test::temp_path("x.png"), "expected shape"},
+      {"render " + clip + " --index 3 --out " + test::temp_path("x.png"), "out of range"},
+      {"render " + clip + " --out /nonexistent-dir/x.png", "/nonexistent-dir/x.png"},
+      {"render " + clip + " --out " + test::temp_path("x.bmp"), "unknown figure format"},
+      {"export " + clip + " --bvh /nonexistent-dir/x.bvh", "/nonexistent-dir/x.bvh"},
+      {"export " + clip + " --index 1 --bvh " + test::temp_path("x.bvh"), "out of range"},
+      {"render " + clip + " --up w --out " + test::temp_path("x.png"), "unknown axis"},
+  };
+  for (const auto& c : cases) {
+    auto result = test::run_posegen(c.arguments);
+    EXPECT_NE(result.exit_code, 0) << c.arguments;
+    EXPECT_NE(result.output.find(c.expected), std::string::npos) << c.arguments << "\n" << result.output;
+    EXPECT_EQ(std::count(result.output.begin(), result.output.end(), '\n'), 1) << result.output;
+  }
+  auto ok = test::run_posegen("export " + clip + " --bvh " + test::temp_path("ok.bvh") + " --json " +
+                              test::temp_path("ok.json") + " --npy " + test::temp_path("ok.npy"));
+  ASSERT_EQ(ok.exit_code, 0) << ok.output;
+  auto json = nlohmann::json::parse(read_file(test::temp_path("ok.json")));
+  EXPECT_EQ(json["frames"].size(), 99u);
+  EXPECT_EQ(json["frames"][0].size(), 24u);
+  EXPECT_EQ(read_npy(test::temp_path("ok.npy")).sizes(), (std::vector<int64_t>{99, 24, 3}));
+}
