@@ -212,7 +212,8 @@ TEST(Sampling, DeterministicPerSeedAndFirstFramesVaryWithTheInitialFrameVAE) {
       // Interpolation starts exactly at seed A's sample and moves its first frame steadily.
       auto path = interpolate_initial_latent(generator, 3, 30, 1, 2, 5);
       EXPECT_EQ(path.size(0), 5);
-      EXPECT_TRUE(torch::allclose(path[0], a[0], 1e-5, 1e-6)) << preset;
+      auto single = sample_joints(generator, labels.narrow(0, 0, 1), 30, 1);
+      EXPECT_TRUE(torch::allclose(path[0], single[0], 1e-5, 1e-6)) << preset;
       auto first_frames = path.select(1, 0);
       auto steps = (first_frames.narrow(0, 1, 4) - first_frames.narrow(0, 0, 4)).flatten(1).norm(2, 1);
       EXPECT_GT(steps.min().item<float>(), 0.0f) << preset;
