@@ -3,10 +3,15 @@
 // counter (max RSS of the process so far, in MiB).
 //
 //   build/bench/posegen_bench [--benchmark_filter=...]   (threads: POSEGEN_THREADS, default all)
+// It first prints the a2m step against the PyTorch-eager reference, side by side.
 #include <benchmark/benchmark.h>
 #include <sys/resource.h>
 
+#include <chrono>
+#include <cstdio>
 #include <cstdlib>
+#include <cstring>
+#include <thread>
 
 #include "data/humanact12.h"
 #include "models/generator.h"
@@ -67,11 +72,44 @@ void BM_Sample1000(benchmark::State& state, const std::string& preset) {
   state.counters["peak_rss_MiB"] = peak_rss_mib();
 }
 
+// Times the C++ a2m training step and the PyTorch-eager reference
+// (bench/reference_a2m.py, Debian's python3-torch) at the same thread count,
+// in this one invocation, and prints both and their ratio.
+void compare_with_reference(int threads, int iterations) {
+  TrainConfig train;
+  GeneratorTrainingTask task(model_preset("a2m"), train, bench_dataset(), torch::kCPU);
+  auto step = [&] {
+    auto losses = task.compute_losses();
+    task.apply(losses.at("total"));
+  };
+  step();
+  const auto start = std::chrono::steady_clock::now();
+  for (int i = 0; i < iterations; ++i) step();
+  const double cpp = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() / iterations;
+  const std::string command = "/usr/bin/python3 " + std::string(POSEGEN_SOURCE_DIR) + "/bench/reference_a2m.py --threads " +
+                              std::to_string(threads) + " --iters " + std::to_string(iterations) + " 2>&1";
+  double reference = 0;
+  if (FILE* pipe = popen(command.c_str(), "r")) {
+    char line[512];
+    while (std::fgets(line, sizeof line, pipe))
+      if (const char* found = std::strstr(line, "seconds_per_iteration=")) reference = std::atof(found + 22);
+    pclose(pipe);
+  }
+  std::printf("a2m training step (batch 128, 60 frames, %d thread%s): C++ %.4f s", threads, threads == 1 ? "" : "s", cpp);
+  if (reference > 0) {
+    std::printf(", PyTorch eager reference %.4f s, speed-up %.2fx\n", reference, reference / cpp);
+  } else {
+    std::printf(", PyTorch reference unavailable (needs /usr/bin/python3 with torch)\n");
+  }
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
-  const char* threads = std::getenv("POSEGEN_THREADS");
-  set_thread_count(threads ? std::atoi(threads) : 0);
+  const char* threads_env = std::getenv("POSEGEN_THREADS");
+  const int threads = threads_env ? std::atoi(threads_env) : static_cast<int>(std::thread::hardware_concurrency());
+  set_thread_count(threads);
+  compare_with_reference(threads, 8);
   for (const auto& preset : model_preset_names()) {
     benchmark::RegisterBenchmark(("train_iteration/" + preset).c_str(), BM_TrainIteration, preset)
         ->Unit(benchmark::kMillisecond)

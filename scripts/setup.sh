@@ -6,7 +6,9 @@ cd "$(dirname "$0")/.."
 
 packages=(build-essential cmake pkg-config libtorch-dev libopenblas0-openmp libcli11-dev
           nlohmann-json3-dev libgtest-dev libbenchmark-dev libcairo2-dev libgif-dev
-          python3-torch python3-numpy)
+          python3-torch python3-numpy chromium)
+# Node.js and npm build the report's three.js bundle and run the browser tests.
+command -v node > /dev/null && command -v npm > /dev/null || packages+=(nodejs npm)
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
@@ -16,6 +18,11 @@ if [ ${#missing[@]} -gt 0 ]; then
   $SUDO apt-get update -q
   DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -q --no-install-recommends "${missing[@]}"
 fi
+
+# three.js for `posegen report`, pinned by web/package-lock.json, bundled by esbuild.
+(cd web && npm ci --no-audit --no-fund --loglevel=error &&
+  npx esbuild src/three-entry.js --bundle --minify --format=iife --global-name=THREE \
+    --outfile=dist/three.iife.js --log-level=warning)
 
 cmake -S . -B build -DCMAKE_BUILD_TYPE=Release > build-configure.log 2>&1 || { cat build-configure.log; exit 1; }
 rm -f build-configure.log

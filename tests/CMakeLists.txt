@@ -8,3 +8,7 @@ target_compile_definitions(posegen_tests PRIVATE
 add_dependencies(posegen_tests posegen)
 include(GoogleTest)
 gtest_discover_tests(posegen_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 900)
+
+add_test(NAME browser.report COMMAND bash ${CMAKE_SOURCE_DIR}/scripts/browser-test.sh)
+set_tests_properties(browser.report PROPERTIES
+  ENVIRONMENT "POSEGEN_BINARY=$<TARGET_FILE:posegen>" SKIP_RETURN_CODE 77 TIMEOUT 180)

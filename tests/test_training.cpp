@@ -213,7 +213,8 @@ TEST(Sampling, DeterministicPerSeedAndFirstFramesVaryWithTheInitialFrameVAE) {
       auto path = interpolate_initial_latent(generator, 3, 30, 1, 2, 5);
       EXPECT_EQ(path.size(0), 5);
       auto single = sample_joints(generator, labels.narrow(0, 0, 1), 30, 1);
-      EXPECT_TRUE(torch::allclose(path[0], single[0], 1e-5, 1e-6)) << preset;
+      // Equal up to float32 round-off, which differs with the batch size (BLAS kernels).
+      EXPECT_LT((path[0] - single[0]).abs().max().item<float>(), 1e-4) << preset;
       auto first_frames = path.select(1, 0);
       auto steps = (first_frames.narrow(0, 1, 4) - first_frames.narrow(0, 0, 4)).flatten(1).norm(2, 1);
       EXPECT_GT(steps.min().item<float>(), 0.0f) << preset;

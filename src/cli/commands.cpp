@@ -9,6 +9,7 @@
 #include "evaluation/evaluate.h"
 #include "models/sampling.h"
 #include "output/render.h"
+#include "output/report.h"
 #include "skeleton/skeleton.h"
 #include "training/generator_training.h"
 
@@ -143,6 +144,19 @@ void add_export_command(CLI::App& app) {
   command->callback([=] { g_selected = [=] { std::cout << export_motion_file(*options) << "\n"; }; });
 }
 
+void add_report_command(CLI::App& app) {
+  auto* command = app.add_subcommand("report", "Write a self-contained HTML report with a 3D viewer");
+  auto options = std::make_shared<ReportOptions>();
+  command->add_option("--motions", options->motions, "motions .npy: (N, T, 72) joints")->required();
+  command->add_option("--labels", options->labels, "labels .npy, (N,)");
+  command->add_option("--metrics", options->metrics, "metrics JSON from posegen evaluate --json");
+  command->add_option("--run", options->run_dir, "training run directory (for its loss curves)");
+  command->add_option("--out", options->output, "report .html")->required();
+  command->add_option("--skeleton", options->skeleton, "built-in skeleton name or skeleton JSON file")->capture_default_str();
+  command->add_option("--fps", options->fps, "playback frame rate")->capture_default_str();
+  command->callback([=] { g_selected = [=] { std::cout << write_report(*options) << "\n"; }; });
+}
+
 }  // namespace
 
 void register_commands(CLI::App& app) {
@@ -153,6 +167,7 @@ void register_commands(CLI::App& app) {
   add_evaluate_command(app);
   add_render_command(app);
   add_export_command(app);
+  add_report_command(app);
 }
 
 void run_selected(CLI::App&) {
