@@ -4,6 +4,7 @@
 #include "models/layers.h"
 #include "skeleton/kinematics.h"
 #include "training/generator_training.h"
+#include "util/error.h"
 
 using namespace posegen;
 
@@ -173,4 +174,27 @@ TEST(PerJointLinear, EachJointHasItsOwnWeights) {
     auto expected = torch::matmul(x.select(1, j), linear->weight[j]) + linear->bias[j];
     EXPECT_TRUE(torch::allclose(y.select(1, j), expected, 1e-5, 1e-6)) << j;
   }
+}
+
+TEST(Config, PresetsAndTrainingConfigRoundTripThroughJson) {
+  for (const auto& name : model_preset_names()) {
+    const ModelConfig config = model_preset(name);
+    const ModelConfig back = model_config_from_json(nlohmann::json::parse(to_json(config).dump()), "x");
+    EXPECT_EQ(to_json(back), to_json(config)) << name;
+  }
+  TrainConfig train;
+  train.learning_rate = 1e-3;
+  train.seed = 42;
+  const TrainConfig back = train_config_from_json(to_json(train), "x");
+  EXPECT_EQ(back.learning_rate, 1e-3);
+  EXPECT_EQ(back.seed, 42u);
+  auto broken = to_json(model_preset("gcn"));
+  broken.erase("gcn_scales");
+  EXPECT_THROW(model_config_from_json(broken, "broken.json"), Error);
+  EXPECT_THROW(model_preset("transformer"), Error);
+  // The presets differ exactly in the paper's two changes.
+  EXPECT_FALSE(model_preset("a2m").initial_frame_vae || model_preset("a2m").gcn_decoder);
+  EXPECT_TRUE(model_preset("init").initial_frame_vae && !model_preset("init").gcn_decoder);
+  EXPECT_TRUE(!model_preset("gcn").initial_frame_vae && model_preset("gcn").gcn_decoder);
+  EXPECT_TRUE(model_preset("proposed").initial_frame_vae && model_preset("proposed").gcn_decoder);
 }

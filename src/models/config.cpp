@@ -22,29 +22,19 @@ ModelConfig model_preset(const std::string& name) {
   fail("--preset " + name, "unknown preset (use a2m, init, gcn or proposed)");
 }
 
-#define POSEGEN_MODEL_FIELDS(X)                                                                        \
-  X(variant) X(skeleton) X(num_joints) X(num_classes) X(initial_frame_vae) X(learnable_initial_hidden) \
-  X(gcn_decoder) X(hidden_size) X(latent_size) X(prior_layers) X(posterior_layers) X(decoder_layers)   \
-  X(initial_frame_hidden) X(gcn_channels) X(gcn_scales) X(gcn_layers) X(gcn_projection_hidden)
+NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE(ModelConfig, variant, skeleton, num_joints, num_classes, initial_frame_vae,
+                                   learnable_initial_hidden, gcn_decoder, hidden_size, latent_size, prior_layers,
+                                   posterior_layers, decoder_layers, initial_frame_hidden, gcn_channels, gcn_scales,
+                                   gcn_layers, gcn_projection_hidden)
 
-nlohmann::json to_json(const ModelConfig& config) {
-  nlohmann::json json;
-#define POSEGEN_WRITE(field) json[#field] = config.field;
-  POSEGEN_MODEL_FIELDS(POSEGEN_WRITE)
-#undef POSEGEN_WRITE
-  return json;
-}
+nlohmann::json to_json(const ModelConfig& config) { return nlohmann::json(config); }
 
 ModelConfig model_config_from_json(const nlohmann::json& json, const std::string& source) {
-  ModelConfig config;
   try {
-#define POSEGEN_READ(field) json.at(#field).get_to(config.field);
-    POSEGEN_MODEL_FIELDS(POSEGEN_READ)
-#undef POSEGEN_READ
+    return json.get<ModelConfig>();
   } catch (const nlohmann::json::exception& e) {
     fail(source, std::string("bad model config: ") + e.what());
   }
-  return config;
 }
 
 }  // namespace posegen

@@ -6,28 +6,17 @@
 
 namespace posegen {
 
-#define POSEGEN_TRAIN_FIELDS(X)                                                                          \
-  X(batch_size) X(frames) X(learning_rate) X(beta1) X(beta2) X(weight_decay) X(lambda_kld) X(lambda_kld_f) \
-  X(feed_predictions_probability) X(seed)
+NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE(TrainConfig, batch_size, frames, learning_rate, beta1, beta2, weight_decay,
+                                   lambda_kld, lambda_kld_f, feed_predictions_probability, seed)
 
-nlohmann::json to_json(const TrainConfig& config) {
-  nlohmann::json json;
-#define POSEGEN_WRITE(field) json[#field] = config.field;
-  POSEGEN_TRAIN_FIELDS(POSEGEN_WRITE)
-#undef POSEGEN_WRITE
-  return json;
-}
+nlohmann::json to_json(const TrainConfig& config) { return nlohmann::json(config); }
 
 TrainConfig train_config_from_json(const nlohmann::json& json, const std::string& source) {
-  TrainConfig config;
   try {
-#define POSEGEN_READ(field) json.at(#field).get_to(config.field);
-    POSEGEN_TRAIN_FIELDS(POSEGEN_READ)
-#undef POSEGEN_READ
+    return json.get<TrainConfig>();
   } catch (const nlohmann::json::exception& e) {
     fail(source, std::string("bad training config: ") + e.what());
   }
-  return config;
 }
 
 torch::Tensor reconstruction_loss(const Skeleton& skeleton, const torch::Tensor& predicted_poses,
