@@ -258,6 +258,23 @@ TEST(Render, VectorFormatsAndGifFrameCount) {
   DGifCloseFile(gif, &error);
 }
 
+TEST(Render, Mp4WhenFfmpegIsInstalled) {
+  POSEGEN_REQUIRE_SHARED(shared);
+  if (!ffmpeg_available()) GTEST_SKIP() << "ffmpeg not installed: MP4 output not tested";
+  auto clip = read_npy(humanact12_clip(shared)).narrow(0, 0, 30).unsqueeze(0);
+  const std::string path = test::temp_path("clip.mp4");
+  write_mp4(path, humanact12_skeleton(), clip, 0, 20, RenderOptions{});
+  const std::string bytes = read_file(path);
+  ASSERT_GT(bytes.size(), 1000u);
+  EXPECT_EQ(bytes.substr(4, 4), "ftyp");
+  // ffprobe counts the frames back.
+  const std::string count_file = test::temp_path("mp4_frames.txt");
+  const std::string command = "ffprobe -v error -count_frames -select_streams v:0 -show_entries stream=nb_read_frames "
+                              "-of csv=p=0 " + path + " > " + count_file;
+  ASSERT_EQ(std::system(command.c_str()), 0);
+  EXPECT_EQ(std::stoi(read_file(count_file)), 30);
+}
+
 TEST(Bvh, EulerRoundTrip) {
   torch::manual_seed(2);
   for (int i = 0; i < 200; ++i) {

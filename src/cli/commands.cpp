@@ -126,6 +126,7 @@ void add_render_command(CLI::App& app) {
   add_motion_file_options(command, *options);
   command->add_option("--out", options->output, "figure: .png, .svg or .pdf");
   command->add_option("--gif", options->gif, "animated GIF of sequence --index");
+  command->add_option("--mp4", options->mp4, "MP4 of sequence --index (needs ffmpeg)");
   command->add_option("--every", options->every, "frame step between panels")->capture_default_str();
   command->add_option("--fps", options->fps, "GIF frame rate")->capture_default_str();
   command->add_option("--up", options->up, "up axis (x, y, z, -x, -y, -z); default: from the skeleton's spine");

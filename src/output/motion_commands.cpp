@@ -47,7 +47,8 @@ void check_writable(const std::string& path) {
 }  // namespace
 
 std::string render_motion_file(const RenderFileOptions& options) {
-  if (options.output.empty() && options.gif.empty()) fail("posegen render", "give --out FIGURE and/or --gif FILE");
+  if (options.output.empty() && options.gif.empty() && options.mp4.empty())
+    fail("posegen render", "give --out FIGURE, --gif FILE and/or --mp4 FILE");
   const LoadedMotions motions = load_motions(options);
   RenderOptions render;
   render.every = options.every;
@@ -67,6 +68,11 @@ std::string render_motion_file(const RenderFileOptions& options) {
     check_writable(options.gif);
     write_gif(options.gif, motions.skeleton, motions.joints, options.index, options.fps, render);
     done += std::string(done.empty() ? "" : "; ") + "wrote " + options.gif;
+  }
+  if (!options.mp4.empty()) {
+    check_writable(options.mp4);
+    write_mp4(options.mp4, motions.skeleton, motions.joints, options.index, options.fps, render);
+    done += std::string(done.empty() ? "" : "; ") + "wrote " + options.mp4;
   }
   return done;
 }

@@ -9,6 +9,8 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <cstdlib>
+#include <functional>
 #include <sstream>
 #include <unistd.h>
 
@@ -299,12 +301,72 @@ void render_overview(const std::string& path, const Skeleton& skeleton, const to
   canvas.finish();
 }
 
+namespace {
+
+// Draws every frame of sample `index` into one square image surface in turn
+// and hands it to `consume`: shared by the GIF and MP4 writers.
+void for_each_animation_frame(const Skeleton& skeleton, const torch::Tensor& motions, int index,
+                              const RenderOptions& options, const std::function<void(cairo_surface_t*)>& consume) {
+  auto motion = motions[index];
+  const Scene scene = make_scene(skeleton, motion, options);
+  const int size = static_cast<int>(options.panel_size);
+  cairo_surface_t* surface = cairo_image_surface_create(CAIRO_FORMAT_RGB24, size, size);
+  try {
+    for (int64_t frame = 0; frame < motion.size(0); ++frame) {
+      cairo_t* cr = cairo_create(surface);
+      cairo_set_source_rgb(cr, 1, 1, 1);
+      cairo_paint(cr);
+      draw_panel(cr, skeleton, scene, motion[frame], 0, 0, caption_for(options, index, static_cast<int>(frame)));
+      cairo_destroy(cr);
+      cairo_surface_flush(surface);
+      consume(surface);
+    }
+  } catch (...) {
+    cairo_surface_destroy(surface);
+    throw;
+  }
+  cairo_surface_destroy(surface);
+}
+
+}  // namespace
+
+bool ffmpeg_available() { return std::system("command -v ffmpeg > /dev/null 2>&1") == 0; }
+
+void write_mp4(const std::string& path, const Skeleton& skeleton, const torch::Tensor& motions, int index, double fps,
+               const RenderOptions& options) {
+  check_motions(motions, skeleton, index);
+  if (fps <= 0) fail("--fps", "must be positive");
+  if (!ffmpeg_available()) fail(path, "ffmpeg is not installed, so no MP4 can be written (apt-get install ffmpeg)");
+  const int size = static_cast<int>(options.panel_size);
+  const std::string temp = path + ".tmp." + std::to_string(::getpid()) + ".mp4";
+  char rate[32];
+  std::snprintf(rate, sizeof rate, "%.6g", fps);
+  const std::string command = "ffmpeg -loglevel error -y -f rawvideo -pix_fmt bgra -s " + std::to_string(size) + "x" +
+                              std::to_string(size) + " -r " + rate + " -i - -pix_fmt yuv420p -f mp4 '" + temp + "'";
+  FILE* pipe = popen(command.c_str(), "w");
+  if (!pipe) fail(path, "cannot start ffmpeg");
+  bool written = true;
+  for_each_animation_frame(skeleton, motions, index, options, [&](cairo_surface_t* surface) {
+    const unsigned char* pixels = cairo_image_surface_get_data(surface);
+    const int stride = cairo_image_surface_get_stride(surface);
+    for (int y = 0; y < size && written; ++y)
+      written = std::fwrite(pixels + y * stride, 4, size, pipe) == static_cast<size_t>(size);
+  });
+  const int status = pclose(pipe);
+  if (!written || status != 0) {
+    std::remove(temp.c_str());
+    fail(path, "ffmpeg failed to encode the MP4");
+  }
+  if (std::rename(temp.c_str(), path.c_str()) != 0) {
+    std::remove(temp.c_str());
+    fail(path, "cannot rename temporary file into place");
+  }
+}
+
 void write_gif(const std::string& path, const Skeleton& skeleton, const torch::Tensor& motions, int index, double fps,
                const RenderOptions& options) {
   check_motions(motions, skeleton, index);
   if (fps <= 0) fail("--fps", "must be positive");
-  auto motion = motions[index];
-  const Scene scene = make_scene(skeleton, motion, options);
   const int size = static_cast<int>(options.panel_size);
   // A fixed 6x6x6 colour cube: enough for white, grid grey, bones and antialiasing.
   std::vector<GifColorType> colours(256, GifColorType{0, 0, 0});
@@ -315,12 +377,13 @@ void write_gif(const std::string& path, const Skeleton& skeleton, const torch::T
   int error = 0;
   GifFileType* gif = EGifOpenFileName(temp.c_str(), false, &error);
   if (!gif) fail(path, std::string("cannot open for writing (") + GifErrorString(error) + ")");
+  ColorMapObject* map = GifMakeMapObject(256, colours.data());
   auto abort_with = [&](const std::string& what) {
     EGifCloseFile(gif, &error);
+    GifFreeMapObject(map);
     std::remove(temp.c_str());
     fail(path, what);
   };
-  ColorMapObject* map = GifMakeMapObject(256, colours.data());
   EGifSetGifVersion(gif, true);
   if (EGifPutScreenDesc(gif, size, size, 8, 0, map) == GIF_ERROR) abort_with("cannot write the GIF header");
   // NETSCAPE2.0: loop forever.
@@ -331,24 +394,14 @@ void write_gif(const std::string& path, const Skeleton& skeleton, const torch::T
   EGifPutExtensionTrailer(gif);
   const int delay = std::max(1, static_cast<int>(std::lround(100.0 / fps)));  // centiseconds
   std::vector<GifByteType> line(size);
-  for (int64_t frame = 0; frame < motion.size(0); ++frame) {
-    cairo_surface_t* surface = cairo_image_surface_create(CAIRO_FORMAT_RGB24, size, size);
-    cairo_t* cr = cairo_create(surface);
-    cairo_set_source_rgb(cr, 1, 1, 1);
-    cairo_paint(cr);
-    draw_panel(cr, skeleton, scene, motion[frame], 0, 0, caption_for(options, index, static_cast<int>(frame)));
-    cairo_destroy(cr);
-    cairo_surface_flush(surface);
+  for_each_animation_frame(skeleton, motions, index, options, [&](cairo_surface_t* surface) {
     GraphicsControlBlock control{};
     control.DelayTime = delay;
     control.TransparentColor = NO_TRANSPARENT_COLOR;
     GifByteType extension[4];
     const size_t length = EGifGCBToExtension(&control, extension);
     EGifPutExtension(gif, GRAPHICS_EXT_FUNC_CODE, static_cast<int>(length), extension);
-    if (EGifPutImageDesc(gif, 0, 0, size, size, false, nullptr) == GIF_ERROR) {
-      cairo_surface_destroy(surface);
-      abort_with("cannot write a GIF frame");
-    }
+    if (EGifPutImageDesc(gif, 0, 0, size, size, false, nullptr) == GIF_ERROR) abort_with("cannot write a GIF frame");
     const unsigned char* pixels = cairo_image_surface_get_data(surface);
     const int stride = cairo_image_surface_get_stride(surface);
     for (int y = 0; y < size; ++y) {
@@ -357,18 +410,17 @@ void write_gif(const std::string& path, const Skeleton& skeleton, const torch::T
         const int r = (row[x] >> 16) & 0xff, g = (row[x] >> 8) & 0xff, b = row[x] & 0xff;
         line[x] = static_cast<GifByteType>(((r + 25) / 51) * 36 + ((g + 25) / 51) * 6 + (b + 25) / 51);
       }
-      if (EGifPutLine(gif, line.data(), size) == GIF_ERROR) {
-        cairo_surface_destroy(surface);
-        abort_with("cannot write a GIF frame");
-      }
+      if (EGifPutLine(gif, line.data(), size) == GIF_ERROR) abort_with("cannot write a GIF frame");
     }
-    cairo_surface_destroy(surface);
-  }
+  });
   GifFreeMapObject(map);
   if (EGifCloseFile(gif, &error) == GIF_ERROR) {
     std::remove(temp.c_str());
     fail(path, "cannot finish the GIF");
   }
+  // giflib creates its file private (0600); a figure should be readable like the others.
+  std::filesystem::permissions(temp, std::filesystem::perms::owner_read | std::filesystem::perms::owner_write |
+                                         std::filesystem::perms::group_read | std::filesystem::perms::others_read);
   if (std::rename(temp.c_str(), path.c_str()) != 0) {
     std::remove(temp.c_str());
     fail(path, "cannot rename temporary file into place");

@@ -56,6 +56,11 @@ void render_overview(const std::string& path, const Skeleton& skeleton, const to
 void write_gif(const std::string& path, const Skeleton& skeleton, const torch::Tensor& motions, int index, double fps,
                const RenderOptions& options);
 
+// The same as an MP4 through ffmpeg (H.264 by default), when ffmpeg is installed.
+void write_mp4(const std::string& path, const Skeleton& skeleton, const torch::Tensor& motions, int index, double fps,
+               const RenderOptions& options);
+bool ffmpeg_available();
+
 // The colours bones are drawn in, by chain side (for tests and legends).
 std::array<double, 3> side_colour(const std::string& side);
 
@@ -73,6 +78,7 @@ struct MotionFileOptions {
 struct RenderFileOptions : MotionFileOptions {
   std::string output;  // .png / .svg / .pdf
   std::string gif;
+  std::string mp4;
   std::string up;      // empty: inferred
   bool overview = false;
   int every = 4;
