@@ -16,11 +16,12 @@ find_package(GIF REQUIRED)
 
 # The built-in skeletons are JSON files compiled into the binary, so the
 # JSON stays the single source of truth.
-set(POSEGEN_SKELETON_JSON ${CMAKE_SOURCE_DIR}/skeletons/humanact12.json)
-file(READ ${POSEGEN_SKELETON_JSON} HUMANACT12_SKELETON_JSON)
+file(READ ${CMAKE_SOURCE_DIR}/skeletons/humanact12.json HUMANACT12_SKELETON_JSON)
+file(READ ${CMAKE_SOURCE_DIR}/skeletons/ntu25.json NTU25_SKELETON_JSON)
 configure_file(src/skeleton/builtin_skeletons.h.in
                ${CMAKE_BINARY_DIR}/generated/builtin_skeletons.h @ONLY)
-set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${POSEGEN_SKELETON_JSON})
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS
+             ${CMAKE_SOURCE_DIR}/skeletons/humanact12.json ${CMAKE_SOURCE_DIR}/skeletons/ntu25.json)
 
 file(GLOB_RECURSE POSEGEN_LIB_SOURCES CONFIGURE_DEPENDS src/*.cpp)
 list(FILTER POSEGEN_LIB_SOURCES EXCLUDE REGEX ".*/src/cli/main\\.cpp$")

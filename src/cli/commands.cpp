@@ -1,6 +1,8 @@
 #include "cli/commands.h"
 
+#include <algorithm>
 #include <functional>
+#include <sstream>
 #include <iostream>
 #include <memory>
 
@@ -11,7 +13,9 @@
 #include "output/render.h"
 #include "output/report.h"
 #include "skeleton/skeleton.h"
+#include "util/error.h"
 #include "training/generator_training.h"
+#include "training/recognizer_training.h"
 
 namespace posegen::cli {
 namespace {
@@ -39,7 +43,7 @@ void add_convert_command(CLI::App& app) {
   auto skeleton = std::make_shared<std::string>("humanact12");
   command->add_option("input", options->input, "input .npy: (N, T, 72), (T, 72) or (T, 24, 3)")->required();
   command->add_option("--out", options->output, "output .npy")->required();
-  command->add_option("--to", options->to, "target representation")->required()->check(CLI::IsMember({"lie", "joints"}));
+  command->add_option("--to", options->to, "target representation")->required()->check(CLI::IsMember({"lie", "joints", "ntu25"}));
   command->add_option("--bones-from", options->bones_from_clip, "joints clip whose bone lengths FK uses");
   command->add_option("--bones-frame", options->bones_frame, "frame of --bones-from to measure")->capture_default_str();
   command->add_option("--bones-mean", options->bones_mean_data, "HumanAct12 folder whose mean bone lengths FK uses");
@@ -105,6 +109,7 @@ void add_evaluate_command(CLI::App& app) {
   command->add_option("--device", options->device, "cpu or cuda")->capture_default_str();
   command->add_option("--json", options->json_output, "write every metric (mean, ci95, values) as JSON");
   command->add_option("--predictions", options->predictions_output, "write the predicted labels (.npy)");
+  command->add_option("--recognizer", options->recognizer_dir, "GCN recognizer run: adds fid_gcn and accuracy_gcn");
   command->callback([=] {
     g_selected = [=] {
       options->initial_hidden = parse_initial_hidden(*h0);
@@ -158,6 +163,36 @@ void add_report_command(CLI::App& app) {
   command->callback([=] { g_selected = [=] { std::cout << write_report(*options) << "\n"; }; });
 }
 
+void add_train_recognizer_command(CLI::App& app) {
+  auto* command = app.add_subcommand("train-recognizer", "Train the GCN action recognizer for the paper's metric");
+  auto options = std::make_shared<RecognizerTrainOptions>();
+  auto holdout = std::make_shared<std::string>("P11,P12");
+  options->loop.iterations = 2000;
+  command->add_option("--data", options->data_dir, "HumanAct12 folder")->required();
+  command->add_option("--out", options->loop.out_dir, "run directory")->required();
+  command->add_option("--classes", options->classes, "coarse or fine")->capture_default_str();
+  command->add_option("--holdout-subjects", *holdout, "subjects held out for testing")->capture_default_str();
+  command->add_option("--iters", options->loop.iterations, "iterations")->capture_default_str();
+  command->add_option("--batch-size", options->batch_size, "clips per batch")->capture_default_str();
+  command->add_option("--seed", options->seed, "seed")->capture_default_str();
+  command->add_flag("--resume", options->loop.resume, "continue from the run directory's checkpoint");
+  command->add_option("--device", options->device, "cpu or cuda")->capture_default_str();
+  command->add_option("--checkpoint-every", options->loop.checkpoint_every, "iterations between checkpoints")
+      ->capture_default_str();
+  command->callback([=] {
+    g_selected = [=] {
+      options->holdout_subjects.clear();
+      std::stringstream list(*holdout);
+      for (std::string item; std::getline(list, item, ',');) {
+        if (item.size() < 2 || (item[0] != 'P' && item[0] != 'p') || !std::all_of(item.begin() + 1, item.end(), ::isdigit))
+          throw Error("--holdout-subjects " + *holdout + ": expected a list like P11,P12");
+        options->holdout_subjects.push_back(std::stoi(item.substr(1)));
+      }
+      std::cout << train_recognizer(*options) << "\n";
+    };
+  });
+}
+
 }  // namespace
 
 void register_commands(CLI::App& app) {
@@ -169,6 +204,7 @@ void register_commands(CLI::App& app) {
   add_render_command(app);
   add_export_command(app);
   add_report_command(app);
+  add_train_recognizer_command(app);
 }
 
 void run_selected(CLI::App&) {

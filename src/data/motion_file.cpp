@@ -64,12 +64,15 @@ std::string convert_motion_file(const ConvertOptions& options, const Skeleton& s
       fail(options.input, "converting to joints needs bone lengths: give --bones-from CLIP.npy or --bones-mean DIR");
     }
     result = forward_kinematics(skeleton, motion.values, lengths);
+  } else if (options.to == "ntu25") {
+    if (skeleton.num_joints() != 24) fail("--to ntu25", "converts from the SMPL-24 (humanact12) skeleton only");
+    result = smpl24_to_ntu25(motion.values);
   } else {
-    fail("--to " + options.to, "unknown target (use lie or joints)");
+    fail("--to " + options.to, "unknown target (use lie, joints or ntu25)");
   }
   // Lie parameters are always stored flat (Action2Motion's 72-value layout).
   write_motion_array(options.output, result, options.to == "lie" || motion.flat, motion.batched);
-  return "wrote " + options.output + " " + shape_string(result.sizes()) + " as " + options.to;
+  return "wrote " + options.output + " " + shape_string(read_npy(options.output).sizes()) + " as " + options.to;
 }
 
 }  // namespace posegen

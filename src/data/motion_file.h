@@ -26,7 +26,7 @@ torch::Tensor bone_lengths_from_clip(const std::string& path, const Skeleton& sk
 
 struct ConvertOptions {
   std::string input, output;
-  std::string to;               // "lie" or "joints"
+  std::string to;               // "lie", "joints" or "ntu25" (SMPL-24 joints -> NTU-25 joints)
   std::string bones_from_clip;  // for lie -> joints: a reference clip ...
   int bones_frame = 0;          // ... and which of its frames
   std::string bones_mean_data;  // ... or the mean over a HumanAct12 folder

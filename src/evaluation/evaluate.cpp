@@ -12,6 +12,7 @@
 #include "evaluation/metrics.h"
 #include "models/sampling.h"
 #include "skeleton/kinematics.h"
+#include "training/recognizer_training.h"
 #include "util/error.h"
 #include "util/files.h"
 #include "util/threads.h"
@@ -146,6 +147,14 @@ EvaluationResult evaluate(const EvaluationOptions& options) {
     result.source = "real";
   }
 
+  std::optional<TrainedRecognizer> recognizer;
+  if (!options.recognizer_dir.empty()) {
+    recognizer = load_recognizer(options.recognizer_dir);
+    if (recognizer->config.num_classes != classes)
+      fail(options.recognizer_dir, "recognizer has " + std::to_string(recognizer->config.num_classes) +
+                                       " classes, the classifier " + std::to_string(classes));
+  }
+
   std::mt19937_64 rng(options.seed);
   auto classifier_rng = at::detail::createCPUGenerator(options.seed + 7);
   std::map<std::string, std::vector<double>> values;
@@ -171,6 +180,13 @@ EvaluationResult evaluate(const EvaluationOptions& options) {
         accuracy_per_class[c].push_back(
             out.predictions.index_select(0, members).eq(c).to(torch::kFloat64).mean().item<double>());
     }
+    if (recognizer) {
+      // The paper's distance: d^2 between Gaussians fitted to the recognizer's features.
+      const auto real_gcn = recognizer->run(reference.joints), candidate_gcn = recognizer->run(candidate.joints);
+      values["fid_gcn"].push_back(fid(real_gcn.features, candidate_gcn.features));
+      values["accuracy_gcn"].push_back(
+          candidate_gcn.logits.argmax(1).eq(candidate.labels).to(torch::kFloat64).mean().item<double>());
+    }
     result.confusion += confusion_matrix(candidate.labels, out.predictions, classes);
     result.predictions = out.predictions;
   }
@@ -190,6 +206,7 @@ EvaluationResult evaluate(const EvaluationOptions& options) {
                      {"classes", classes},
                      {"interval", "mean +- 1.96 * std / sqrt(replications) (ACTOR reports 1.96 * variance instead)"}};
   if (generator) result.settings["model_iteration"] = generator->iteration;
+  if (recognizer) result.settings["recognizer"] = options.recognizer_dir;
   result.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
   return result;
 }
@@ -223,7 +240,8 @@ std::string format_table(const EvaluationResult& result) {
       << result.settings["h0"].get<std::string>() << ", seed " << result.settings["seed"] << "\n";
   out << "interval: mean +- 1.96*std/sqrt(n) over replications (ACTOR reports 1.96*variance)\n";
   out << std::fixed;
-  for (const char* name : {"fid", "accuracy", "diversity", "multimodality", "first_frame_diversity"}) {
+  for (const char* name : {"fid", "accuracy", "diversity", "multimodality", "first_frame_diversity", "fid_gcn", "accuracy_gcn"}) {
+    if (!result.metrics.count(name)) continue;
     const auto& s = result.metrics.at(name);
     out << "  " << std::left << std::setw(22) << name << std::right << std::setprecision(4) << std::setw(10) << s.mean
         << " +- " << std::setprecision(4) << s.ci95 << "\n";

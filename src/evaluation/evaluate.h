@@ -30,6 +30,7 @@ struct EvaluationOptions {
   bool mean_bone_lengths = false;  // generated FK: dataset mean instead of a random real clip's first frame
   std::string device = "cpu";
   std::string json_output, predictions_output;
+  std::string recognizer_dir;  // optional: adds fid_gcn and accuracy_gcn (the paper's metric)
 };
 
 struct MetricSummary {
@@ -40,7 +41,8 @@ MetricSummary summarise(const std::vector<double>& values);
 
 struct EvaluationResult {
   std::string source;  // "model RUN", "motions FILE", "real"
-  std::map<std::string, MetricSummary> metrics;  // fid, accuracy, diversity, multimodality, first_frame_diversity
+  // fid, accuracy, diversity, multimodality, first_frame_diversity (+ fid_gcn, accuracy_gcn)
+  std::map<std::string, MetricSummary> metrics;
   std::vector<MetricSummary> first_frame_diversity_per_class;
   std::vector<MetricSummary> accuracy_per_class;
   torch::Tensor confusion;        // (C, C) counts summed over replications

@@ -123,10 +123,43 @@ const Skeleton& humanact12_skeleton() {
   return skeleton;
 }
 
+const Skeleton& ntu25_skeleton() {
+  static const Skeleton skeleton =
+      skeleton_from_json(nlohmann::json::parse(builtin::kNtu25SkeletonJson), "built-in ntu25");
+  return skeleton;
+}
+
+const std::vector<int>& ntu25_from_smpl24() {
+  static const std::vector<int> mapping = {0,  -1, 12, 15, 16, 18, 20, 22, 17, 19, 21, 23, 1,
+                                           4,  7,  10, 2,  5,  8,  11, 9,  -1, -1, -1, -1};
+  return mapping;
+}
+
+torch::Tensor smpl24_to_ntu25(const torch::Tensor& joints) {
+  TORCH_CHECK(joints.size(-2) == 24 && joints.size(-1) == 3, "smpl24_to_ntu25 expects (..., 24, 3)");
+  auto j = [&](int index) { return joints.select(-2, index); };
+  std::vector<torch::Tensor> out;
+  const auto& mapping = ntu25_from_smpl24();
+  for (int n = 0; n < 25; ++n) {
+    if (mapping[n] >= 0) {
+      out.push_back(j(mapping[n]));
+    } else if (n == 1) {
+      out.push_back((j(3) + j(6)) / 2);  // spine_mid
+    } else {
+      const bool left = n == 21 || n == 22;
+      auto wrist = j(left ? 20 : 21), hand = j(left ? 22 : 23);
+      const bool tip = n == 21 || n == 23;
+      out.push_back(tip ? hand + 0.9 * (hand - wrist) : (wrist + hand) / 2);
+    }
+  }
+  return torch::stack(out, -2);
+}
+
 Skeleton skeleton_by_name(const std::string& name_or_path) {
   if (name_or_path == "humanact12") return humanact12_skeleton();
+  if (name_or_path == "ntu25") return ntu25_skeleton();
   if (std::filesystem::is_regular_file(name_or_path)) return load_skeleton(name_or_path);
-  fail(name_or_path, "unknown skeleton (use 'humanact12' or a skeleton JSON file)");
+  fail(name_or_path, "unknown skeleton (use 'humanact12', 'ntu25' or a skeleton JSON file)");
 }
 
 }  // namespace posegen

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include <nlohmann/json.hpp>
+#include <torch/torch.h>
 
 namespace posegen {
 
@@ -41,5 +42,14 @@ Skeleton load_skeleton(const std::string& path);
 // The built-in skeleton by name ("humanact12"); a path to a JSON file also works.
 Skeleton skeleton_by_name(const std::string& name_or_path);
 const Skeleton& humanact12_skeleton();
+const Skeleton& ntu25_skeleton();  // NTU RGB+D's Kinect v2 layout
+
+// SMPL-24 (HumanAct12) joints (..., 24, 3) -> NTU-25 joints (..., 25, 3). Joints
+// with a counterpart are copied exactly; spine_mid is the midpoint of spine1 and
+// spine2; each hand tip continues wrist->hand by 0.9 of its length; each thumb
+// sits halfway between wrist and hand (no finger data exists to do better).
+torch::Tensor smpl24_to_ntu25(const torch::Tensor& joints);
+// NTU joint -> SMPL joint for the joints copied exactly (-1 for interpolated ones).
+const std::vector<int>& ntu25_from_smpl24();
 
 }  // namespace posegen

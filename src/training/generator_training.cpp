@@ -85,9 +85,7 @@ void GeneratorTrainingTask::check_compatible(const nlohmann::json& saved, const 
 
 void GeneratorTrainingTask::save_state(torch::serialize::OutputArchive& archive) {
   save_module(*model_, archive, "model");
-  torch::serialize::OutputArchive optimizer_archive;
-  optimizer_->save(optimizer_archive);
-  archive.write("optimizer", optimizer_archive);
+  save_optimizer(*optimizer_, archive);
   write_string(archive, "sampler_state", sampler_.state());
   archive.write("noise_state", noise_.get_state());
   archive.write("mean_bone_lengths", mean_bone_lengths_);
@@ -95,13 +93,7 @@ void GeneratorTrainingTask::save_state(torch::serialize::OutputArchive& archive)
 
 void GeneratorTrainingTask::load_state(torch::serialize::InputArchive& archive, const std::string& source) {
   load_module(*model_, archive, "model", source);
-  torch::serialize::InputArchive optimizer_archive;
-  if (!archive.try_read("optimizer", optimizer_archive)) fail(source, "checkpoint has no optimizer state");
-  try {
-    optimizer_->load(optimizer_archive);
-  } catch (const c10::Error& e) {
-    fail(source, "optimizer state does not fit this model");
-  }
+  load_optimizer(*optimizer_, archive, source);
   sampler_.set_state(read_string(archive, "sampler_state", source));
   noise_.set_state(read_tensor(archive, "noise_state", source));
 }
@@ -110,8 +102,7 @@ TrainedGenerator load_generator(const std::string& run_dir, const torch::Device&
                                 const std::string& expected_variant) {
   const std::string path = checkpoint_path(run_dir);
   torch::serialize::InputArchive archive;
-  CheckpointHeader header = open_checkpoint(path, archive);
-  if (header.kind != "generator") fail(path, "is a '" + header.kind + "' checkpoint, not a generator");
+  CheckpointHeader header = open_checkpoint(path, archive, "generator");
   TrainedGenerator trained;
   try {
     trained.model_config = model_config_from_json(header.config.at("model"), path);

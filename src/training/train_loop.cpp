@@ -64,7 +64,24 @@ void load_module(torch::nn::Module& module, torch::serialize::InputArchive& arch
   }
 }
 
-CheckpointHeader open_checkpoint(const std::string& path, torch::serialize::InputArchive& archive) {
+void save_optimizer(torch::optim::Optimizer& optimizer, torch::serialize::OutputArchive& archive) {
+  torch::serialize::OutputArchive sub;
+  optimizer.save(sub);
+  archive.write("optimizer", sub);
+}
+
+void load_optimizer(torch::optim::Optimizer& optimizer, torch::serialize::InputArchive& archive, const std::string& source) {
+  torch::serialize::InputArchive sub;
+  if (!archive.try_read("optimizer", sub)) fail(source, "checkpoint has no optimizer state");
+  try {
+    optimizer.load(sub);
+  } catch (const c10::Error&) {
+    fail(source, "optimizer state does not fit this model");
+  }
+}
+
+CheckpointHeader open_checkpoint(const std::string& path, torch::serialize::InputArchive& archive,
+                                 const std::string& expected_kind) {
   if (!fs::is_regular_file(path)) fail(path, "no checkpoint found");
   try {
     archive.load_from(path);
@@ -79,6 +96,8 @@ CheckpointHeader open_checkpoint(const std::string& path, torch::serialize::Inpu
     fail(path, "checkpoint config is not valid JSON");
   }
   header.iteration = read_tensor(archive, "iteration", path).item<int64_t>();
+  if (!expected_kind.empty() && header.kind != expected_kind)
+    fail(path, "is a '" + header.kind + "' checkpoint, not a '" + expected_kind + "' one");
   return header;
 }
 
@@ -152,9 +171,7 @@ void run_training(TrainingTask& task, const LoopConfig& config) {
   int64_t iteration = 0;
   if (config.resume) {
     torch::serialize::InputArchive archive;
-    CheckpointHeader header = open_checkpoint(checkpoint, archive);
-    if (header.kind != task.kind())
-      fail(checkpoint, "is a '" + header.kind + "' checkpoint, not '" + task.kind() + "'");
+    CheckpointHeader header = open_checkpoint(checkpoint, archive, task.kind());
     task.check_compatible(header.config, checkpoint);
     task.load_state(archive, checkpoint);
     iteration = header.iteration;

@@ -50,7 +50,9 @@ struct CheckpointHeader {
   int64_t iteration = 0;
 };
 // Opens a checkpoint, reads its header; the archive stays open for the task's state.
-CheckpointHeader open_checkpoint(const std::string& path, torch::serialize::InputArchive& archive);
+// A non-empty `expected_kind` ("generator", "recognizer") must match the checkpoint's.
+CheckpointHeader open_checkpoint(const std::string& path, torch::serialize::InputArchive& archive,
+                                 const std::string& expected_kind = "");
 
 // Tensors and strings in archives, with errors naming the file.
 torch::Tensor read_tensor(torch::serialize::InputArchive& archive, const std::string& key, const std::string& source);
@@ -60,5 +62,7 @@ void write_string(torch::serialize::OutputArchive& archive, const std::string& k
 void load_module(torch::nn::Module& module, torch::serialize::InputArchive& archive, const std::string& key,
                  const std::string& source);
 void save_module(const torch::nn::Module& module, torch::serialize::OutputArchive& archive, const std::string& key);
+void save_optimizer(torch::optim::Optimizer& optimizer, torch::serialize::OutputArchive& archive);
+void load_optimizer(torch::optim::Optimizer& optimizer, torch::serialize::InputArchive& archive, const std::string& source);
 
 }  // namespace posegen

@@ -1,0 +1,80 @@
+#include "models/recognizer.h"
+
+#include "util/error.h"
+
+namespace posegen {
+
+NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE(RecognizerConfig, num_classes, channels, strides, scales, feature_size)
+
+nlohmann::json to_json(const RecognizerConfig& config) { return nlohmann::json(config); }
+
+RecognizerConfig recognizer_config_from_json(const nlohmann::json& json, const std::string& source) {
+  try {
+    RecognizerConfig config = json.get<RecognizerConfig>();
+    if (config.channels.empty() || config.channels.size() != config.strides.size())
+      fail(source, "recognizer config needs one stride per block");
+    return config;
+  } catch (const nlohmann::json::exception& e) {
+    fail(source, std::string("bad recognizer config: ") + e.what());
+  }
+}
+
+MultiScaleTemporalConvImpl::MultiScaleTemporalConvImpl(int in_channels, int out_channels, int stride) {
+  auto branch = [&](int dilation) {
+    return torch::nn::Conv2d(torch::nn::Conv2dOptions(in_channels, out_channels / 2, {5, 1})
+                                 .stride({stride, 1})
+                                 .padding({2 * dilation, 0})
+                                 .dilation({dilation, 1}));
+  };
+  near = register_module("near", branch(1));
+  far = register_module("far", branch(2));
+  norm = register_module("norm", torch::nn::BatchNorm2d(out_channels / 2 * 2));
+}
+
+torch::Tensor MultiScaleTemporalConvImpl::forward(const torch::Tensor& x) {
+  return norm(torch::cat({near(x), far(x)}, 1));
+}
+
+RecognizerBlockImpl::RecognizerBlockImpl(const Skeleton& skeleton, int in_channels, int out_channels, int stride,
+                                         int scales)
+    : spatial(register_module("spatial", MSGCN(skeleton, in_channels, out_channels, scales))),
+      temporal(register_module("temporal", MultiScaleTemporalConv(out_channels, out_channels, stride))) {
+  if (in_channels != out_channels || stride != 1)
+    shortcut = register_module("shortcut", torch::nn::Conv2d(torch::nn::Conv2dOptions(in_channels, out_channels, 1)
+                                                                 .stride({stride, 1})));
+}
+
+torch::Tensor RecognizerBlockImpl::forward(const torch::Tensor& x) {
+  auto channels_first = x.permute({0, 3, 1, 2});                                  // (N, C_in, T, J)
+  auto y = temporal(spatial->forward(x).permute({0, 3, 1, 2}));                  // (N, C_out, T', J)
+  auto residual = shortcut ? shortcut(channels_first) : channels_first;
+  return torch::relu(y + residual).permute({0, 2, 3, 1});                        // (N, T', J, C_out)
+}
+
+ActionRecognizerImpl::ActionRecognizerImpl(const RecognizerConfig& config_, const Skeleton& skeleton)
+    : config(config_),
+      embed(register_module("embed", torch::nn::Linear(3, config_.channels.front()))),
+      feature(register_module("feature", torch::nn::Linear(config_.channels.back(), config_.feature_size))),
+      classifier(register_module("classifier", torch::nn::Linear(config_.feature_size, config_.num_classes))),
+      blocks(register_module("blocks", torch::nn::ModuleList())) {
+  int in = config.channels.front();
+  for (size_t b = 0; b < config.channels.size(); ++b) {
+    blocks->push_back(RecognizerBlock(skeleton, in, config.channels[b], config.strides[b], config.scales));
+    in = config.channels[b];
+  }
+}
+
+ActionRecognizerImpl::Output ActionRecognizerImpl::forward(const torch::Tensor& joints) {
+  // Pose and trajectory apart: every joint relative to its frame's root, and the
+  // root's row carrying the root's own path (from frame 0).
+  auto root = joints.narrow(2, 0, 1);                                   // (N, T, 1, 3)
+  auto relative = torch::cat({root, joints.narrow(2, 1, joints.size(2) - 1) - root}, 2);
+  auto x = embed(relative);  // (N, T, J, C0)
+  for (const auto& block : *blocks) x = block->as<RecognizerBlockImpl>()->forward(x);
+  Output out;
+  out.features = torch::tanh(feature(x.mean({1, 2})));  // global average pooling over time and joints
+  out.logits = classifier(torch::dropout(out.features, 0.3, is_training()));
+  return out;
+}
+
+}  // namespace posegen

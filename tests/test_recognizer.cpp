@@ -1,0 +1,113 @@
+#include <gtest/gtest.h>
+
+#include <filesystem>
+
+#include "data/humanact12.h"
+#include "data/npy.h"
+#include "evaluation/metrics.h"
+#include "models/recognizer.h"
+#include "skeleton/kinematics.h"
+#include "test_helpers.h"
+#include "training/recognizer_training.h"
+
+using namespace posegen;
+
+namespace {
+// The recognizer trained by `posegen train-recognizer` and committed with its held-out figure.
+std::string committed_recognizer() { return std::string(POSEGEN_SOURCE_DIR) + "/models/recognizer/humanact12_coarse"; }
+}  // namespace
+
+TEST(Ntu25, MappedJointsLandExactlyAndBonesArePlausible) {
+  torch::manual_seed(1);
+  const Skeleton& smpl = humanact12_skeleton();
+  auto joints = forward_kinematics(smpl, torch::randn({4, 10, 24, 3}, torch::kFloat64) * 0.5,
+                                   torch::rand({24}, torch::kFloat64) * 0.2 + 0.1);
+  auto ntu = smpl24_to_ntu25(joints);
+  ASSERT_EQ(ntu.sizes(), (std::vector<int64_t>{4, 10, 25, 3}));
+  const auto& mapping = ntu25_from_smpl24();
+  int exact = 0;
+  for (int n = 0; n < 25; ++n)
+    if (mapping[n] >= 0) {
+      EXPECT_TRUE(torch::equal(ntu.select(2, n), joints.select(2, mapping[n]))) << ntu25_skeleton().joint_names[n];
+      ++exact;
+    }
+  EXPECT_EQ(exact, 20);  // all but spine_mid, the hand tips and the thumbs
+  // On a real clip every NTU bone has a plausible length.
+  POSEGEN_REQUIRE_SHARED(shared);
+  auto clip = read_npy(shared + "/data/HumanAct12/P01G01R02F0927T1025A0201.npy");
+  auto lengths = bone_lengths(ntu25_skeleton(), smpl24_to_ntu25(clip));  // (T, 25)
+  for (const auto& [parent, child] : ntu25_skeleton().bones()) {
+    const double mean = lengths.select(1, child).mean().item<double>();
+    EXPECT_GT(mean, 0.02) << ntu25_skeleton().joint_names[child];
+    EXPECT_LT(mean, 0.6) << ntu25_skeleton().joint_names[child];
+  }
+  // The root-to-head chain keeps its order up the body (y is down in HumanAct12).
+  auto frame = smpl24_to_ntu25(clip)[0];
+  EXPECT_GT(frame[0][1].item<double>(), frame[1][1].item<double>());   // spine_base below spine_mid
+  EXPECT_GT(frame[1][1].item<double>(), frame[20][1].item<double>());  // spine_mid below spine_shoulder
+}
+
+TEST(Recognizer, ShapesAndGradients) {
+  torch::manual_seed(2);
+  RecognizerConfig config;
+  ActionRecognizer model(config, humanact12_skeleton());
+  auto out = model->forward(torch::randn({3, 60, 24, 3}));
+  EXPECT_EQ(out.features.sizes(), (std::vector<int64_t>{3, 64}));
+  EXPECT_EQ(out.logits.sizes(), (std::vector<int64_t>{3, 12}));
+  out.logits.sum().backward();
+  for (const auto& item : model->named_parameters())
+    EXPECT_TRUE(item.value().grad().defined() && item.value().grad().abs().sum().item<double>() > 0) << item.key();
+}
+
+TEST(RealData, CommittedRecognizerMeetsItsHeldOutAccuracy) {
+  POSEGEN_REQUIRE_SHARED(shared);
+  ASSERT_TRUE(std::filesystem::exists(committed_recognizer() + "/checkpoint.pt"));
+  TrainedRecognizer recognizer = load_recognizer(committed_recognizer());
+  const MotionDataset dataset = load_humanact12(test::humanact12_dir());
+  auto [training, held_out] = split_by_subject(dataset, recognizer.holdout_subjects);
+  EXPECT_EQ(recognizer.holdout_subjects, (std::vector<int>{11, 12}));
+  EXPECT_EQ(held_out.clips.size(), 272u);
+  const double accuracy = recognizer_accuracy(recognizer, held_out);
+  const auto committed = nlohmann::json::parse(read_file(committed_recognizer() + "/heldout.json"));
+  std::cout << "held-out (P11, P12) accuracy: " << accuracy << "\n";
+  EXPECT_GE(accuracy, 0.90);
+  EXPECT_NEAR(accuracy, committed["heldout_accuracy"].get<double>(), 1e-6);
+}
+
+TEST(RealData, GcnFidSeparatesRealFromWrongMotion) {
+  POSEGEN_REQUIRE_SHARED(shared);
+  TrainedRecognizer recognizer = load_recognizer(committed_recognizer());
+  const MotionDataset dataset = load_humanact12(test::humanact12_dir());
+  std::mt19937_64 rng(5);
+  auto crops = [&](bool reversed) {
+    std::uniform_int_distribution<size_t> pick(0, dataset.clips.size() - 1);
+    std::vector<torch::Tensor> out;
+    for (int i = 0; i < 800; ++i) {
+      const auto& clip = dataset.clips[pick(rng)];
+      const int64_t frames = clip.joints.size(0);
+      const int64_t start = frames > 60 ? std::uniform_int_distribution<int64_t>(0, frames - 60)(rng) : 0;
+      auto crop = crop_clip(clip.joints, 60, start);
+      if (reversed) crop = crop_clip(crop.flip(0), 60, 0);
+      out.push_back(crop.to(torch::kFloat32));
+    }
+    return torch::stack(out);
+  };
+  auto a = recognizer.run(crops(false)).features, b = recognizer.run(crops(false)).features;
+  auto reversed = recognizer.run(crops(true)).features;
+  const double real = fid(a, b), wrong = fid(a, reversed);
+  std::cout << "fid_gcn real vs real " << real << ", real vs time-reversed " << wrong << "\n";
+  EXPECT_LT(real * 5, wrong);
+}
+
+TEST(CommandLine, EvaluateAddsTheGcnMetrics) {
+  POSEGEN_REQUIRE_SHARED(shared);
+  const std::string json = test::temp_path("eval_gcn.json");
+  auto result = test::run_posegen("evaluate --real --data " + test::humanact12_dir() + " --classifier " + shared +
+                                  "/models/action2motion/action_recognition_model_humanact12.tar --samples 300"
+                                  " --replications 2 --recognizer " + committed_recognizer() + " --json " + json);
+  ASSERT_EQ(result.exit_code, 0) << result.output;
+  EXPECT_NE(result.output.find("fid_gcn"), std::string::npos);
+  auto parsed = nlohmann::json::parse(read_file(json));
+  EXPECT_TRUE(parsed["metrics"]["fid_gcn"].contains("ci95"));
+  EXPECT_GT(parsed["metrics"]["accuracy_gcn"]["mean"].get<double>(), 0.8);
+}
