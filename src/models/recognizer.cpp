@@ -53,7 +53,8 @@ torch::Tensor RecognizerBlockImpl::forward(const torch::Tensor& x) {
 
 ActionRecognizerImpl::ActionRecognizerImpl(const RecognizerConfig& config_, const Skeleton& skeleton)
     : config(config_),
-      embed(register_module("embed", torch::nn::Linear(3, config_.channels.front()))),
+      parents(torch::tensor(skeleton.parents, torch::kLong).clamp_min(0)),
+      embed(register_module("embed", torch::nn::Linear(6, config_.channels.front()))),
       feature(register_module("feature", torch::nn::Linear(config_.channels.back(), config_.feature_size))),
       classifier(register_module("classifier", torch::nn::Linear(config_.feature_size, config_.num_classes))),
       blocks(register_module("blocks", torch::nn::ModuleList())) {
@@ -65,11 +66,13 @@ ActionRecognizerImpl::ActionRecognizerImpl(const RecognizerConfig& config_, cons
 }
 
 ActionRecognizerImpl::Output ActionRecognizerImpl::forward(const torch::Tensor& joints) {
-  // Pose and trajectory apart: every joint relative to its frame's root, and the
-  // root's row carrying the root's own path (from frame 0).
+  // Two streams per joint, as in MS-G3D's joint and bone inputs: the joint relative
+  // to its frame's root (the root's row carrying the root's own path from frame 0),
+  // and its bone vector from its parent, which does not depend on where the body is.
   auto root = joints.narrow(2, 0, 1);                                   // (N, T, 1, 3)
   auto relative = torch::cat({root, joints.narrow(2, 1, joints.size(2) - 1) - root}, 2);
-  auto x = embed(relative);  // (N, T, J, C0)
+  auto bones = joints - joints.index_select(2, parents.to(joints.device()));
+  auto x = embed(torch::cat({relative, bones}, -1));  // (N, T, J, 6) -> (N, T, J, C0)
   for (const auto& block : *blocks) x = block->as<RecognizerBlockImpl>()->forward(x);
   Output out;
   out.features = torch::tanh(feature(x.mean({1, 2})));  // global average pooling over time and joints

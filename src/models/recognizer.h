@@ -49,6 +49,7 @@ struct ActionRecognizerImpl : torch::nn::Module {
   // joints (N, T, J, 3), frame 0's root at the origin.
   Output forward(const torch::Tensor& joints);
   RecognizerConfig config;
+  torch::Tensor parents;  // (J,) each joint's parent (the root its own)
   torch::nn::Linear embed{nullptr}, feature{nullptr}, classifier{nullptr};
   torch::nn::ModuleList blocks;
 };
