@@ -61,6 +61,22 @@ int action_index(const std::string& name_or_index, LabelLevel level) {
                                         std::to_string(names.size() - 1) + ")");
 }
 
+std::vector<std::string> read_action_labels(const std::string& labels_path, int64_t count) {
+  auto labels = read_npy(labels_path).flatten();
+  if (labels.is_floating_point()) fail(labels_path, "labels must be integers");
+  if (labels.size(0) != count)
+    fail(labels_path, std::to_string(labels.size(0)) + " labels for " + std::to_string(count) + " motions");
+  const auto& names = coarse_action_names();
+  std::vector<std::string> result;
+  for (int64_t i = 0; i < count; ++i) {
+    const int64_t label = labels[i].item<int64_t>();
+    if (label < 0 || label >= static_cast<int64_t>(names.size()))
+      fail(labels_path, "label " + std::to_string(label) + " is not an action (0-" + std::to_string(names.size() - 1) + ")");
+    result.push_back(names[label]);
+  }
+  return result;
+}
+
 ClipInfo parse_clip_name(const std::string& file_name) {
   static const std::regex pattern(R"(P(\d+)G(\d+)R(\d+)F(\d+)T(\d+)A(\d{4})\.npy)");
   std::smatch match;

@@ -22,6 +22,10 @@ const std::vector<std::string>& action_names(LabelLevel level);
 // posegen::Error listing the valid names otherwise.
 int action_index(const std::string& name_or_index, LabelLevel level);
 
+// Reads a labels file ((N,) integers) for `count` motions and returns each
+// label's coarse action name; a wrong length, dtype or label is a clear error.
+std::vector<std::string> read_action_labels(const std::string& labels_path, int64_t count);
+
 struct ClipInfo {
   int subject = 0, group = 0, repeat = 0, first_frame = 0, last_frame = 0;
   int action_code = 0;  // the 4 digits after 'A'

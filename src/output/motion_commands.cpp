@@ -24,18 +24,7 @@ LoadedMotions load_motions(const MotionFileOptions& options) {
   if (options.index < 0 || options.index >= loaded.joints.size(0))
     fail("--index " + std::to_string(options.index),
          "out of range: " + options.input + " has " + std::to_string(loaded.joints.size(0)) + " sequences");
-  if (!options.labels.empty()) {
-    auto labels = read_npy(options.labels).flatten();
-    if (labels.is_floating_point()) fail(options.labels, "labels must be integers");
-    if (labels.size(0) != loaded.joints.size(0))
-      fail(options.labels, std::to_string(labels.size(0)) + " labels for " + std::to_string(loaded.joints.size(0)) + " motions");
-    const auto& names = coarse_action_names();
-    for (int64_t i = 0; i < labels.size(0); ++i) {
-      const int64_t label = labels[i].item<int64_t>();
-      if (label < 0 || label >= static_cast<int64_t>(names.size())) fail(options.labels, "label " + std::to_string(label) + " out of range");
-      loaded.captions.push_back(names[label]);
-    }
-  }
+  if (!options.labels.empty()) loaded.captions = read_action_labels(options.labels, loaded.joints.size(0));
   return loaded;
 }
 

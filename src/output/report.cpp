@@ -81,19 +81,8 @@ std::string write_report(const ReportOptions& options) {
   const MotionArray motion = read_motion_array(options.motions, skeleton);
   const torch::Tensor joints = motion.values;  // (N, T, J, 3)
   const int64_t count = joints.size(0), frames = joints.size(1);
-  std::vector<std::string> names(count);
-  if (!options.labels.empty()) {
-    auto labels = read_npy(options.labels).flatten();
-    if (labels.is_floating_point()) fail(options.labels, "labels must be integers");
-    if (labels.size(0) != count)
-      fail(options.labels, std::to_string(labels.size(0)) + " labels for " + std::to_string(count) + " motions in " + options.motions);
-    for (int64_t i = 0; i < count; ++i) {
-      const int64_t label = labels[i].item<int64_t>();
-      if (label < 0 || label >= static_cast<int64_t>(coarse_action_names().size()))
-        fail(options.labels, "label " + std::to_string(label) + " is not an action");
-      names[i] = coarse_action_names()[label];
-    }
-  }
+  const std::vector<std::string> names =
+      options.labels.empty() ? std::vector<std::string>(count) : read_action_labels(options.labels, count);
   if (joints.abs().max().item<double>() > 32767 * kQuantum)
     fail(options.motions, "joints exceed +-3.2 m; is it in metres?");
   nlohmann::json metrics;
