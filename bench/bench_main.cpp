@@ -1,6 +1,7 @@
 // posegen benchmarks: one training iteration (batch 128, 60 frames) and sampling
 // 1000 sequences of 60 frames, for each variant; peak memory is reported as a
-// counter (max RSS of the process so far, in MiB).
+// counter (max RSS of the process so far, in MiB); and, for the roofline, the
+// machine's matrix-multiply rate at the step's shapes.
 //
 //   build/bench/posegen_bench [--benchmark_filter=...]   (threads: POSEGEN_THREADS, default all)
 // It first prints the a2m step against the PyTorch-eager reference, side by side.
@@ -72,6 +73,19 @@ void BM_Sample1000(benchmark::State& state, const std::string& preset) {
   state.counters["peak_rss_MiB"] = peak_rss_mib();
 }
 
+// The machine's float32 matrix-multiply rate through libtorch's BLAS, at the
+// shapes the training step is made of: what bounds any implementation's step.
+void BM_Gemm(benchmark::State& state) {
+  const int64_t m = state.range(0), k = state.range(1), n = state.range(2);
+  torch::manual_seed(0);
+  auto a = torch::randn({m, k}), b = torch::randn({k, n}), c = torch::empty({m, n});
+  for (auto _ : state) {
+    torch::mm_out(c, a, b);
+    benchmark::DoNotOptimize(c.data_ptr<float>());
+  }
+  state.counters["GFLOP/s"] = benchmark::Counter(2.0 * m * k * n * 1e-9, benchmark::Counter::kIsIterationInvariantRate);
+}
+
 // Times the C++ a2m training step and the PyTorch-eager reference
 // (bench/reference_a2m.py, Debian's python3-torch) at the same thread count,
 // in this one invocation, and prints both and their ratio.
@@ -118,6 +132,10 @@ int main(int argc, char** argv) {
         ->Unit(benchmark::kMillisecond)
         ->MinTime(2.0);
   }
+  // A GRU cell's gates for one frame of the batch; the same over all 60 frames at
+  // once (the teacher-forced path); and a large square product (the BLAS's best case).
+  for (const auto& shape : std::vector<std::vector<int64_t>>{{128, 128, 384}, {7680, 128, 384}, {1024, 1024, 1024}})
+    benchmark::RegisterBenchmark("gemm", BM_Gemm)->Args(shape)->Unit(benchmark::kMicrosecond)->MinTime(1.0);
   benchmark::Initialize(&argc, argv);
   benchmark::RunSpecifiedBenchmarks();
   benchmark::Shutdown();

@@ -6,7 +6,10 @@
 #
 #   scripts/train-ablation.sh RUNS_DIR TOTAL_ITERATIONS [CHUNK] [THREADS]
 # POSEGEN_BIN overrides the binary (use a copy, so rebuilding during a run is safe).
-# e.g. nohup scripts/train-ablation.sh /work/runs/humanact12 20000 1000 1 > train.log 2>&1 &
+# PRESETS picks a subset, so that two single-threaded lanes can share the work
+# (one thread per process uses a core better than two threads in one process):
+#   PRESETS="a2m gcn" nohup scripts/train-ablation.sh /work/runs/humanact12 20000 500 1 > a.log 2>&1 &
+#   PRESETS="init proposed" nohup scripts/train-ablation.sh /work/runs/humanact12 20000 500 1 > b.log 2>&1 &
 set -euo pipefail
 cd "$(dirname "$0")/.."
 runs=${1:?runs directory}
@@ -18,7 +21,7 @@ mkdir -p "$runs"
 target=0
 while [ "$target" -lt "$total" ]; do
   target=$(( target + chunk > total ? total : target + chunk ))
-  for preset in a2m init gcn proposed; do
+  for preset in ${PRESETS:-a2m init gcn proposed}; do
     resume=""
     [ -f "$runs/$preset/checkpoint.pt" ] && resume="--resume"
     echo "$(date -u +%FT%TZ) $preset -> $target"

@@ -48,15 +48,59 @@ TEST(Ntu25, MappedJointsLandExactlyAndBonesArePlausible) {
 }
 
 TEST(Recognizer, ShapesAndGradients) {
-  torch::manual_seed(2);
-  RecognizerConfig config;
-  ActionRecognizer model(config, humanact12_skeleton());
-  auto out = model->forward(torch::randn({3, 60, 24, 3}));
-  EXPECT_EQ(out.features.sizes(), (std::vector<int64_t>{3, 64}));
-  EXPECT_EQ(out.logits.sizes(), (std::vector<int64_t>{3, 12}));
-  out.logits.sum().backward();
-  for (const auto& item : model->named_parameters())
-    EXPECT_TRUE(item.value().grad().defined() && item.value().grad().abs().sum().item<double>() > 0) << item.key();
+  for (const bool velocity : {false, true}) {
+    torch::manual_seed(2);
+    RecognizerConfig config;
+    config.velocity_stream = velocity;
+    ActionRecognizer model(config, humanact12_skeleton());
+    auto out = model->forward(torch::randn({3, 60, 24, 3}));
+    EXPECT_EQ(out.features.sizes(), (std::vector<int64_t>{3, 64}));
+    EXPECT_EQ(out.logits.sizes(), (std::vector<int64_t>{3, 12}));
+    EXPECT_EQ(model->embed->weight.size(1), velocity ? 9 : 6);
+    out.logits.sum().backward();
+    for (const auto& item : model->named_parameters())
+      EXPECT_TRUE(item.value().grad().defined() && item.value().grad().abs().sum().item<double>() > 0) << item.key();
+  }
+  // A config saved before the velocity stream existed loads as the two-stream model it was.
+  auto old = to_json(RecognizerConfig{});
+  old.erase("velocity_stream");
+  EXPECT_FALSE(recognizer_config_from_json(old, "old config").velocity_stream);
+}
+
+TEST(RealData, RecognizerTrainingResumesBitForBitAndWritesItsHeldOutScores) {
+  POSEGEN_REQUIRE_SHARED(shared);
+  const MotionDataset all = load_humanact12(test::humanact12_dir());
+  MotionDataset dataset = all;  // every 8th clip keeps the test short; P11 and P12 are among them
+  dataset.clips.clear();
+  for (size_t i = 0; i < all.clips.size(); i += 8) dataset.clips.push_back(all.clips[i]);
+  const size_t held_out_clips = split_by_subject(dataset, {11, 12}).second.clips.size();
+  ASSERT_GT(held_out_clips, 0u);
+  auto options_for = [&](const std::string& name, int iterations, bool resume) {
+    RecognizerTrainOptions options;
+    options.batch_size = 8;
+    options.loop.out_dir = test::temp_path(name);
+    options.loop.iterations = iterations;
+    options.loop.checkpoint_every = 2;
+    options.loop.log_every = 1;
+    options.loop.quiet = true;
+    options.loop.resume = resume;
+    options.schedule_iterations = 4;  // the learning-rate schedule of the whole run
+    if (!resume) std::filesystem::remove_all(options.loop.out_dir);
+    return options;
+  };
+  train_recognizer_on(dataset, options_for("recognizer_full", 4, false));
+  train_recognizer_on(dataset, options_for("recognizer_half", 2, false));
+  torch::manual_seed(777);  // a different global state: the checkpoint must carry everything
+  train_recognizer_on(dataset, options_for("recognizer_half", 4, true));
+  auto full = load_recognizer(test::temp_path("recognizer_full")), resumed = load_recognizer(test::temp_path("recognizer_half"));
+  auto a = full.model->parameters(), b = resumed.model->parameters();
+  ASSERT_EQ(a.size(), b.size());
+  for (size_t i = 0; i < a.size(); ++i) EXPECT_TRUE(torch::equal(a[i], b[i])) << "parameter " << i;
+  const auto scores = nlohmann::json::parse(read_file(test::temp_path("recognizer_full") + "/heldout.json"));
+  EXPECT_EQ(scores["heldout_clips"].get<size_t>(), held_out_clips);
+  EXPECT_EQ(scores["heldout_confusion_matrix"].size(), 12u);
+  for (const char* key : {"heldout_accuracy", "heldout_crop_accuracy", "heldout_first_crop_accuracy"})
+    EXPECT_TRUE(scores[key].get<double>() >= 0 && scores[key].get<double>() <= 1) << key;
 }
 
 TEST(RealData, CommittedRecognizerReproducesItsHeldOutAccuracy) {
@@ -70,11 +114,11 @@ TEST(RealData, CommittedRecognizerReproducesItsHeldOutAccuracy) {
   const double accuracy = recognizer_accuracy(recognizer, held_out);
   const auto committed = nlohmann::json::parse(read_file(committed_recognizer() + "/heldout.json"));
   std::cout << "held-out (P11, P12) accuracy: " << accuracy << "\n";
-  // The committed figure is what this model really scores (issue #7 asks for >= 0.90,
-  // which it does not reach yet: see models/recognizer/README.md).
+  // The committed figure is what this model really scores, per clip over all its crops
+  // (issue #7 asks for >= 0.90, which it does not reach yet: see models/recognizer/README.md).
   EXPECT_NEAR(accuracy, committed["heldout_accuracy"].get<double>(), 1e-6);
   EXPECT_GT(accuracy, 0.5);  // far above the 12-class chance level
-  EXPECT_GT(recognizer_accuracy(recognizer, training), accuracy);
+  EXPECT_GT(score_recognizer(recognizer, training, 60, 30).clip_accuracy, accuracy);  // sparser crops: faster
 }
 
 TEST(RealData, GcnFidSeparatesRealFromWrongMotion) {

@@ -27,6 +27,26 @@ TEST(Skeleton, BuiltInHumanAct12MatchesAction2Motion) {
   EXPECT_EQ(rotation_parents[16], 13);
 }
 
+TEST(Skeleton, MirrorSwapsLeftAndRightJoints) {
+  for (const Skeleton* skeleton : {&humanact12_skeleton(), &ntu25_skeleton()}) {
+    const auto mirror = skeleton->mirror_permutation();
+    int swapped = 0;
+    for (int j = 0; j < skeleton->num_joints(); ++j) {
+      EXPECT_EQ(mirror[mirror[j]], j) << skeleton->joint_names[j];  // an involution
+      const std::string& name = skeleton->joint_names[j];
+      const std::string& image = skeleton->joint_names[mirror[j]];
+      if (name.find("left") != std::string::npos) {
+        EXPECT_NE(image.find("right"), std::string::npos) << name << " -> " << image;
+        ++swapped;
+      } else if (name.find("right") == std::string::npos) {
+        EXPECT_EQ(mirror[j], j) << name;
+      }
+    }
+    EXPECT_EQ(swapped, skeleton->name == "humanact12" ? 9 : 10) << skeleton->name;
+  }
+  EXPECT_EQ(humanact12_skeleton().joint_names[humanact12_skeleton().mirror_permutation()[20]], "right_wrist");
+}
+
 TEST(Skeleton, JsonRoundTrip) {
   const Skeleton& skeleton = humanact12_skeleton();
   const Skeleton again = skeleton_from_json(skeleton_to_json(skeleton), "round trip");

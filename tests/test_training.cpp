@@ -104,6 +104,39 @@ TEST(Resume, TwoHalvesEqualOneRunBitForBit) {
   }
 }
 
+TEST(Package, PackagedRunSamplesTheSameAndCannotBeResumed) {
+  const MotionDataset dataset = synthetic_dataset(12);
+  LoopConfig loop;
+  loop.iterations = 2;
+  loop.checkpoint_every = 2;
+  loop.quiet = true;
+  loop.out_dir = fresh_dir("package_run");
+  {
+    GeneratorTrainingTask task(model_preset("proposed"), small_training(), dataset, torch::kCPU);
+    run_training(task, loop);
+  }
+  const std::string packaged = fresh_dir("package_out");
+  package_generator(loop.out_dir, packaged);
+  for (const char* name : {"checkpoint.pt", "config.json", "log.csv", "loss.png"})
+    EXPECT_TRUE(fs::exists(packaged + "/" + name)) << name;
+  EXPECT_LT(fs::file_size(packaged + "/checkpoint.pt"), fs::file_size(loop.out_dir + "/checkpoint.pt") / 2);
+  TrainedGenerator run = load_generator(loop.out_dir, torch::kCPU), shipped = load_generator(packaged, torch::kCPU, "proposed");
+  EXPECT_EQ(shipped.iteration, 2);
+  auto labels = torch::tensor({0, 5, 11}, torch::kLong);
+  EXPECT_TRUE(torch::equal(sample_joints(run, labels, 30, 8), sample_joints(shipped, labels, 30, 8)));
+  LoopConfig resume = loop;
+  resume.out_dir = packaged;
+  resume.resume = true;
+  resume.iterations = 4;
+  GeneratorTrainingTask task(model_preset("proposed"), small_training(), dataset, torch::kCPU);
+  try {
+    run_training(task, resume);
+    ADD_FAILURE() << "resuming a packaged model should fail";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("optimizer state"), std::string::npos) << e.what();
+  }
+}
+
 TEST(Resume, WrongVariantOrExistingRunIsAClearError) {
   const MotionDataset dataset = synthetic_dataset(8);
   LoopConfig loop;

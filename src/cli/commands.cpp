@@ -73,10 +73,18 @@ void add_train_command(CLI::App& app) {
   command->callback([=] { g_selected = [=] { train_generator(*options); }; });
 }
 
+void add_package_command(CLI::App& app) {
+  auto* command = app.add_subcommand("package", "Copy a trained generator run into a folder to ship (no optimiser state)");
+  auto run = std::make_shared<std::string>(), out = std::make_shared<std::string>();
+  command->add_option("--run", *run, "training run directory")->required();
+  command->add_option("--out", *out, "folder to write (e.g. models/default)")->required();
+  command->callback([=] { g_selected = [=] { std::cout << package_generator(*run, *out) << "\n"; }; });
+}
+
 void add_generate_command(CLI::App& app) {
   auto* command = app.add_subcommand("generate", "Sample motions for an action from a trained model");
   auto options = std::make_shared<GenerateOptions>();
-  command->add_option("--model", options->model_dir, "run directory or checkpoint")->required();
+  command->add_option("--model", options->model_dir, "run directory or checkpoint (default: the bundled model)");
   command->add_option("--action", options->action, "action name or index")->required();
   command->add_option("--count", options->count, "sequences")->capture_default_str();
   command->add_option("--frames", options->frames, "frames per sequence (may exceed 60)")->capture_default_str();
@@ -126,9 +134,16 @@ void add_motion_file_options(CLI::App* command, MotionFileOptions& options) {
 }
 
 void add_render_command(CLI::App& app) {
-  auto* command = app.add_subcommand("render", "Draw motions: a grid of frames, an overview, or a GIF");
+  auto* command = app.add_subcommand("render", "Draw motions from a file, or freshly sampled: a grid of frames, an overview, a GIF");
   auto options = std::make_shared<RenderFileOptions>();
+  auto sampling = std::make_shared<GenerateOptions>();
   add_motion_file_options(command, *options);
+  command->get_option("motions")->required(false);
+  command->add_option("--action", sampling->action, "instead of a motions file: sample this action (name or index)");
+  command->add_option("--model", sampling->model_dir, "model to sample from (default: the bundled model)");
+  command->add_option("--count", sampling->count, "sequences to sample")->capture_default_str();
+  command->add_option("--frames", sampling->frames, "frames per sampled sequence")->capture_default_str();
+  command->add_option("--seed", sampling->seed, "noise seed")->capture_default_str();
   command->add_option("--out", options->output, "figure: .png, .svg or .pdf");
   command->add_option("--gif", options->gif, "animated GIF of sequence --index");
   command->add_option("--mp4", options->mp4, "MP4 of sequence --index (needs ffmpeg)");
@@ -136,7 +151,19 @@ void add_render_command(CLI::App& app) {
   command->add_option("--fps", options->fps, "GIF frame rate")->capture_default_str();
   command->add_option("--up", options->up, "up axis (x, y, z, -x, -y, -z); default: from the skeleton's spine");
   command->add_flag("--overview", options->overview, "one row per sequence");
-  command->callback([=] { g_selected = [=] { std::cout << render_motion_file(*options) << "\n"; }; });
+  command->callback([=] {
+    g_selected = [=] {
+      if (options->input.empty() == sampling->action.empty())
+        throw Error("posegen render: give a motions file or --action (to sample one), not both or neither");
+      if (!options->input.empty()) {
+        std::cout << render_motion_file(*options) << "\n";
+        return;
+      }
+      const SampledMotions sampled = sample_action_motions(*sampling);
+      const std::vector<std::string> captions(sampled.joints.size(0), sampled.action);
+      std::cout << render_motions(*options, sampled.skeleton, sampled.joints, captions) << "\n";
+    };
+  });
 }
 
 void add_export_command(CLI::App& app) {
@@ -167,13 +194,20 @@ void add_train_recognizer_command(CLI::App& app) {
   auto* command = app.add_subcommand("train-recognizer", "Train the GCN action recognizer for the paper's metric");
   auto options = std::make_shared<RecognizerTrainOptions>();
   auto holdout = std::make_shared<std::string>("P11,P12");
-  options->loop.iterations = 2000;
+  options->loop.iterations = 3000;
   command->add_option("--data", options->data_dir, "HumanAct12 folder")->required();
   command->add_option("--out", options->loop.out_dir, "run directory")->required();
   command->add_option("--classes", options->classes, "coarse or fine")->capture_default_str();
   command->add_option("--holdout-subjects", *holdout, "subjects held out for testing")->capture_default_str();
   command->add_option("--iters", options->loop.iterations, "iterations")->capture_default_str();
   command->add_option("--batch-size", options->batch_size, "clips per batch")->capture_default_str();
+  command->add_option("--lr", options->learning_rate, "peak learning rate (cosine decay)")->capture_default_str();
+  command->add_option("--max-rotation", options->max_rotation_degrees, "augmentation: degrees about the vertical")
+      ->capture_default_str();
+  command->add_option("--max-speed-change", options->max_speed_change, "augmentation: relative speed change")
+      ->capture_default_str();
+  command->add_flag("!--no-mirror", options->mirror, "augmentation: no left/right mirroring");
+  command->add_flag("--velocity-stream", options->velocity_stream, "input: add a joint-velocity stream");
   command->add_option("--seed", options->seed, "seed")->capture_default_str();
   command->add_flag("--resume", options->loop.resume, "continue from the run directory's checkpoint");
   command->add_option("--device", options->device, "cpu or cuda")->capture_default_str();
@@ -199,6 +233,7 @@ void register_commands(CLI::App& app) {
   add_data_command(app);
   add_convert_command(app);
   add_train_command(app);
+  add_package_command(app);
   add_generate_command(app);
   add_evaluate_command(app);
   add_render_command(app);

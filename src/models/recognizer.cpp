@@ -4,7 +4,8 @@
 
 namespace posegen {
 
-NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE(RecognizerConfig, num_classes, channels, strides, scales, feature_size)
+NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(RecognizerConfig, num_classes, channels, strides, scales,
+                                                feature_size, velocity_stream)
 
 nlohmann::json to_json(const RecognizerConfig& config) { return nlohmann::json(config); }
 
@@ -54,7 +55,7 @@ torch::Tensor RecognizerBlockImpl::forward(const torch::Tensor& x) {
 ActionRecognizerImpl::ActionRecognizerImpl(const RecognizerConfig& config_, const Skeleton& skeleton)
     : config(config_),
       parents(torch::tensor(skeleton.parents, torch::kLong).clamp_min(0)),
-      embed(register_module("embed", torch::nn::Linear(6, config_.channels.front()))),
+      embed(register_module("embed", torch::nn::Linear(config_.velocity_stream ? 9 : 6, config_.channels.front()))),
       feature(register_module("feature", torch::nn::Linear(config_.channels.back(), config_.feature_size))),
       classifier(register_module("classifier", torch::nn::Linear(config_.feature_size, config_.num_classes))),
       blocks(register_module("blocks", torch::nn::ModuleList())) {
@@ -66,13 +67,20 @@ ActionRecognizerImpl::ActionRecognizerImpl(const RecognizerConfig& config_, cons
 }
 
 ActionRecognizerImpl::Output ActionRecognizerImpl::forward(const torch::Tensor& joints) {
-  // Two streams per joint, as in MS-G3D's joint and bone inputs: the joint relative
+  // Input streams per joint, as in MS-G3D's joint and bone inputs: the joint relative
   // to its frame's root (the root's row carrying the root's own path from frame 0),
   // and its bone vector from its parent, which does not depend on where the body is.
   auto root = joints.narrow(2, 0, 1);                                   // (N, T, 1, 3)
   auto relative = torch::cat({root, joints.narrow(2, 1, joints.size(2) - 1) - root}, 2);
   auto bones = joints - joints.index_select(2, parents.to(joints.device()));
-  auto x = embed(torch::cat({relative, bones}, -1));  // (N, T, J, 6) -> (N, T, J, C0)
+  std::vector<torch::Tensor> streams = {relative, bones};
+  if (config.velocity_stream) {
+    // How each joint moves from the previous frame (zero at frame 0): actions that
+    // share poses (throw and boxing) differ most in speed.
+    auto velocity = relative - torch::cat({relative.narrow(1, 0, 1), relative.narrow(1, 0, relative.size(1) - 1)}, 1);
+    streams.push_back(velocity);
+  }
+  auto x = embed(torch::cat(streams, -1));  // (N, T, J, 6 or 9) -> (N, T, J, C0)
   for (const auto& block : *blocks) x = block->as<RecognizerBlockImpl>()->forward(x);
   Output out;
   out.features = torch::tanh(feature(x.mean({1, 2})));  // global average pooling over time and joints

@@ -16,6 +16,9 @@ struct RecognizerConfig {
   std::vector<int> strides = {1, 2, 2};      // temporal stride per block
   int scales = 4;                            // MS-GCN adjacency scales
   int feature_size = 64;                     // the feature layer: fid_gcn is computed on it
+  // A third input stream, per-frame joint velocity (train-recognizer --velocity-stream).
+  // Off by default, which is also what configs saved before it existed describe.
+  bool velocity_stream = false;
 };
 nlohmann::json to_json(const RecognizerConfig& config);
 RecognizerConfig recognizer_config_from_json(const nlohmann::json& json, const std::string& source);

@@ -1,10 +1,13 @@
 #include "models/sampling.h"
 
+#include <filesystem>
+
 #include "data/humanact12.h"
 #include "data/motion_file.h"
 #include "data/npy.h"
 #include "skeleton/kinematics.h"
 #include "util/error.h"
+#include "util/files.h"
 #include "util/threads.h"
 
 namespace posegen {
@@ -51,29 +54,40 @@ std::string default_labels_path(const std::string& output) {
   return stem + "_labels.npy";
 }
 
-std::string generate_motions(const GenerateOptions& options) {
+SampledMotions sample_action_motions(const GenerateOptions& options) {
   if (options.count < 1) fail("--count", "must be at least 1");
   if (options.frames < 2) fail("--frames", "must be at least 2");
-  TrainedGenerator generator = load_generator(options.model_dir, parse_device(options.device));
+  const std::string model_dir = options.model_dir.empty() ? default_model_dir() : options.model_dir;
+  if (options.model_dir.empty() && !std::filesystem::exists(checkpoint_path(model_dir)))
+    fail(model_dir, "no --model given and the default model (POSEGEN_MODEL, else models/default) is missing");
+  TrainedGenerator generator = load_generator(model_dir, parse_device(options.device));
   const int label = action_index(options.action, LabelLevel::coarse);
   if (label >= generator.model_config.num_classes)
     fail("--action " + options.action, "model has only " + std::to_string(generator.model_config.num_classes) + " classes");
   torch::Tensor lengths;
   if (!options.bones_from.empty()) lengths = bone_lengths_from_clip(options.bones_from, generator.skeleton, 0).to(torch::kFloat32);
-  torch::Tensor joints;
+  SampledMotions sampled;
   if (!options.interpolate.empty()) {
     if (options.interpolate.size() != 2) fail("--interpolate", "needs two seeds: SEED_A SEED_B");
-    joints = interpolate_initial_latent(generator, label, options.frames, options.interpolate[0], options.interpolate[1],
-                                        options.steps, lengths);
+    sampled.joints = interpolate_initial_latent(generator, label, options.frames, options.interpolate[0],
+                                                options.interpolate[1], options.steps, lengths);
   } else {
-    joints = sample_joints(generator, torch::full({options.count}, label, torch::kLong), options.frames, options.seed, lengths);
+    sampled.joints =
+        sample_joints(generator, torch::full({options.count}, label, torch::kLong), options.frames, options.seed, lengths);
   }
-  auto labels = torch::full({joints.size(0)}, label, torch::kLong);
-  write_npy(options.output, joints.flatten(-2).to(torch::kFloat32));
+  sampled.skeleton = generator.skeleton;
+  sampled.labels = torch::full({sampled.joints.size(0)}, label, torch::kLong);
+  sampled.action = coarse_action_names()[label];
+  return sampled;
+}
+
+std::string generate_motions(const GenerateOptions& options) {
+  const SampledMotions sampled = sample_action_motions(options);
+  auto joints = sampled.joints.flatten(-2).to(torch::kFloat32);  // (N, T, 3J)
+  write_npy(options.output, joints);
   const std::string labels_path = options.labels_output.empty() ? default_labels_path(options.output) : options.labels_output;
-  write_npy(labels_path, labels);
-  return "wrote " + options.output + " " + shape_string(joints.flatten(-2).sizes()) + " (" +
-         coarse_action_names()[label] + ") and " + labels_path;
+  write_npy(labels_path, sampled.labels);
+  return "wrote " + options.output + " " + shape_string(joints.sizes()) + " (" + sampled.action + ") and " + labels_path;
 }
 
 }  // namespace posegen

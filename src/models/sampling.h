@@ -23,7 +23,7 @@ torch::Tensor interpolate_initial_latent(TrainedGenerator& generator, int label,
                                          uint64_t seed_b, int steps, const torch::Tensor& bone_lengths = torch::Tensor());
 
 struct GenerateOptions {
-  std::string model_dir;
+  std::string model_dir;  // empty: default_model_dir(), the bundled model
   std::string action;  // name or index
   int count = 1;
   int frames = 60;
@@ -36,6 +36,15 @@ struct GenerateOptions {
   int steps = 8;
 };
 std::string default_labels_path(const std::string& output);
+
+struct SampledMotions {
+  Skeleton skeleton;
+  torch::Tensor joints;  // (N, T, J, 3) metres, frame 0's root at the origin
+  torch::Tensor labels;  // (N,) int64
+  std::string action;    // the action's name
+};
+// What `generate` samples, without writing it (render uses it too).
+SampledMotions sample_action_motions(const GenerateOptions& options);
 // Returns a one-line description of what was written.
 std::string generate_motions(const GenerateOptions& options);
 

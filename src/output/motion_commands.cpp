@@ -36,31 +36,38 @@ void check_writable(const std::string& path) {
 }  // namespace
 
 std::string render_motion_file(const RenderFileOptions& options) {
+  const LoadedMotions motions = load_motions(options);
+  return render_motions(options, motions.skeleton, motions.joints, motions.captions);
+}
+
+std::string render_motions(const RenderFileOptions& options, const Skeleton& skeleton, const torch::Tensor& joints,
+                           const std::vector<std::string>& captions) {
   if (options.output.empty() && options.gif.empty() && options.mp4.empty())
     fail("posegen render", "give --out FIGURE, --gif FILE and/or --mp4 FILE");
-  const LoadedMotions motions = load_motions(options);
+  if (options.index < 0 || options.index >= joints.size(0))
+    fail("--index " + std::to_string(options.index), "out of range: there are " + std::to_string(joints.size(0)) + " sequences");
   RenderOptions render;
   render.every = options.every;
-  render.captions = motions.captions;
+  render.captions = captions;
   if (!options.up.empty()) render.up = parse_up_axis(options.up);
   std::string done;
   if (!options.output.empty()) {
     check_writable(options.output);
     if (options.overview) {
-      render_overview(options.output, motions.skeleton, motions.joints, render);
+      render_overview(options.output, skeleton, joints, render);
     } else {
-      render_grid(options.output, motions.skeleton, motions.joints, options.index, render);
+      render_grid(options.output, skeleton, joints, options.index, render);
     }
     done += "wrote " + options.output;
   }
   if (!options.gif.empty()) {
     check_writable(options.gif);
-    write_gif(options.gif, motions.skeleton, motions.joints, options.index, options.fps, render);
+    write_gif(options.gif, skeleton, joints, options.index, options.fps, render);
     done += std::string(done.empty() ? "" : "; ") + "wrote " + options.gif;
   }
   if (!options.mp4.empty()) {
     check_writable(options.mp4);
-    write_mp4(options.mp4, motions.skeleton, motions.joints, options.index, options.fps, render);
+    write_mp4(options.mp4, skeleton, joints, options.index, options.fps, render);
     done += std::string(done.empty() ? "" : "; ") + "wrote " + options.mp4;
   }
   return done;

@@ -85,6 +85,10 @@ struct RenderFileOptions : MotionFileOptions {
   double fps = 20;
 };
 std::string render_motion_file(const RenderFileOptions& options);
+// The same for motions already in memory (N, T, J, 3), e.g. freshly sampled;
+// `options.input` and `options.labels` are not read.
+std::string render_motions(const RenderFileOptions& options, const Skeleton& skeleton, const torch::Tensor& joints,
+                           const std::vector<std::string>& captions);
 
 struct ExportFileOptions : MotionFileOptions {
   std::string bvh, json, npy;

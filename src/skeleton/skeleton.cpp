@@ -1,5 +1,6 @@
 #include "skeleton/skeleton.h"
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 
@@ -21,6 +22,18 @@ std::vector<std::pair<int, int>> Skeleton::bones() const {
   for (const auto& chain : chains)
     for (size_t i = 1; i < chain.size(); ++i) result.emplace_back(chain[i - 1], chain[i]);
   return result;
+}
+
+std::vector<int64_t> Skeleton::mirror_permutation() const {
+  std::vector<int64_t> mirror(joint_names.size());
+  for (size_t j = 0; j < joint_names.size(); ++j) {
+    std::string name = joint_names[j];
+    if (auto at = name.find("left"); at != std::string::npos) name.replace(at, 4, "right");
+    else if (auto at_right = name.find("right"); at_right != std::string::npos) name.replace(at_right, 5, "left");
+    auto found = std::find(joint_names.begin(), joint_names.end(), name);
+    mirror[j] = found == joint_names.end() ? static_cast<int64_t>(j) : found - joint_names.begin();
+  }
+  return mirror;
 }
 
 std::string Skeleton::side_of_joint(int joint) const {

@@ -31,6 +31,9 @@ struct Skeleton {
   std::vector<std::pair<int, int>> bones() const;
   // Side of the chain that ends in joint j ("centre" for the root).
   std::string side_of_joint(int joint) const;
+  // For each joint its mirror image, found by swapping "left" and "right" in its
+  // name ("left_hip" <-> "right_hip", "hand_left" <-> "hand_right"); others map to themselves.
+  std::vector<int64_t> mirror_permutation() const;
 
   // Throws posegen::Error (naming `source`) when the description is inconsistent.
   void validate(const std::string& source) const;

@@ -1,7 +1,10 @@
 #include "training/generator_training.h"
 
+#include <filesystem>
+
 #include "skeleton/kinematics.h"
 #include "util/error.h"
+#include "util/files.h"
 #include "util/threads.h"
 
 namespace posegen {
@@ -127,6 +130,33 @@ TrainedGenerator load_generator(const std::string& run_dir, const torch::Device&
 }  // namespace posegen
 
 namespace posegen {
+
+std::string package_generator(const std::string& run_dir, const std::string& out_dir) {
+  namespace fs = std::filesystem;
+  const std::string source = checkpoint_path(run_dir);
+  torch::serialize::InputArchive in;
+  const CheckpointHeader header = open_checkpoint(source, in, "generator");
+  TrainedGenerator trained = load_generator(run_dir, torch::kCPU);
+  torch::serialize::OutputArchive out;
+  write_checkpoint_header(out, header);
+  save_module(*trained.model, out, "model");
+  out.write("mean_bone_lengths", trained.mean_bone_lengths);
+  fs::create_directories(out_dir);
+  const std::string target = (fs::path(out_dir) / "checkpoint.pt").string();
+  write_atomically(target, [&](std::ostream& stream) { out.save_to(stream); });
+  write_text_atomically((fs::path(out_dir) / "config.json").string(),
+                        nlohmann::json{{"kind", header.kind}, {"config", header.config}, {"iteration", header.iteration}}
+                            .dump(2) + "\n");
+  for (const char* name : {"log.csv", "loss.png"}) {
+    const fs::path from = fs::path(run_dir) / name;
+    if (fs::exists(from)) {
+      const std::string bytes = read_file(from.string());
+      write_atomically((fs::path(out_dir) / name).string(), [&](std::ostream& stream) { stream << bytes; });
+    }
+  }
+  return "packaged the '" + trained.model_config.variant + "' model at iteration " + std::to_string(header.iteration) +
+         " into " + out_dir + " (" + std::to_string(fs::file_size(target) / 1024) + " KiB)";
+}
 
 void train_generator(const TrainOptions& options) {
   const ModelConfig model_config = model_preset(options.preset);

@@ -75,6 +75,12 @@ struct TrainedGenerator {
 TrainedGenerator load_generator(const std::string& run_dir, const torch::Device& device,
                                 const std::string& expected_variant = "");
 
+// `posegen package`: copies a trained run into out_dir for shipping: a checkpoint
+// with the model, its config and mean bone lengths but no optimiser or RNG state
+// (a third of the size; it samples but cannot be resumed), plus config.json,
+// log.csv and loss.png. Returns a one-line summary.
+std::string package_generator(const std::string& run_dir, const std::string& out_dir);
+
 }  // namespace posegen
 
 namespace posegen {

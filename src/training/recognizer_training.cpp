@@ -1,9 +1,11 @@
 #include "training/recognizer_training.h"
 
 #include <algorithm>
+#include <cmath>
 #include <filesystem>
 #include <sstream>
 
+#include "evaluation/metrics.h"
 #include "output/render.h"
 #include "skeleton/kinematics.h"
 #include "util/error.h"
@@ -19,9 +21,16 @@ class RecognizerTrainingTask : public TrainingTask {
                          const MotionDataset& training)
       : config_(config), options_(options), training_(training), device_(parse_device(options.device)),
         sampler_(training, options.frames, options.seed),
-        augmentation_(at::detail::createCPUGenerator(options.seed + 1)) {
+        augmentation_(at::detail::createCPUGenerator(options.seed + 1)),
+        mirror_joints_(torch::tensor(training.skeleton.mirror_permutation(), torch::kLong)) {
     const auto up = infer_up_axis(training.skeleton, training.clips.front().joints);
     up_ = torch::tensor({up[0], up[1], up[2]}, torch::kFloat32);
+    // The mirror plane holds the vertical and the camera's depth axis, so a subject
+    // facing the camera still faces it; other vertical planes follow by rotation.
+    auto lateral = torch::cross(up_, torch::tensor({0.f, 0.f, 1.f}), 0);
+    if (lateral.norm().item<float>() < 0.5f) lateral = torch::tensor({1.f, 0.f, 0.f});
+    lateral = lateral / lateral.norm();
+    reflection_ = torch::eye(3) - 2 * torch::outer(lateral, lateral);
     torch::manual_seed(options.seed);
     model_ = ActionRecognizer(config_, training.skeleton);
     model_->to(device_);
@@ -32,10 +41,16 @@ class RecognizerTrainingTask : public TrainingTask {
   std::string kind() const override { return "recognizer"; }
   std::vector<std::string> loss_names() const override { return {"total", "accuracy"}; }
   std::map<std::string, torch::Tensor> compute_losses() override {
+    // Cosine decay: late small steps settle the weights, which helps held-out subjects.
+    const double progress = std::min(1.0, static_cast<double>(step_) / std::max(1, options_.schedule_iterations));
+    const double rate = options_.learning_rate * (0.01 + 0.99 * 0.5 * (1 + std::cos(M_PI * progress)));
+    for (auto& group : optimizer_->param_groups()) static_cast<torch::optim::AdamOptions&>(group.options()).lr(rate);
+    ++step_;
     Batch batch = sampler_.next(options_.batch_size);
     auto labels = batch.labels.to(device_);
     auto out = model_->forward(augment(batch.joints).to(device_));
-    auto loss = torch::nn::functional::cross_entropy(out.logits, labels);
+    auto loss = torch::nn::functional::cross_entropy(
+        out.logits, labels, torch::nn::functional::CrossEntropyFuncOptions().label_smoothing(options_.label_smoothing));
     auto accuracy = out.logits.argmax(1).eq(labels).to(torch::kFloat32).mean();
     return {{"total", loss}, {"accuracy", accuracy.detach()}};
   }
@@ -49,11 +64,16 @@ class RecognizerTrainingTask : public TrainingTask {
             {"classes", options_.classes},
             {"holdout_subjects", options_.holdout_subjects},
             {"training", {{"batch_size", options_.batch_size}, {"frames", options_.frames},
-                          {"learning_rate", options_.learning_rate}, {"seed", options_.seed}}},
+                          {"learning_rate", options_.learning_rate}, {"schedule", "cosine to 1%"},
+                          {"schedule_iterations", options_.schedule_iterations},
+                          {"label_smoothing", options_.label_smoothing}, {"seed", options_.seed}}},
+            {"augmentation", {{"max_rotation_degrees", options_.max_rotation_degrees},
+                              {"max_scale_change", options_.max_scale_change},
+                              {"max_speed_change", options_.max_speed_change}, {"mirror", options_.mirror}}},
             {"skeleton", skeleton_to_json(training_.skeleton)}};
   }
   void check_compatible(const nlohmann::json& saved, const std::string& source) const override {
-    if (saved.value("recognizer", nlohmann::json()) != to_json(config_) || saved.value("classes", "") != options_.classes ||
+    if (to_json(recognizer_config_from_json(saved.value("recognizer", nlohmann::json::object()), source)) != to_json(config_) || saved.value("classes", "") != options_.classes ||
         saved.value("holdout_subjects", std::vector<int>()) != options_.holdout_subjects)
       fail(source, "was trained with another recognizer config, class level or held-out split");
   }
@@ -62,23 +82,41 @@ class RecognizerTrainingTask : public TrainingTask {
     save_optimizer(*optimizer_, archive);
     write_string(archive, "sampler_state", sampler_.state());
     archive.write("augmentation_state", augmentation_.get_state());
+    archive.write("step", torch::tensor(step_));
   }
   void load_state(torch::serialize::InputArchive& archive, const std::string& source) override {
     load_module(*model_, archive, "model", source);
     load_optimizer(*optimizer_, archive, source);
     sampler_.set_state(read_string(archive, "sampler_state", source));
     augmentation_.set_state(read_tensor(archive, "augmentation_state", source));
+    step_ = read_tensor(archive, "step", source).item<int64_t>();
   }
 
  private:
-  // Held-out subjects differ in size and in how they face the camera: train on
-  // each crop turned by up to +-45 degrees about the vertical and scaled by 0.85-1.15.
   torch::Tensor augment(const torch::Tensor& joints) {  // (B, T, J, 3)
-    const int64_t batch = joints.size(0);
-    auto angles = (torch::rand({batch}, augmentation_) * 2 - 1) * (M_PI / 4);
-    auto scales = torch::rand({batch, 1, 1, 1}, augmentation_) * 0.3 + 0.85;
-    auto rotations = exp_map(angles.unsqueeze(1) * up_);                     // (B, 3, 3)
-    return torch::einsum("bij,btkj->btki", {rotations, joints}) * scales;
+    const int64_t batch = joints.size(0), frames = joints.size(1);
+    auto uniform = [&](double half_width, std::vector<int64_t> shape) {  // in [-half_width, half_width]
+      return (torch::rand(shape, augmentation_) * 2 - 1) * half_width;
+    };
+    auto rotations = exp_map(uniform(options_.max_rotation_degrees * M_PI / 180, {batch, 1}) * up_);  // (B, 3, 3)
+    auto scales = 1 + uniform(options_.max_scale_change, {batch, 1, 1, 1});
+    // Resample each crop at another speed; a faster one that runs past the crop holds its last pose,
+    // as the evaluator pads clips shorter than the crop.
+    auto speeds = 1 + uniform(options_.max_speed_change, {batch, 1});
+    auto times = (torch::arange(frames, torch::kFloat32).unsqueeze(0) * speeds).clamp_max(frames - 1);  // (B, T)
+    auto before = times.floor().to(torch::kLong), after = times.ceil().to(torch::kLong);
+    auto weight = (times - before).view({batch, frames, 1, 1});
+    auto gather = [&](const torch::Tensor& index) {
+      return joints.gather(1, index.view({batch, frames, 1, 1}).expand_as(joints));
+    };
+    auto resampled = gather(before) * (1 - weight) + gather(after) * weight;
+    if (options_.mirror) {
+      auto flip = torch::rand({batch}, augmentation_) < 0.5;
+      auto mirrored = torch::matmul(resampled, reflection_).index_select(2, mirror_joints_);
+      resampled = torch::where(flip.view({batch, 1, 1, 1}), mirrored, resampled);
+    }
+    // Rotation and scaling about the root's first position keep frame 0's root at the origin.
+    return torch::einsum("bij,btkj->btki", {rotations, resampled}) * scales;
   }
 
   RecognizerConfig config_;
@@ -89,7 +127,9 @@ class RecognizerTrainingTask : public TrainingTask {
   ActionRecognizer model_{nullptr};
   std::unique_ptr<torch::optim::Adam> optimizer_;
   at::Generator augmentation_;
-  torch::Tensor up_;
+  torch::Tensor mirror_joints_;  // (J,) each joint's mirror image
+  torch::Tensor up_, reflection_;  // (3,), (3, 3)
+  int64_t step_ = 0;
 };
 
 LabelLevel parse_level(const std::string& classes) {
@@ -143,47 +183,102 @@ TrainedRecognizer load_recognizer(const std::string& run_dir) {
   return trained;
 }
 
-double recognizer_accuracy(TrainedRecognizer& recognizer, const MotionDataset& clips, int frames) {
+RecognizerScores score_recognizer(TrainedRecognizer& recognizer, const MotionDataset& clips, int frames, int stride) {
   std::vector<torch::Tensor> crops;
-  std::vector<int64_t> labels;
-  for (const auto& clip : clips.clips) {
-    crops.push_back(crop_clip(clip.joints, frames, 0).to(torch::kFloat32));
+  std::vector<int64_t> crop_clip_index, crop_labels, labels, first_crops;
+  for (size_t c = 0; c < clips.clips.size(); ++c) {
+    const Clip& clip = clips.clips[c];
+    const int64_t last_start = std::max<int64_t>(0, clip.joints.size(0) - frames);
+    first_crops.push_back(static_cast<int64_t>(crops.size()));
+    for (int64_t start = 0;; start = std::min(start + stride, last_start)) {
+      crops.push_back(crop_clip(clip.joints, frames, start).to(torch::kFloat32));
+      crop_clip_index.push_back(static_cast<int64_t>(c));
+      crop_labels.push_back(clip.label(clips.level));
+      if (start == last_start) break;
+    }
     labels.push_back(clip.label(clips.level));
   }
-  auto out = recognizer.run(torch::stack(crops));
-  return out.logits.argmax(1).eq(torch::tensor(labels)).to(torch::kFloat64).mean().item<double>();
+  auto logits = recognizer.run(torch::stack(crops)).logits;  // (crops, C)
+  auto per_clip = torch::zeros({static_cast<int64_t>(clips.clips.size()), logits.size(1)});
+  per_clip.index_add_(0, torch::tensor(crop_clip_index), logits);
+  RecognizerScores scores;
+  auto label_tensor = torch::tensor(labels);
+  scores.confusion = confusion_matrix(label_tensor, per_clip.argmax(1), recognizer.config.num_classes);
+  scores.clip_accuracy = per_clip.argmax(1).eq(label_tensor).to(torch::kFloat64).mean().item<double>();
+  auto crop_correct = logits.argmax(1).eq(torch::tensor(crop_labels)).to(torch::kFloat64);
+  scores.crop_accuracy = crop_correct.mean().item<double>();
+  scores.first_crop_accuracy = crop_correct.index_select(0, torch::tensor(first_crops)).mean().item<double>();
+  return scores;
+}
+
+double recognizer_accuracy(TrainedRecognizer& recognizer, const MotionDataset& clips, int frames) {
+  return score_recognizer(recognizer, clips, frames).clip_accuracy;
 }
 
 std::string train_recognizer(const RecognizerTrainOptions& options) {
-  const LabelLevel level = parse_level(options.classes);
-  const MotionDataset dataset = load_humanact12(options.data_dir, level);
+  return train_recognizer_on(load_humanact12(options.data_dir, parse_level(options.classes)), options);
+}
+
+std::string train_recognizer_on(const MotionDataset& dataset, const RecognizerTrainOptions& options) {
+  const LabelLevel level = dataset.level;
   auto [training, held_out] = split_by_subject(dataset, options.holdout_subjects);
   if (training.clips.empty() || held_out.clips.empty())
     fail("--holdout-subjects", "the split leaves no training or no held-out clips");
   RecognizerConfig config;
   config.num_classes = dataset.num_classes();
+  config.velocity_stream = options.velocity_stream;
+  RecognizerTrainOptions effective = options;
+  effective.classes = level == LabelLevel::coarse ? "coarse" : "fine";
+  if (effective.schedule_iterations <= 0) effective.schedule_iterations = options.loop.iterations;
+  const std::string checkpoint = checkpoint_path(options.loop.out_dir);
+  if (options.loop.resume && std::filesystem::exists(checkpoint)) {
+    // The learning-rate schedule is part of the run: resuming to a later --iters keeps it.
+    torch::serialize::InputArchive archive;
+    const CheckpointHeader header = open_checkpoint(checkpoint, archive, "recognizer");
+    effective.schedule_iterations =
+        header.config.value("training", nlohmann::json::object()).value("schedule_iterations", effective.schedule_iterations);
+  }
   {
-    RecognizerTrainingTask task(config, options, training);
+    RecognizerTrainingTask task(config, effective, training);
     run_training(task, options.loop);
   }
   TrainedRecognizer recognizer = load_recognizer(options.loop.out_dir);
-  const double accuracy = recognizer_accuracy(recognizer, held_out);
-  const double training_accuracy = recognizer_accuracy(recognizer, training);
+  const RecognizerScores scores = score_recognizer(recognizer, held_out);
+  const RecognizerScores training_scores = score_recognizer(recognizer, training);
+  const auto& confusion = scores.confusion;
+  nlohmann::json per_class = nlohmann::json::object(), rows = nlohmann::json::array();
+  const auto& names = action_names(level);
+  for (int64_t c = 0; c < confusion.size(0); ++c) {
+    const int64_t clips_of_class = confusion[c].sum().item<int64_t>();
+    if (clips_of_class > 0) per_class[names.at(c)] = confusion[c][c].item<double>() / clips_of_class;
+    auto row = confusion[c].contiguous();
+    rows.push_back(std::vector<int64_t>(row.data_ptr<int64_t>(), row.data_ptr<int64_t>() + row.numel()));
+  }
   std::vector<std::string> held;
   for (int s : options.holdout_subjects) held.push_back("P" + std::string(s < 10 ? "0" : "") + std::to_string(s));
-  nlohmann::json result = {{"heldout_accuracy", accuracy},
-                           {"training_accuracy", training_accuracy},
-                           {"heldout_subjects", held},
-                           {"heldout_clips", held_out.clips.size()},
-                           {"training_clips", training.clips.size()},
-                           {"classes", options.classes},
-                           {"iterations", recognizer.iteration},
-                           {"protocol", "first 60 frames of each clip (padded with the last pose), frame 0's root at the origin"}};
+  nlohmann::json result = {
+      {"heldout_accuracy", scores.clip_accuracy},
+      {"heldout_crop_accuracy", scores.crop_accuracy},
+      {"heldout_first_crop_accuracy", scores.first_crop_accuracy},
+      {"training_accuracy", training_scores.clip_accuracy},
+      {"heldout_subjects", held},
+      {"heldout_clips", held_out.clips.size()},
+      {"training_clips", training.clips.size()},
+      {"classes", effective.classes},
+      {"heldout_accuracy_per_class", per_class},
+      {"heldout_confusion_matrix", rows},
+      {"iterations", recognizer.iteration},
+      {"protocol",
+       "60-frame crops (padded with the last pose when a clip is shorter), frame 0's root at the origin, as the "
+       "evaluator feeds them; a clip's label is the argmax of the mean logits of its crops at starts 5 frames apart "
+       "plus the last (heldout_accuracy); heldout_crop_accuracy scores every crop alone, "
+       "heldout_first_crop_accuracy only the first 60 frames"}};
   write_text_atomically((std::filesystem::path(options.loop.out_dir) / "heldout.json").string(), result.dump(2) + "\n");
   std::ostringstream out;
-  out << "held-out accuracy " << accuracy << " on " << held_out.clips.size() << " clips of subjects";
+  out << "held-out accuracy " << scores.clip_accuracy << " on " << held_out.clips.size() << " clips of subjects";
   for (const auto& s : held) out << " " << s;
-  out << " (training clips: " << training_accuracy << ")";
+  out << " (single crops " << scores.crop_accuracy << ", first 60 frames " << scores.first_crop_accuracy
+      << "; training clips " << training_scores.clip_accuracy << ")";
   return out.str();
 }
 

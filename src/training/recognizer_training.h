@@ -16,7 +16,16 @@ struct RecognizerTrainOptions {
   std::vector<int> holdout_subjects = {11, 12};
   int batch_size = 64;
   int frames = 60;
-  double learning_rate = 1e-3;
+  double learning_rate = 1e-3;   // peak; decays along a cosine to 1% at schedule_iterations
+  int schedule_iterations = 0;   // 0: the first run's --iters (a resumed run keeps its saved schedule)
+  double label_smoothing = 0.1;
+  // Augmentation of each training crop (held-out subjects differ in size, speed,
+  // handedness and how they face the camera).
+  double max_rotation_degrees = 45;  // about the vertical
+  double max_scale_change = 0.15;    // body size x [1 - c, 1 + c]
+  double max_speed_change = 0.2;     // playback speed x [1 - c, 1 + c]
+  bool mirror = true;                // left/right mirror image with probability 1/2
+  bool velocity_stream = false;      // RecognizerConfig::velocity_stream (tried: no gain, see models/recognizer)
   uint64_t seed = 0;
   std::string device = "cpu";
   LoopConfig loop;
@@ -37,11 +46,25 @@ struct TrainedRecognizer {
 };
 TrainedRecognizer load_recognizer(const std::string& run_dir);
 
-// Accuracy on clips (first `frames` frames, padded when shorter), as the evaluator crops them.
+// How well the recognizer labels whole clips. The evaluator feeds it 60-frame crops
+// at random starts (padded when a clip is shorter), so a clip is scored on all its
+// crops: every start `stride` frames apart, plus the last one.
+struct RecognizerScores {
+  torch::Tensor confusion;       // (C, C) clip counts, rows the true class; a clip's label is
+                                 // the argmax of its crops' mean logits
+  double clip_accuracy = 0;      // from `confusion`
+  double crop_accuracy = 0;      // over all crops, each on its own
+  double first_crop_accuracy = 0;  // the first 60 frames only
+};
+RecognizerScores score_recognizer(TrainedRecognizer& recognizer, const MotionDataset& clips, int frames = 60,
+                                  int stride = 5);
+// score_recognizer(...).clip_accuracy.
 double recognizer_accuracy(TrainedRecognizer& recognizer, const MotionDataset& clips, int frames = 60);
 
 // `posegen train-recognizer`: trains (or resumes), then measures held-out accuracy
 // and writes it to RUN_DIR/heldout.json. Returns the summary line.
 std::string train_recognizer(const RecognizerTrainOptions& options);
+// The same on clips already loaded (options.data_dir and options.classes are not read).
+std::string train_recognizer_on(const MotionDataset& dataset, const RecognizerTrainOptions& options);
 
 }  // namespace posegen

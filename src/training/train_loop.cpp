@@ -101,6 +101,12 @@ CheckpointHeader open_checkpoint(const std::string& path, torch::serialize::Inpu
   return header;
 }
 
+void write_checkpoint_header(torch::serialize::OutputArchive& archive, const CheckpointHeader& header) {
+  write_string(archive, "kind", header.kind);
+  write_string(archive, "config", header.config.dump());
+  archive.write("iteration", torch::tensor(header.iteration, torch::kLong));
+}
+
 namespace {
 
 struct LogTable {
@@ -141,9 +147,9 @@ std::string format_duration(double seconds) {
 
 void save_checkpoint(TrainingTask& task, const LoopConfig& config, int64_t iteration, const LogTable& log) {
   torch::serialize::OutputArchive archive;
-  write_string(archive, "kind", task.kind());
-  write_string(archive, "config", task.config_json().dump());
-  archive.write("iteration", torch::tensor(iteration, torch::kLong));
+  write_checkpoint_header(archive, {task.kind(), task.config_json(), iteration});
+  // Whatever draws from libtorch's default generator (dropout) resumes where it left off.
+  archive.write("default_rng_state", at::detail::getDefaultCPUGenerator().get_state());
   task.save_state(archive);
   const std::string path = checkpoint_path(config.out_dir);
   write_atomically(path, [&](std::ostream& out) { archive.save_to(out); });
@@ -174,6 +180,13 @@ void run_training(TrainingTask& task, const LoopConfig& config) {
     CheckpointHeader header = open_checkpoint(checkpoint, archive, task.kind());
     task.check_compatible(header.config, checkpoint);
     task.load_state(archive, checkpoint);
+    // Checkpoints from before this state was saved resume without it (their tasks
+    // drew nothing from the default generator while training).
+    torch::Tensor default_rng_state;
+    if (archive.try_read("default_rng_state", default_rng_state)) {
+      at::Generator default_generator = at::detail::getDefaultCPUGenerator();  // a handle to the same state
+      default_generator.set_state(default_rng_state);
+    }
     iteration = header.iteration;
     log.load((fs::path(config.out_dir) / "log.csv").string(), iteration);
   } else if (fs::exists(checkpoint)) {

@@ -53,6 +53,8 @@ struct CheckpointHeader {
 // A non-empty `expected_kind` ("generator", "recognizer") must match the checkpoint's.
 CheckpointHeader open_checkpoint(const std::string& path, torch::serialize::InputArchive& archive,
                                  const std::string& expected_kind = "");
+// Writes the header open_checkpoint reads.
+void write_checkpoint_header(torch::serialize::OutputArchive& archive, const CheckpointHeader& header);
 
 // Tensors and strings in archives, with errors naming the file.
 torch::Tensor read_tensor(torch::serialize::InputArchive& archive, const std::string& key, const std::string& source);

@@ -60,4 +60,9 @@ std::string shared_dir() {
   return fs::is_directory(beside) ? fs::weakly_canonical(beside).string() : std::string();
 }
 
+std::string default_model_dir() {
+  if (const char* env = std::getenv("POSEGEN_MODEL"); env && *env) return env;
+  return (std::filesystem::path(POSEGEN_SOURCE_DIR) / "models" / "default").string();
+}
+
 }  // namespace posegen

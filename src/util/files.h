@@ -18,4 +18,8 @@ std::string read_file(const std::string& path);
 // Where ../shared lives: $POSEGEN_SHARED, else <source dir>/../shared. Empty if absent.
 std::string shared_dir();
 
+// The generator used when no --model is given: $POSEGEN_MODEL, else the one
+// bundled with the source tree, <source dir>/models/default.
+std::string default_model_dir();
+
 }  // namespace posegen

@@ -1,0 +1,80 @@
+// The model bundled under models/default: it loads, samples without the dataset,
+// and (where ../shared is present) still scores what its committed metrics say.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+
+#include "data/humanact12.h"
+#include "data/npy.h"
+#include "evaluation/evaluate.h"
+#include "models/sampling.h"
+#include "skeleton/kinematics.h"
+#include "test_helpers.h"
+#include "util/error.h"
+
+using namespace posegen;
+namespace fs = std::filesystem;
+
+namespace {
+const std::string kBundled = std::string(POSEGEN_SOURCE_DIR) + "/models/default";
+}
+
+TEST(DefaultModel, BundledProposedModelLoadsAndGenerates) {
+  ASSERT_TRUE(fs::exists(kBundled + "/checkpoint.pt")) << kBundled;
+  ASSERT_TRUE(fs::exists(kBundled + "/config.json"));
+  ASSERT_TRUE(fs::exists(kBundled + "/metrics.json"));
+  TrainedGenerator generator = load_generator(kBundled, torch::kCPU, "proposed");
+  EXPECT_EQ(generator.model_config.num_classes, 12);
+  EXPECT_LT(fs::file_size(kBundled + "/checkpoint.pt"), 8u << 20);  // a few MB: no optimiser state
+  auto joints = sample_joints(generator, torch::arange(12, torch::kLong), 80, 3);  // (12, 80, 24, 3)
+  EXPECT_EQ(joints.sizes(), (std::vector<int64_t>{12, 80, 24, 3}));
+  EXPECT_TRUE(torch::isfinite(joints).all().item<bool>());
+  // Forward kinematics over the stored mean bone lengths keeps them in every frame.
+  auto lengths = bone_lengths(generator.skeleton, joints.flatten(0, 1)).slice(1, 1);  // (12 * 80, 23)
+  EXPECT_TRUE(torch::allclose(lengths, generator.mean_bone_lengths.slice(0, 1).expand_as(lengths), 1e-4, 1e-4));
+  // The initial-frame VAE: first poses differ between seeds.
+  auto other = sample_joints(generator, torch::arange(12, torch::kLong), 2, 4);
+  EXPECT_GT((joints.select(1, 0) - other.select(1, 0)).abs().max().item<double>(), 1e-3);
+}
+
+TEST(CommandLine, GenerateAndRenderUseTheBundledModelWithoutModelOption) {
+  const std::string out = test::temp_path("default_generated.npy");
+  auto generated = test::run_posegen("generate --action walk --count 2 --seed 1 --out " + out);
+  ASSERT_EQ(generated.exit_code, 0) << generated.output;
+  EXPECT_EQ(read_npy(out).sizes(), (std::vector<int64_t>{2, 60, 72}));
+  const std::string figure = test::temp_path("default_render.png");
+  fs::remove(figure);
+  auto rendered = test::run_posegen("render --action eat --count 3 --overview --out " + figure);
+  ASSERT_EQ(rendered.exit_code, 0) << rendered.output;
+  EXPECT_GT(fs::file_size(figure), 1000u);
+  auto both = test::run_posegen("render " + out + " --action eat --out " + figure);
+  EXPECT_NE(both.exit_code, 0);
+  EXPECT_NE(both.output.find("not both"), std::string::npos) << both.output;
+  // Without a bundled model the error says so.
+  setenv("POSEGEN_MODEL", "/nonexistent/model", 1);
+  auto missing = test::run_posegen("generate --action walk --out " + out);
+  unsetenv("POSEGEN_MODEL");
+  EXPECT_NE(missing.exit_code, 0);
+  EXPECT_NE(missing.output.find("/nonexistent/model"), std::string::npos) << missing.output;
+}
+
+TEST(RealData, BundledModelSamplesClassifyAtTheCommittedAccuracy) {
+  POSEGEN_REQUIRE_SHARED(shared);
+  const auto committed = nlohmann::json::parse(read_file(kBundled + "/metrics.json"));
+  const double committed_accuracy = committed.at("metrics").at("accuracy").at("mean").get<double>();
+  EvaluationOptions options;
+  options.model_dir = kBundled;
+  options.data_dir = test::humanact12_dir();
+  options.classifier = shared + "/models/action2motion/action_recognition_model_humanact12.tar";
+  options.samples = 600;  // reduced from the committed 3000 x 20
+  options.replications = 1;
+  options.seed = 11;
+  const EvaluationResult result = evaluate(options);
+  const double accuracy = result.metrics.at("accuracy").mean;
+  // Three binomial standard deviations at 600 samples, plus the committed figure's own ci95.
+  const double tolerance = 3 * std::sqrt(committed_accuracy * (1 - committed_accuracy) / options.samples) +
+                           committed.at("metrics").at("accuracy").at("ci95").get<double>();
+  std::cout << "bundled model accuracy " << accuracy << " (committed " << committed_accuracy << " +- " << tolerance << ")\n";
+  EXPECT_NEAR(accuracy, committed_accuracy, tolerance);
+}
