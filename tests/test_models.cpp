@@ -150,15 +150,24 @@ TEST(MSGCN, AdjacencyScalesAreNormalisedHopMasks) {
   EXPECT_NEAR(torch::linalg_eigvalsh(a[1], "L").max().item<float>(), 1.0, 1e-5);
 }
 
-TEST(MSGCN, FusedLayerEqualsTheLiteralOneAndTheMaskLearns) {
+TEST(MSGCN, DenseFormEqualsTheLiteralOneAndTheMaskLearns) {
+  for (const int wide : {16, 64}) {
+    torch::manual_seed(4);
+    MSGCN layer(humanact12_skeleton(), wide / 2, wide, 4);
+    {
+      torch::NoGradGuard no_grad;
+      layer->residual_mask.normal_(0, 0.1);  // make the mask matter
+    }
+    EXPECT_EQ(layer->dense_is_faster(), wide == 16);  // the generator's size, not the recognizer's widest
+    auto x = torch::randn({5, 7, 24, wide / 2});  // any leading dimensions
+    auto dense = layer->forward(x, layer->joint_mixing_matrix()), by_scale = layer->forward_by_scale(x);
+    EXPECT_EQ(dense.sizes(), (std::vector<int64_t>{5, 7, 24, wide}));
+    EXPECT_TRUE(torch::allclose(dense, by_scale, 1e-4, 1e-5)) << wide;
+    EXPECT_TRUE(torch::allclose(layer->forward(x), by_scale, 1e-4, 1e-5)) << wide;
+  }
   torch::manual_seed(4);
   MSGCN layer(humanact12_skeleton(), 16, 16, 4);
-  {
-    torch::NoGradGuard no_grad;
-    layer->residual_mask.normal_(0, 0.1);  // make the mask matter
-  }
   auto x = torch::randn({5, 24, 16});
-  EXPECT_TRUE(torch::allclose(layer->forward(x), layer->forward_reference(x), 1e-4, 1e-5));
   EXPECT_TRUE(layer->residual_mask.requires_grad());
   layer->forward(x).pow(2).sum().backward();
   EXPECT_GT(layer->residual_mask.grad().abs().sum().item<double>(), 0.0);

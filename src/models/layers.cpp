@@ -135,12 +135,24 @@ torch::Tensor MSGCNImpl::joint_mixing_matrix() {
   return torch::einsum("kvu,kcd->ucvd", {graph, weight}).reshape({joints * in_channels, joints * out_channels});
 }
 
-torch::Tensor MSGCNImpl::forward(const torch::Tensor& x) { return forward(x, joint_mixing_matrix()); }
+bool MSGCNImpl::dense_is_faster() const {
+  const double joints = adjacency.size(1), out_channels = projection->weight.size(0);
+  const double in_channels = projection->weight.size(1) / scales;
+  const double dense = joints * in_channels * joints * out_channels;
+  const double by_scale = scales * joints * joints * in_channels + joints * scales * in_channels * out_channels;
+  // Measured (1 thread, batch 128, 60 frames forward and backward): at 16 -> 16 channels the
+  // dense GEMM does 2.4x the multiply-adds yet runs in 110 ms against 170 ms (fewer, larger
+  // calls); at 64 -> 64 it does 4.4x and takes 2.8 s against 0.53 s.
+  return dense <= 3 * by_scale;
+}
+
+torch::Tensor MSGCNImpl::forward(const torch::Tensor& x) {
+  return dense_is_faster() ? forward(x, joint_mixing_matrix()) : forward_by_scale(x);
+}
 
 torch::Tensor MSGCNImpl::forward(const torch::Tensor& x, const torch::Tensor& mixing) {
   // Aggregating over K scales and then projecting the K*C channels is one
-  // linear map of the whole (J*C) feature vector, so it runs as a single dense
-  // GEMM: far faster than materialising the K-times-larger support tensor.
+  // linear map of the whole (J*C) feature vector, so it can run as a single dense GEMM.
   const int64_t joints = x.size(-2), in_channels = x.size(-1);
   const int64_t out_channels = projection->weight.size(0);
   auto flat = x.reshape({-1, joints * in_channels});                                         // (N, J*C_in)
@@ -150,10 +162,12 @@ torch::Tensor MSGCNImpl::forward(const torch::Tensor& x, const torch::Tensor& mi
   return torch::leaky_relu(norm(mixed.view(shape)), 0.2);                                    // (..., J, C_out)
 }
 
-torch::Tensor MSGCNImpl::forward_reference(const torch::Tensor& x) {
-  auto graph = adjacency + residual_mask;                                  // (K, J, J)
-  auto support = torch::einsum("kvu,nuc->nvkc", {graph, x});               // (N, J, K, C)
-  auto projected = projection(support.reshape({x.size(0), x.size(1), -1}));  // (N, J, C_out)
+torch::Tensor MSGCNImpl::forward_by_scale(const torch::Tensor& x) {
+  auto graph = adjacency + residual_mask;                     // (K, J, J)
+  auto support = torch::einsum("kvu,...uc->...vkc", {graph, x});  // (..., J, K, C_in)
+  std::vector<int64_t> shape = x.sizes().vec();
+  shape.back() = -1;
+  auto projected = projection(support.reshape(shape));       // (..., J, C_out)
   return torch::leaky_relu(norm(projected), 0.2);
 }
 

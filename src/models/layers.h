@@ -64,11 +64,15 @@ torch::Tensor multiscale_adjacency(const Skeleton& skeleton, int scales);
 // residual mask, project the K*C channels, normalise, activate.
 struct MSGCNImpl : torch::nn::Module {
   MSGCNImpl(const Skeleton& skeleton, int in_channels, int out_channels, int scales);
-  torch::Tensor forward(const torch::Tensor& x);  // (..., J, C_in) -> (..., J, C_out)
-  // With the mixing matrix computed once for many calls (a per-frame decoder loop).
+  // (..., J, C_in) -> (..., J, C_out), by whichever of the two forms below is faster for its size.
+  torch::Tensor forward(const torch::Tensor& x);
+  // As one dense GEMM with the mixing matrix, which may be computed once for many
+  // calls (a per-frame decoder loop).
   torch::Tensor forward(const torch::Tensor& x, const torch::Tensor& mixing);
-  // The same computed literally (aggregate each scale, then project); for tests. (N, J, C_in).
-  torch::Tensor forward_reference(const torch::Tensor& x);
+  // The literal form: aggregate each scale, then project the K*C channels.
+  torch::Tensor forward_by_scale(const torch::Tensor& x);
+  // Whether the dense GEMM is the faster form for this layer's channel counts.
+  bool dense_is_faster() const;
   // The layer's aggregation and projection as one (J*C_in, J*C_out) matrix.
   torch::Tensor joint_mixing_matrix();
   int scales;
