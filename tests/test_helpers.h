@@ -2,7 +2,10 @@
 #pragma once
 #include <gtest/gtest.h>
 
+#include <unistd.h>
+
 #include <cstdlib>
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <string>
@@ -26,9 +29,22 @@ struct CommandResult {
   std::string output;  // stdout and stderr together
 };
 
+// A scratch folder of this test process's own. CTest runs each test in its own process, several at
+// once, so a shared /tmp name would let one test read another's output (CI saw exactly that).
+inline std::string scratch_dir() {
+  static const std::string dir = [] {
+    const std::string path = ::testing::TempDir() + "posegen-test-" + std::to_string(::getpid()) + "/";
+    std::filesystem::create_directories(path);
+    return path;
+  }();
+  return dir;
+}
+
+inline std::string temp_path(const std::string& name) { return scratch_dir() + name; }
+
 // Runs the posegen binary with `arguments` through the shell.
 inline CommandResult run_posegen(const std::string& arguments) {
-  const std::string log = ::testing::TempDir() + "posegen_command_output.txt";
+  const std::string log = temp_path("posegen_command_output.txt");
   const std::string command = std::string(POSEGEN_BINARY) + " " + arguments + " > " + log + " 2>&1";
   const int status = std::system(command.c_str());
   std::ifstream in(log);
@@ -36,7 +52,5 @@ inline CommandResult run_posegen(const std::string& arguments) {
   text << in.rdbuf();
   return {WEXITSTATUS(status), text.str()};
 }
-
-inline std::string temp_path(const std::string& name) { return ::testing::TempDir() + name; }
 
 }  // namespace posegen::test
