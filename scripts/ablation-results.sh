@@ -3,7 +3,7 @@
 # protocol (3000 motions, 20 replications, randn h0, the published classifier,
 # plus the GCN recognizer's fid_gcn), renders the paper-style figures for "eat"
 # and "run" from proposed and a2m, copies each run's log, loss curve and config,
-# and assembles ablation.json from the per-row evaluation files.
+# and writes ablation.json and table.md (posegen ablation) from the per-row evaluation files.
 #
 #   scripts/ablation-results.sh RUNS_DIR [OUT_DIR]   (default OUT_DIR: results/humanact12)
 # SAMPLES and REPLICATIONS override the protocol (for a quick check of the script only).
@@ -35,14 +35,6 @@ for variant in proposed a2m; do
       --out "$out/figures/${action}_${variant}.png"
   done
 done
-{
-  echo "{"
-  separator=""
-  for row in real "${variants[@]}"; do
-    printf '%s"%s": ' "$separator" "$row"
-    cat "$out/evaluations/$row.json"
-    separator=","
-  done
-  echo "}"
-} > "$out/ablation.json.tmp" && mv "$out/ablation.json.tmp" "$out/ablation.json"
-echo "wrote $out/ablation.json, $out/evaluations/, $out/figures/ and $out/runs/"
+# The table, the published rows and a verdict on each of the paper's claims, from the files above.
+"$bin" ablation --evaluations "$out/evaluations" --json "$out/ablation.json" --markdown "$out/table.md"
+echo "wrote $out/ablation.json, $out/table.md, $out/evaluations/, $out/figures/ and $out/runs/"

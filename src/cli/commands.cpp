@@ -8,6 +8,7 @@
 
 #include "data/humanact12.h"
 #include "data/motion_file.h"
+#include "evaluation/ablation.h"
 #include "evaluation/evaluate.h"
 #include "models/sampling.h"
 #include "output/render.h"
@@ -126,6 +127,22 @@ void add_evaluate_command(CLI::App& app) {
   });
 }
 
+void add_ablation_command(CLI::App& app) {
+  auto* command = app.add_subcommand("ablation", "Tabulate the four variants' evaluations beside the published rows, with claim verdicts");
+  auto evaluations = std::make_shared<std::string>(), json = std::make_shared<std::string>(),
+       markdown = std::make_shared<std::string>();
+  command->add_option("--evaluations", *evaluations, "folder of real.json, a2m.json, init.json, gcn.json, proposed.json")
+      ->required();
+  command->add_option("--json", *json, "write the table as JSON");
+  command->add_option("--markdown", *markdown, "write the tables and claim verdicts as markdown");
+  command->callback([=] {
+    g_selected = [=] {
+      if (json->empty() && markdown->empty()) std::cout << ablation_markdown(load_ablation(*evaluations));
+      else std::cout << write_ablation(*evaluations, *json, *markdown) << "\n";
+    };
+  });
+}
+
 void add_motion_file_options(CLI::App* command, MotionFileOptions& options) {
   command->add_option("motions", options.input, "motions .npy: (N, T, 72), (T, 72) or (T, 24, 3)")->required();
   command->add_option("--index", options.index, "which sequence")->capture_default_str();
@@ -236,6 +253,7 @@ void register_commands(CLI::App& app) {
   add_package_command(app);
   add_generate_command(app);
   add_evaluate_command(app);
+  add_ablation_command(app);
   add_render_command(app);
   add_export_command(app);
   add_report_command(app);
