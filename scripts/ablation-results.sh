@@ -21,7 +21,7 @@ mkdir -p "$out/evaluations" "$out/figures" "$out/runs"
 variants=(a2m init gcn proposed)
 for variant in "${variants[@]}"; do
   [ -f "$runs/$variant/checkpoint.pt" ] || { echo "$runs/$variant/checkpoint.pt: missing" >&2; exit 1; }
-  echo "$variant: $(tail -1 "$runs/$variant/log.csv" | cut -d, -f1) iterations"
+  echo "$variant: last log row at iteration $(tail -1 "$runs/$variant/log.csv" | cut -d, -f1)"
 done
 "$bin" evaluate --real "${protocol[@]}" --json "$out/evaluations/real.json"
 for variant in "${variants[@]}"; do
@@ -37,4 +37,37 @@ for variant in proposed a2m; do
 done
 # The table, the published rows and a verdict on each of the paper's claims, from the files above.
 "$bin" ablation --evaluations "$out/evaluations" --json "$out/ablation.json" --markdown "$out/table.md"
-echo "wrote $out/ablation.json, $out/table.md, $out/evaluations/, $out/figures/ and $out/runs/"
+# The README: how every number was made, the table with its verdicts, and the figures.
+{
+  cat <<EOF_README
+# HumanAct12 ablation: Action2Motion, (1) initial frame, (2) GCN decoder, (1)+(2)
+
+Written by \`scripts/ablation-results.sh $runs\` on $(date -u +%F) at commit $(git rev-parse --short HEAD)
+(each checkpoint's iterations are in the table). The runs were trained by
+
+    PRESETS="a2m gcn" scripts/train-ablation.sh $runs 20000 500 1
+    PRESETS="init proposed" scripts/train-ablation.sh $runs 20000 500 1
+
+(seed 1, batch 128, 12 coarse classes, 60-frame crops; see \`runs/*/config.json\`). Every row below
+was evaluated by
+
+    posegen evaluate --real ${protocol[*]} --json evaluations/real.json
+    posegen evaluate --model $runs/VARIANT ${protocol[*]} --json evaluations/VARIANT.json
+
+(the published Action2Motion classifier with randn h0; \`fid_gcn\` and \`accuracy_gcn\` come from
+the GCN recognizer in \`models/recognizer/humanact12_coarse\`), and tabulated by
+
+    posegen ablation --evaluations evaluations --json ablation.json --markdown table.md
+
+EOF_README
+  cat "$out/table.md"
+  echo
+  echo "## Figures (3 samples each, every 6th frame)"
+  echo
+  for variant in proposed a2m; do
+    for action in eat run; do echo "- $action, $variant: ![$action $variant](figures/${action}_${variant}.png)"; done
+  done
+  echo
+  echo "Training logs and loss curves: \`runs/VARIANT/log.csv\`, \`runs/VARIANT/loss.png\`."
+} > "$out/README.md.tmp" && mv "$out/README.md.tmp" "$out/README.md"
+echo "wrote $out/README.md, $out/ablation.json, $out/table.md, $out/evaluations/, $out/figures/ and $out/runs/"
