@@ -37,10 +37,18 @@ void write_evaluation(const std::string& dir, const std::string& name, double fi
   write_text_atomically(dir + "/" + name + ".json", to_json(result).dump());
 }
 
-std::string fresh_dir(const std::string& name) {
+struct RowFigures {
+  std::string name;
+  double fid, first_frame_diversity;
+  int64_t iterations;
+};
+
+// A fresh folder holding one evaluation file per row.
+std::string write_evaluations(const std::string& name, const std::vector<RowFigures>& rows) {
   const std::string dir = test::temp_path(name);
   std::filesystem::remove_all(dir);
   std::filesystem::create_directories(dir);
+  for (const auto& row : rows) write_evaluation(dir, row.name, row.fid, row.first_frame_diversity, row.iterations);
   return dir;
 }
 
@@ -55,13 +63,12 @@ TEST(Ablation, VerdictsReadTheIntervals) {
 }
 
 TEST(Ablation, TablesTheRowsAndJudgesEachClaim) {
-  const std::string dir = fresh_dir("ablation_ok");
   // The paper's pattern on FID, but (1) does not restore D here: gcn's D is the highest.
-  write_evaluation(dir, "real", 0.05, 0.0300, 0);
-  write_evaluation(dir, "a2m", 3.0, 0.0010, 5000);
-  write_evaluation(dir, "init", 2.9, 0.0200, 5000);
-  write_evaluation(dir, "gcn", 2.0, 0.0250, 5000);
-  write_evaluation(dir, "proposed", 2.05, 0.0200, 5000);
+  const std::string dir = write_evaluations("ablation_ok", {{"real", 0.05, 0.0300, 0},
+                                                            {"a2m", 3.0, 0.0010, 5000},
+                                                            {"init", 2.9, 0.0200, 5000},
+                                                            {"gcn", 2.0, 0.0250, 5000},
+                                                            {"proposed", 2.05, 0.0200, 5000}});
   const AblationTable table = load_ablation(dir);
   ASSERT_EQ(table.rows.size(), 5u);
   EXPECT_EQ(table.rows.front().name, "real");
@@ -95,23 +102,19 @@ TEST(Ablation, TablesTheRowsAndJudgesEachClaim) {
 }
 
 TEST(Ablation, UnequalBudgetsAreFlagged) {
-  const std::string dir = fresh_dir("ablation_budget");
-  write_evaluation(dir, "real", 0.05, 0.03, 0);
-  write_evaluation(dir, "a2m", 3.0, 0.02, 5000);
-  write_evaluation(dir, "init", 2.9, 0.02, 5000);
-  write_evaluation(dir, "gcn", 2.0, 0.01, 4500);
-  write_evaluation(dir, "proposed", 2.0, 0.02, 5000);
+  const std::string dir = write_evaluations("ablation_budget", {{"real", 0.05, 0.03, 0},
+                                                                {"a2m", 3.0, 0.02, 5000},
+                                                                {"init", 2.9, 0.02, 5000},
+                                                                {"gcn", 2.0, 0.01, 4500},
+                                                                {"proposed", 2.0, 0.02, 5000}});
   const AblationTable table = load_ablation(dir);
   EXPECT_FALSE(table.same_budget);
   EXPECT_NE(ablation_markdown(table).find("not trained for the same number of iterations"), std::string::npos);
 }
 
 TEST(Ablation, MissingOrMalformedEvaluationsNameTheFile) {
-  const std::string dir = fresh_dir("ablation_bad");
-  write_evaluation(dir, "real", 0.05, 0.03, 0);
-  write_evaluation(dir, "a2m", 3.0, 0.02, 5000);
-  write_evaluation(dir, "init", 2.9, 0.02, 5000);
-  write_evaluation(dir, "gcn", 2.0, 0.01, 5000);
+  const std::string dir = write_evaluations(
+      "ablation_bad", {{"real", 0.05, 0.03, 0}, {"a2m", 3.0, 0.02, 5000}, {"init", 2.9, 0.02, 5000}, {"gcn", 2.0, 0.01, 5000}});
   auto message_of = [&] {
     try {
       load_ablation(dir);
