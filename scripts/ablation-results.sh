@@ -7,6 +7,7 @@
 #
 #   scripts/ablation-results.sh RUNS_DIR [OUT_DIR]   (default OUT_DIR: results/humanact12)
 # SAMPLES and REPLICATIONS override the protocol (for a quick check of the script only).
+# EVALUATIONS_ONLY="a2m gcn" evaluates just those rows (and real) and stops, for runs that finish early.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 runs=${1:?runs directory (with a2m, init, gcn, proposed)}
@@ -18,17 +19,26 @@ protocol=(--data "$shared/data/HumanAct12"
           --samples "${SAMPLES:-3000}" --replications "${REPLICATIONS:-20}"
           --recognizer models/recognizer/humanact12_coarse)
 mkdir -p "$out/evaluations" "$out/figures" "$out/runs"
-variants=(a2m init gcn proposed)
+variants=(${EVALUATIONS_ONLY:-a2m init gcn proposed})
+iterations=""
 for variant in "${variants[@]}"; do
   [ -f "$runs/$variant/checkpoint.pt" ] || { echo "$runs/$variant/checkpoint.pt: missing" >&2; exit 1; }
-  echo "$variant: last log row at iteration $(tail -1 "$runs/$variant/log.csv" | cut -d, -f1)"
+  last=$(tail -1 "$runs/$variant/log.csv" | cut -d, -f1)
+  echo "$variant: last log row at iteration $last"
+  [ -z "$iterations" ] || [ "$iterations" = "$last" ] || { echo "$runs: the runs have unequal budgets ($iterations, $last); finish the chunk first" >&2; exit 1; }
+  iterations=$last
 done
-"$bin" evaluate --real "${protocol[@]}" --json "$out/evaluations/real.json"
+# An evaluation newer than its checkpoint is kept, so that runs that finish early can be evaluated
+# while the others train (REEVALUATE=1 redoes them all).
+fresh() { [ -z "${REEVALUATE:-}" ] && [ -f "$1" ] && { [ -z "${2:-}" ] || [ "$1" -nt "$2" ]; }; }
+fresh "$out/evaluations/real.json" || "$bin" evaluate --real "${protocol[@]}" --json "$out/evaluations/real.json"
 for variant in "${variants[@]}"; do
-  "$bin" evaluate --model "$runs/$variant" "${protocol[@]}" --json "$out/evaluations/$variant.json"
+  fresh "$out/evaluations/$variant.json" "$runs/$variant/checkpoint.pt" ||
+    "$bin" evaluate --model "$runs/$variant" "${protocol[@]}" --json "$out/evaluations/$variant.json"
   mkdir -p "$out/runs/$variant"
   cp "$runs/$variant/log.csv" "$runs/$variant/loss.png" "$runs/$variant/config.json" "$out/runs/$variant/"
 done
+[ -z "${EVALUATIONS_ONLY:-}" ] || { echo "evaluated ${variants[*]} into $out/evaluations"; exit 0; }
 for variant in proposed a2m; do
   for action in eat run; do
     "$bin" render --model "$runs/$variant" --action "$action" --count 3 --seed 1 --every 6 --overview \
@@ -43,10 +53,13 @@ done
 # HumanAct12 ablation: Action2Motion, (1) initial frame, (2) GCN decoder, (1)+(2)
 
 Written by \`scripts/ablation-results.sh $runs\` on $(date -u +%F) at commit $(git rev-parse --short HEAD)
-(each checkpoint's iterations are in the table). The runs were trained by
+(each checkpoint's iterations are in the table).
+$([ "$iterations" -lt 20000 ] && printf '\n**Interim: %s iterations per variant, below the 20,000 that issue #6 asks for.** The\nnumbers are real measurements of these checkpoints, not the final ablation.\n' "$iterations")
 
-    PRESETS="a2m gcn" scripts/train-ablation.sh $runs 20000 500 1
-    PRESETS="init proposed" scripts/train-ablation.sh $runs 20000 500 1
+The runs were trained by
+
+    PRESETS="a2m gcn" scripts/train-ablation.sh $runs $iterations 500 1
+    PRESETS="init proposed" scripts/train-ablation.sh $runs $iterations 500 1
 
 (seed 1, batch 128, 12 coarse classes, 60-frame crops; see \`runs/*/config.json\`). Every row below
 was evaluated by
