@@ -7,6 +7,7 @@
 #
 #   scripts/ablation-results.sh RUNS_DIR [OUT_DIR]   (default OUT_DIR: results/humanact12)
 # SAMPLES and REPLICATIONS override the protocol (for a quick check of the script only).
+# THREADS sets posegen's thread count (default: all cores).
 # EVALUATIONS_ONLY="a2m gcn" evaluates just those rows (and real) and stops, for runs that finish early.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -14,6 +15,7 @@ runs=${1:?runs directory (with a2m, init, gcn, proposed)}
 out=${2:-results/humanact12}
 shared="${POSEGEN_SHARED:-../shared}"
 bin="${POSEGEN_BIN:-./build/posegen}"
+threads=(--threads "${THREADS:-0}")   # 0: all cores
 protocol=(--data "$shared/data/HumanAct12"
           --classifier "$shared/models/action2motion/action_recognition_model_humanact12.tar"
           --samples "${SAMPLES:-3000}" --replications "${REPLICATIONS:-20}"
@@ -31,17 +33,17 @@ done
 # An evaluation newer than its checkpoint is kept, so that runs that finish early can be evaluated
 # while the others train (REEVALUATE=1 redoes them all).
 fresh() { [ -z "${REEVALUATE:-}" ] && [ -f "$1" ] && { [ -z "${2:-}" ] || [ "$1" -nt "$2" ]; }; }
-fresh "$out/evaluations/real.json" || "$bin" evaluate --real "${protocol[@]}" --json "$out/evaluations/real.json"
+fresh "$out/evaluations/real.json" || "$bin" "${threads[@]}" evaluate --real "${protocol[@]}" --json "$out/evaluations/real.json"
 for variant in "${variants[@]}"; do
   fresh "$out/evaluations/$variant.json" "$runs/$variant/checkpoint.pt" ||
-    "$bin" evaluate --model "$runs/$variant" "${protocol[@]}" --json "$out/evaluations/$variant.json"
+    "$bin" "${threads[@]}" evaluate --model "$runs/$variant" "${protocol[@]}" --json "$out/evaluations/$variant.json"
   mkdir -p "$out/runs/$variant"
   cp "$runs/$variant/log.csv" "$runs/$variant/loss.png" "$runs/$variant/config.json" "$out/runs/$variant/"
 done
 [ -z "${EVALUATIONS_ONLY:-}" ] || { echo "evaluated ${variants[*]} into $out/evaluations"; exit 0; }
 for variant in proposed a2m; do
   for action in eat run; do
-    "$bin" render --model "$runs/$variant" --action "$action" --count 3 --seed 1 --every 6 --overview \
+    "$bin" "${threads[@]}" render --model "$runs/$variant" --action "$action" --count 3 --seed 1 --every 6 --overview \
       --out "$out/figures/${action}_${variant}.png"
   done
 done
