@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Evaluates the four ablation runs and the real-vs-real row with the standard
 # protocol (3000 motions, 20 replications, randn h0, the published classifier,
-# plus the GCN recognizer's fid_gcn), renders the paper-style figures for "eat"
+# plus the GCN recognizer's fid_gcn unless RECOGNIZER is empty), renders the paper-style figures for "eat"
 # and "run" from proposed and a2m, copies each run's log, loss curve and config,
 # and writes ablation.json and table.md (posegen ablation) from the per-row evaluation files.
 #
@@ -18,8 +18,12 @@ bin="${POSEGEN_BIN:-./build/posegen}"
 threads=(--threads "${THREADS:-0}")   # 0: all cores
 protocol=(--data "$shared/data/HumanAct12"
           --classifier "$shared/models/action2motion/action_recognition_model_humanact12.tar"
-          --samples "${SAMPLES:-3000}" --replications "${REPLICATIONS:-20}"
-          --recognizer models/recognizer/humanact12_coarse)
+          --samples "${SAMPLES:-3000}" --replications "${REPLICATIONS:-20}")
+# fid_gcn from the GCN recognizer (issue #7) is slow at the full protocol (the real row alone had
+# not finished after 12 minutes on one thread, against about 3 without it); RECOGNIZER= (empty)
+# leaves it out.
+recognizer=${RECOGNIZER-models/recognizer/humanact12_coarse}
+[ -z "$recognizer" ] || protocol+=(--recognizer "$recognizer")
 mkdir -p "$out/evaluations" "$out/figures" "$out/runs"
 variants=(${EVALUATIONS_ONLY:-a2m init gcn proposed})
 iterations=""
@@ -69,8 +73,7 @@ was evaluated by
     posegen evaluate --real ${protocol[*]} --json evaluations/real.json
     posegen evaluate --model $runs/VARIANT ${protocol[*]} --json evaluations/VARIANT.json
 
-(the published Action2Motion classifier with randn h0; \`fid_gcn\` and \`accuracy_gcn\` come from
-the GCN recognizer in \`models/recognizer/humanact12_coarse\`), and tabulated by
+(the published Action2Motion classifier with randn h0$([ -n "$recognizer" ] && printf '; `fid_gcn` and `accuracy_gcn` come from\nthe GCN recognizer in `%s`' "$recognizer" || printf '; run without the GCN recognizer\n(`RECOGNIZER=` empty), so no `fid_gcn`'), and tabulated by
 
     posegen ablation --evaluations evaluations --json ablation.json --markdown table.md
 
