@@ -73,7 +73,7 @@ was evaluated by
     posegen evaluate --real ${protocol[*]} --json evaluations/real.json
     posegen evaluate --model $runs/VARIANT ${protocol[*]} --json evaluations/VARIANT.json
 
-(the published Action2Motion classifier with randn h0$([ -n "$recognizer" ] && printf '; `fid_gcn` and `accuracy_gcn` come from\nthe GCN recognizer in `%s`' "$recognizer" || printf '; run without the GCN recognizer\n(`RECOGNIZER=` empty), so no `fid_gcn`'), and tabulated by
+(the published Action2Motion classifier with randn h0$([ -n "$recognizer" ] && printf '; `fid_gcn` and `accuracy_gcn` come from\nthe GCN recognizer in `%s`)' "$recognizer" || printf '; run without the GCN recognizer\n(`RECOGNIZER=` empty), so no `fid_gcn`)'), and tabulated by
 
     posegen ablation --evaluations evaluations --json ablation.json --markdown table.md
 
