@@ -34,9 +34,22 @@ for variant in "${variants[@]}"; do
   [ -z "$iterations" ] || [ "$iterations" = "$last" ] || { echo "$runs: the runs have unequal budgets ($iterations, $last); finish the chunk first" >&2; exit 1; }
   iterations=$last
 done
-# An evaluation newer than its checkpoint is kept, so that runs that finish early can be evaluated
-# while the others train (REEVALUATE=1 redoes them all).
-fresh() { [ -z "${REEVALUATE:-}" ] && [ -f "$1" ] && { [ -z "${2:-}" ] || [ "$1" -nt "$2" ]; }; }
+# An evaluation newer than its checkpoint and made with this protocol (samples, replications,
+# fid_gcn or not) is kept, so that runs that finish early can be evaluated while the others train
+# (REEVALUATE=1 redoes them all).
+same_protocol() {
+  python3 - "$1" "${SAMPLES:-3000}" "${REPLICATIONS:-20}" "$recognizer" <<'EOF_PY'
+import json, sys
+evaluation = json.load(open(sys.argv[1]))
+settings, metrics = evaluation["settings"], evaluation["metrics"]
+same = (settings["samples"] == int(sys.argv[2]) and settings["replications"] == int(sys.argv[3])
+        and ("fid_gcn" in metrics) == bool(sys.argv[4]))
+sys.exit(0 if same else 1)
+EOF_PY
+}
+fresh() {
+  [ -z "${REEVALUATE:-}" ] && [ -f "$1" ] && { [ -z "${2:-}" ] || [ "$1" -nt "$2" ]; } && same_protocol "$1"
+}
 fresh "$out/evaluations/real.json" || "$bin" "${threads[@]}" evaluate --real "${protocol[@]}" --json "$out/evaluations/real.json"
 for variant in "${variants[@]}"; do
   fresh "$out/evaluations/$variant.json" "$runs/$variant/checkpoint.pt" ||
