@@ -58,6 +58,10 @@ for variant in "${variants[@]}"; do
   cp "$runs/$variant/log.csv" "$runs/$variant/loss.png" "$runs/$variant/config.json" "$out/runs/$variant/"
 done
 [ -z "${EVALUATIONS_ONLY:-}" ] || { echo "evaluated ${variants[*]} into $out/evaluations"; exit 0; }
+# Each budget's evaluations are kept (history/ITERATIONS/), so the README can show how the
+# variants move as training goes on; a rerun at the same budget replaces that budget's copy.
+mkdir -p "$out/history/$iterations"
+for variant in "${variants[@]}"; do cp "$out/evaluations/$variant.json" "$out/history/$iterations/"; done
 for variant in proposed a2m; do
   for action in eat run; do
     "$bin" "${threads[@]}" render --model "$runs/$variant" --action "$action" --count 3 --seed 1 --every 6 --overview \
@@ -98,6 +102,29 @@ EOF_README
   for variant in proposed a2m; do
     for action in eat run; do echo "- $action, $variant: ![$action $variant](figures/${action}_${variant}.png)"; done
   done
+  echo
+  echo "## Over training (FID and first-frame D at each budget evaluated, same protocol)"
+  echo
+  echo "From \`history/ITERATIONS/VARIANT.json\`, the evaluations this script kept at each budget."
+  echo
+  python3 - "$out/history" <<'EOF_PY'
+import json, os, sys
+history = sys.argv[1]
+budgets = sorted((d for d in os.listdir(history) if d.isdigit()), key=int)
+variants = ["a2m", "init", "gcn", "proposed"]
+print("| iterations | " + " | ".join(f"{v} FID" for v in variants) + " | " + " | ".join(f"{v} D" for v in variants) + " |")
+print("| --- " * (1 + 2 * len(variants)) + "|")
+for budget in budgets:
+    fids, ds = [], []
+    for variant in variants:
+        path = os.path.join(history, budget, variant + ".json")
+        if not os.path.exists(path):
+            fids.append("-"); ds.append("-"); continue
+        metrics = json.load(open(path))["metrics"]
+        fids.append(f"{metrics['fid']['mean']:.3f} ± {metrics['fid']['ci95']:.3f}")
+        ds.append(f"{metrics['first_frame_diversity']['mean']:.4f}")
+    print(f"| {budget} | " + " | ".join(fids) + " | " + " | ".join(ds) + " |")
+EOF_PY
   echo
   echo "Training logs and loss curves: \`runs/VARIANT/log.csv\`, \`runs/VARIANT/loss.png\`."
 } > "$out/README.md.tmp" && mv "$out/README.md.tmp" "$out/README.md"
