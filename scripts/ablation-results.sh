@@ -35,17 +35,11 @@ for variant in "${variants[@]}"; do
   iterations=$last
 done
 # An evaluation newer than its checkpoint and made with this protocol (samples, replications,
-# fid_gcn or not) is kept, so that runs that finish early can be evaluated while the others train
+# randn h0, fid_gcn or not) is kept, so that runs that finish early can be evaluated while the others train
 # (REEVALUATE=1 redoes them all).
 same_protocol() {
-  python3 - "$1" "${SAMPLES:-3000}" "${REPLICATIONS:-20}" "$recognizer" <<'EOF_PY'
-import json, sys
-evaluation = json.load(open(sys.argv[1]))
-settings, metrics = evaluation["settings"], evaluation["metrics"]
-same = (settings["samples"] == int(sys.argv[2]) and settings["replications"] == int(sys.argv[3])
-        and ("fid_gcn" in metrics) == bool(sys.argv[4]))
-sys.exit(0 if same else 1)
-EOF_PY
+  python3 scripts/evaluation-matches.py "$1" --samples "${SAMPLES:-3000}" --replications "${REPLICATIONS:-20}" \
+    --fid-gcn "$([ -n "$recognizer" ] && echo yes || echo no)"
 }
 fresh() {
   [ -z "${REEVALUATE:-}" ] && [ -f "$1" ] && { [ -z "${2:-}" ] || [ "$1" -nt "$2" ]; } && same_protocol "$1"

@@ -18,14 +18,7 @@ out=models/default
 [ -f "$evaluation" ] || { echo "$evaluation: missing (run scripts/ablation-results.sh $runs first)" >&2; exit 1; }
 [ "$evaluation" -nt "$run/checkpoint.pt" ] || { echo "$evaluation: older than $run/checkpoint.pt; evaluate it again" >&2; exit 1; }
 iterations=$(tail -1 "$run/log.csv" | cut -d, -f1)
-python3 - "$evaluation" "$iterations" <<'EOF_PY'
-import json, sys
-settings = json.load(open(sys.argv[1]))["settings"]
-if settings.get("model_iteration") != int(sys.argv[2]):
-    sys.exit(f"{sys.argv[1]}: evaluates iteration {settings.get('model_iteration')}, the run is at {sys.argv[2]}")
-if (settings["samples"], settings["replications"], settings["h0"]) != (3000, 20, "randn"):
-    sys.exit(f"{sys.argv[1]}: not the standard protocol (3000 motions, 20 replications, randn h0)")
-EOF_PY
+python3 scripts/evaluation-matches.py "$evaluation" --samples 3000 --replications 20 --h0 randn --iteration "$iterations"
 "$bin" package --run "$run" --out "$out"
 cp "$evaluation" "$out/metrics.json.tmp" && mv "$out/metrics.json.tmp" "$out/metrics.json"
 python3 - "$out/metrics.json" "$iterations" "$runs" "$evaluation" "$(date -u +%F)" > "$out/README.md.tmp" <<'EOF_PY'

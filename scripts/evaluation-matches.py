@@ -1,0 +1,36 @@
+#!/usr/bin/env python3
+"""Says whether a `posegen evaluate --json` file was made with the given protocol.
+
+    evaluation-matches.py FILE --samples N --replications R [--h0 randn|zero]
+                          [--fid-gcn yes|no] [--iteration N]
+
+Exit 0 when every given setting matches; otherwise exit 1 with one line naming the file and the
+first difference. Shared by ablation-results.sh (which evaluations to keep) and
+package-default.sh (which evaluation may ship as metrics.json), so both judge alike.
+"""
+import argparse
+import json
+import sys
+
+parser = argparse.ArgumentParser()
+parser.add_argument("file")
+parser.add_argument("--samples", type=int, required=True)
+parser.add_argument("--replications", type=int, required=True)
+parser.add_argument("--h0", default="randn")
+parser.add_argument("--fid-gcn", choices=["yes", "no"])
+parser.add_argument("--iteration", type=int)
+args = parser.parse_args()
+
+try:
+    evaluation = json.load(open(args.file))
+    settings, metrics = evaluation["settings"], evaluation["metrics"]
+except (OSError, ValueError, KeyError) as error:
+    sys.exit(f"{args.file}: not a posegen evaluation ({error})")
+wanted = {"samples": args.samples, "replications": args.replications, "h0": args.h0}
+if args.iteration is not None:
+    wanted["model_iteration"] = args.iteration
+for name, value in wanted.items():
+    if settings.get(name) != value:
+        sys.exit(f"{args.file}: {name} is {settings.get(name)}, wanted {value}")
+if args.fid_gcn is not None and ("fid_gcn" in metrics) != (args.fid_gcn == "yes"):
+    sys.exit(f"{args.file}: fid_gcn is {'present' if 'fid_gcn' in metrics else 'absent'}, wanted {'present' if args.fid_gcn == 'yes' else 'absent'}")
