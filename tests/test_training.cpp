@@ -207,6 +207,10 @@ TEST(TrainLoop, NaNLossStopsNamingTheStepAndKeepsTheLastCheckpoint) {
   torch::serialize::InputArchive archive;
   EXPECT_EQ(open_checkpoint(checkpoint_path(loop.out_dir), archive).iteration, 5);
   EXPECT_TRUE(torch::isfinite(read_tensor(archive, "weight", "x")).all().item<bool>());
+  // config.json describes the kept checkpoint, not where the stopped launch was heading.
+  const auto config = nlohmann::json::parse(read_file(loop.out_dir + "/config.json"));
+  EXPECT_EQ(config.at("iteration"), 5);
+  EXPECT_EQ(config.at("loop").at("iterations"), 20);
 }
 
 TEST(TrainLoop, CorruptCheckpointIsAClearError) {

@@ -153,6 +153,12 @@ void save_checkpoint(TrainingTask& task, const LoopConfig& config, int64_t itera
   task.save_state(archive);
   const std::string path = checkpoint_path(config.out_dir);
   write_atomically(path, [&](std::ostream& out) { archive.save_to(out); });
+  // config.json is rewritten with each checkpoint, so that it always describes the checkpoint beside it
+  // (a launch killed before its first checkpoint leaves the last one's config, not its own target).
+  write_text_atomically((fs::path(config.out_dir) / "config.json").string(),
+                        nlohmann::json{{"kind", task.kind()}, {"config", task.config_json()}, {"loop", to_json(config)},
+                                       {"iteration", iteration}}
+                            .dump(2) + "\n");
   write_text_atomically((fs::path(config.out_dir) / "log.csv").string(), log.csv());
   std::vector<std::string> loss_columns(log.columns.begin() + 1, log.columns.end() - 1);
   std::vector<std::vector<double>> series(loss_columns.size());
@@ -192,10 +198,6 @@ void run_training(TrainingTask& task, const LoopConfig& config) {
   } else if (fs::exists(checkpoint)) {
     fail(checkpoint, "already exists: pass --resume to continue it, or choose another --out");
   }
-  write_text_atomically((fs::path(config.out_dir) / "config.json").string(),
-                        nlohmann::json{{"kind", task.kind()}, {"config", task.config_json()}, {"loop", to_json(config)}}
-                            .dump(2));
-
   const bool interactive = isatty(STDERR_FILENO);
   auto last_time = std::chrono::steady_clock::now();
   const auto start_time = last_time;
