@@ -4,7 +4,8 @@
 // machine's matrix-multiply rate at the step's shapes.
 //
 //   build/bench/posegen_bench [--benchmark_filter=...]   (threads: POSEGEN_THREADS, default all)
-// It first prints the a2m step against the PyTorch-eager reference, side by side.
+// It first prints the a2m step against the PyTorch-eager reference, side by side
+// (both keeping freed memory, see retain_freed_memory()).
 #include <benchmark/benchmark.h>
 #include <sys/resource.h>
 
@@ -100,7 +101,9 @@ void compare_with_reference(int threads, int iterations) {
   const auto start = std::chrono::steady_clock::now();
   for (int i = 0; i < iterations; ++i) step();
   const double cpp = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() / iterations;
-  const std::string command = "/usr/bin/python3 " + std::string(POSEGEN_SOURCE_DIR) + "/bench/reference_a2m.py --threads " +
+  // The reference runs with the same malloc settings as retain_freed_memory(), so the ratio
+  // compares the implementations, not the allocators.
+  const std::string command = "MALLOC_MMAP_MAX_=0 MALLOC_TRIM_THRESHOLD_=2147483647 /usr/bin/python3 " + std::string(POSEGEN_SOURCE_DIR) + "/bench/reference_a2m.py --threads " +
                               std::to_string(threads) + " --iters " + std::to_string(iterations) + " 2>&1";
   double reference = 0;
   if (FILE* pipe = popen(command.c_str(), "r")) {
@@ -120,6 +123,7 @@ void compare_with_reference(int threads, int iterations) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  retain_freed_memory();
   const char* threads_env = std::getenv("POSEGEN_THREADS");
   const int threads = threads_env ? std::atoi(threads_env) : static_cast<int>(std::thread::hardware_concurrency());
   set_thread_count(threads);

@@ -1,7 +1,7 @@
 find_package(GTest REQUIRED)
 file(GLOB POSEGEN_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp)
 add_executable(posegen_tests ${POSEGEN_TEST_SOURCES})
-target_link_libraries(posegen_tests PRIVATE posegen_core GTest::gtest GTest::gtest_main)
+target_link_libraries(posegen_tests PRIVATE posegen_core GTest::gtest)
 target_compile_definitions(posegen_tests PRIVATE
   POSEGEN_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"
   POSEGEN_BINARY="$<TARGET_FILE:posegen>")

@@ -9,6 +9,7 @@
 #include "util/threads.h"
 
 int main(int argc, char** argv) {
+  posegen::retain_freed_memory();
   CLI::App app{"posegen: action-conditioned 3D human motion generation and evaluation"};
   app.require_subcommand(1);
   int threads = 0;

@@ -1,6 +1,11 @@
 #include "util/threads.h"
 
+#include <climits>
 #include <thread>
+
+#ifdef __GLIBC__
+#include <malloc.h>
+#endif
 
 #include "util/error.h"
 
@@ -9,6 +14,17 @@ namespace posegen {
 void set_thread_count(int threads) {
   if (threads <= 0) threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   torch::set_num_threads(threads);
+}
+
+void retain_freed_memory() {
+#ifdef __GLIBC__
+  // By default glibc serves blocks over 128 KiB-32 MiB (nearly every tensor here) from fresh
+  // mmaps and returns them on free, so each step faults all its pages in again. On the virtual
+  // machines this project runs on a fault is expensive: a recognizer pass over 2000 crops took
+  // 53 s this way and 12 s with the pages kept, and a proposed training step about 30% less wall time.
+  mallopt(M_MMAP_MAX, 0);
+  mallopt(M_TRIM_THRESHOLD, INT_MAX);
+#endif
 }
 
 torch::Device parse_device(const std::string& name) {

@@ -1,5 +1,6 @@
 // Owns the process-wide compute settings: libtorch's thread count (Debian's
-// build starts with one thread, so it is always set explicitly) and the device.
+// build starts with one thread, so it is always set explicitly), how freed
+// tensor memory is kept, and the device.
 #pragma once
 #include <string>
 
@@ -9,6 +10,10 @@ namespace posegen {
 
 // 0 means "all hardware threads". Sets intra-op threads (and OpenMP/OpenBLAS with them).
 void set_thread_count(int threads);
+// Keeps freed heap memory in the process (glibc: no mmap-served blocks, no trimming) so that
+// the large tensors freed and re-allocated every step reuse pages already mapped. Call it
+// first thing in main. Results are unchanged; peak RSS can grow (up to about 1.6x in an evaluation).
+void retain_freed_memory();
 // "cpu", "cuda" or "cuda:N"; a CUDA device without a CUDA build is a clear error.
 torch::Device parse_device(const std::string& name);
 
