@@ -23,7 +23,7 @@ MetricSummary interval(double mean, double ci95) {
 
 // Writes DIR/NAME.json in exactly the format `posegen evaluate --json` writes.
 void write_evaluation(const std::string& dir, const std::string& name, double fid, double first_frame_diversity,
-                      int64_t iterations) {
+                      int64_t iterations, double fid_gcn = -1) {
   EvaluationResult result;
   result.source = name;
   result.metrics = {{"fid", interval(fid, 0.1)},
@@ -31,6 +31,10 @@ void write_evaluation(const std::string& dir, const std::string& name, double fi
                     {"diversity", interval(6.5, 0.05)},
                     {"multimodality", interval(3.0, 0.05)},
                     {"first_frame_diversity", interval(first_frame_diversity, 0.0005)}};
+  if (fid_gcn >= 0) {
+    result.metrics["fid_gcn"] = interval(fid_gcn, 0.1);
+    result.metrics["accuracy_gcn"] = interval(0.7, 0.01);
+  }
   result.confusion = torch::zeros({12, 12}, torch::kLong);
   result.settings = {{"samples", 10}};
   if (name != "real") result.settings["model_iteration"] = iterations;
@@ -41,6 +45,7 @@ struct RowFigures {
   std::string name;
   double fid, first_frame_diversity;
   int64_t iterations;
+  double fid_gcn = -1;  // -1: evaluated without the GCN recognizer
 };
 
 // A fresh folder holding one evaluation file per row.
@@ -48,7 +53,8 @@ std::string write_evaluations(const std::string& name, const std::vector<RowFigu
   const std::string dir = test::temp_path(name);
   std::filesystem::remove_all(dir);
   std::filesystem::create_directories(dir);
-  for (const auto& row : rows) write_evaluation(dir, row.name, row.fid, row.first_frame_diversity, row.iterations);
+  for (const auto& row : rows)
+    write_evaluation(dir, row.name, row.fid, row.first_frame_diversity, row.iterations, row.fid_gcn);
   return dir;
 }
 
@@ -99,6 +105,24 @@ TEST(Ablation, TablesTheRowsAndJudgesEachClaim) {
   EXPECT_NE(written.output.find("disagrees"), std::string::npos) << written.output;
   EXPECT_EQ(nlohmann::json::parse(read_file(dir + "/ablation.json")), json);
   EXPECT_EQ(read_file(dir + "/table.md"), markdown);
+}
+
+TEST(Ablation, FidClaimsAreAlsoJudgedOnTheGcnDistanceWhenEveryRowHasIt) {
+  // On fid_gcn the GCN decoder lowers the distance only without (1): proposed 1.5 > init 1.2.
+  std::vector<RowFigures> rows = {{"real", 0.05, 0.03, 0, 0.1},
+                                  {"a2m", 3.0, 0.02, 5000, 2.0},
+                                  {"init", 2.9, 0.02, 5000, 1.2},
+                                  {"gcn", 2.0, 0.01, 5000, 1.0},
+                                  {"proposed", 2.0, 0.02, 5000, 1.5}};
+  const AblationTable table = load_ablation(write_evaluations("ablation_gcn", rows));
+  ASSERT_EQ(table.claims.size(), 5u);
+  EXPECT_EQ(table.claims[3].verdict, "agrees");     // proposed 1.5 < a2m 2.0
+  EXPECT_EQ(table.claims[4].verdict, "disagrees");  // worst of gcn < a2m (agrees) and proposed < init (disagrees)
+  EXPECT_NE(table.claims[4].evidence.find("fid_gcn proposed 1.500 ± 0.100 >= init 1.200 ± 0.100"), std::string::npos)
+      << table.claims[4].evidence;
+  EXPECT_NE(ablation_markdown(table).find("lower fid_gcn"), std::string::npos);
+  rows[2].fid_gcn = -1;  // one row without it: only the three claims on the standard FID and D
+  EXPECT_EQ(load_ablation(write_evaluations("ablation_gcn_partial", rows)).claims.size(), 3u);
 }
 
 TEST(Ablation, UnequalBudgetsAreFlagged) {

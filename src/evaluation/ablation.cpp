@@ -90,6 +90,13 @@ AblationRow read_row(const std::string& name, const std::string& path) {
   return row;
 }
 
+// Whether every row (real included) was evaluated with the GCN recognizer.
+bool every_row_has_gcn_metrics(const AblationTable& table) {
+  for (const auto& row : table.rows)
+    if (!row.metrics.count("fid_gcn") || !row.metrics.count("accuracy_gcn")) return false;
+  return true;
+}
+
 const AblationRow& row_named(const AblationTable& table, const std::string& name) {
   for (const auto& row : table.rows)
     if (row.name == name) return row;
@@ -142,6 +149,14 @@ AblationTable load_ablation(const std::string& evaluations_dir) {
       judge(table, "(2) loses first-frame diversity and (1) restores it",
             {{"gcn", "a2m", "first_frame_diversity"}, {"gcn", "proposed", "first_frame_diversity"}}),
   };
+  // The paper states its FID claims on its own distance (fid_gcn here), so when every row has it
+  // they are judged on it too.
+  if (every_row_has_gcn_metrics(table)) {
+    table.claims.push_back(judge(table, "(1,2) beats A2M on the paper's distance (lower fid_gcn)",
+                                 {{"proposed", "a2m", "fid_gcn"}}));
+    table.claims.push_back(judge(table, "the GCN decoder lowers fid_gcn (with and without (1))",
+                                 {{"gcn", "a2m", "fid_gcn"}, {"proposed", "init", "fid_gcn"}}));
+  }
   return table;
 }
 
@@ -172,8 +187,7 @@ nlohmann::json ablation_json(const AblationTable& table) {
 
 std::string ablation_markdown(const AblationTable& table) {
   std::ostringstream out;
-  bool has_gcn = true;
-  for (const auto& row : table.rows) has_gcn = has_gcn && row.metrics.count("fid_gcn") && row.metrics.count("accuracy_gcn");
+  const bool has_gcn = every_row_has_gcn_metrics(table);
   out << "### Measured here (mean ± 95% interval over the replications)\n\n| row | iterations |";
   for (const auto& column : kColumns)
     if (has_gcn || column.key.find("_gcn") == std::string::npos) out << " " << column.heading << " |";
