@@ -1,6 +1,7 @@
 #include "util/threads.h"
 
 #include <climits>
+#include <cstdlib>
 #include <thread>
 
 #ifdef __GLIBC__
@@ -18,6 +19,8 @@ void set_thread_count(int threads) {
 
 void retain_freed_memory() {
 #ifdef __GLIBC__
+  const char* setting = std::getenv("POSEGEN_RETAIN_FREED_MEMORY");
+  if (setting && std::string(setting) == "0") return;  // glibc's defaults: lower peak memory
   // By default glibc serves blocks over 128 KiB-32 MiB (nearly every tensor here) from fresh
   // mmaps and returns them on free, so each step faults all its pages in again. On the virtual
   // machines this project runs on a fault is expensive: a recognizer pass over 2000 crops took
