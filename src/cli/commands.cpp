@@ -225,6 +225,9 @@ void add_train_recognizer_command(CLI::App& app) {
       ->capture_default_str();
   command->add_flag("!--no-mirror", options->mirror, "augmentation: no left/right mirroring");
   command->add_flag("--velocity-stream", options->velocity_stream, "input: add a joint-velocity stream");
+  command->add_option("--schedule-iters", options->schedule_iterations,
+                      "iterations the learning-rate decay spans (default: the first run's --iters), so that a run "
+                      "stopped and scored at earlier budgets follows the same schedule");
   command->add_option("--seed", options->seed, "seed")->capture_default_str();
   command->add_flag("--resume", options->loop.resume, "continue from the run directory's checkpoint");
   command->add_option("--device", options->device, "cpu or cuda")->capture_default_str();
