@@ -19,9 +19,9 @@ threads=(--threads "${THREADS:-0}")   # 0: all cores
 protocol=(--data "$shared/data/HumanAct12"
           --classifier "$shared/models/action2motion/action_recognition_model_humanact12.tar"
           --samples "${SAMPLES:-3000}" --replications "${REPLICATIONS:-20}")
-# fid_gcn from the GCN recognizer (issue #7) is slow at the full protocol (the real row alone had
-# not finished after 12 minutes on one thread, against about 3 without it); RECOGNIZER= (empty)
-# leaves it out.
+# fid_gcn from the GCN recognizer (issue #7) roughly doubles a row's time at the full protocol
+# (the real row: 8.4 min wall, 4.1 min CPU, on one contended thread in session 6; it had not finished
+# after 12 minutes before posegen kept its freed memory); RECOGNIZER= (empty) leaves it out.
 recognizer=${RECOGNIZER-models/recognizer/humanact12_coarse}
 [ -z "$recognizer" ] || protocol+=(--recognizer "$recognizer")
 mkdir -p "$out/evaluations" "$out/figures" "$out/runs"
