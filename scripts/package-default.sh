@@ -31,6 +31,10 @@ def mean(name, digits):
 def interval(name, digits):
     return f"{mean(name, digits)} +- {m[name]['ci95']:.{digits}f}"
 interim = iterations < 20000
+gcn = "fid_gcn" in m  # evaluated with the GCN recognizer too (issue #7's metric)
+recognizer_option = f" \\\n        --recognizer {result['settings']['recognizer']}" if gcn else ""
+gcn_figures = (f"; on the GCN recognizer's features\nfid_gcn {interval('fid_gcn', 2)}, accuracy_gcn {interval('accuracy_gcn', 3)}"
+               if gcn else "")
 print("# The bundled generator (`posegen generate` and `posegen render` without `--model`)\n")
 if interim:
     print(f"**Interim model.** This is the `proposed` variant (initial-frame VAE + MS-GCN decoder) after\n"
@@ -49,11 +53,11 @@ print(f"Written on {day} by `scripts/package-default.sh {runs}`, which ran\n\n"
       "of the run checkpoint this model was packaged from (the same weights), made by\n\n"
       f"    posegen evaluate --model {runs}/proposed --data ../shared/data/HumanAct12 \\\n"
       "        --classifier ../shared/models/action2motion/action_recognition_model_humanact12.tar \\\n"
-      f"        --samples 3000 --replications 20 --json {evaluation}\n\n"
+      f"        --samples 3000 --replications 20 --json {evaluation}{recognizer_option}\n\n"
       f"(the standard protocol: 3000 motions, 20 replications, randn h0, the published classifier;\n"
       f"{result['seconds']:.0f} s): FID {interval('fid', 2)}, accuracy {interval('accuracy', 3)}, "
       f"diversity {interval('diversity', 2)},\nmultimodality {interval('multimodality', 2)}, "
-      f"first-frame diversity D {mean('first_frame_diversity', 4)}.\n"
+      f"first-frame diversity D {mean('first_frame_diversity', 4)}{gcn_figures}.\n"
       "A test checks that the model loads and generates, and (with `../shared`) that 600 of its samples\n"
       "classify at this accuracy within three binomial standard deviations plus the committed interval.")
 EOF_PY
