@@ -11,11 +11,9 @@ using namespace posegen;
 // then comes from the heap, not from a fresh mmap, and its pages stay with the process when freed.
 TEST(Runtime, LargeTensorsAreServedFromTheRetainedHeap) {
   const size_t mapped_before = mallinfo2().hblkhd;
-  size_t free_in_heap_after = 0;
   {
     auto large = torch::ones({64, 1024, 1024});  // 256 MiB
     EXPECT_LT(mallinfo2().hblkhd, mapped_before + (64u << 20));
   }
-  free_in_heap_after = mallinfo2().fordblks;
-  EXPECT_GE(free_in_heap_after, size_t(256) << 20);
+  EXPECT_GE(mallinfo2().fordblks, size_t(256) << 20);  // freed, yet still in the heap
 }
