@@ -9,6 +9,7 @@
 #include "skeleton/kinematics.h"
 #include "test_helpers.h"
 #include "training/recognizer_training.h"
+#include "util/error.h"
 
 using namespace posegen;
 
@@ -47,6 +48,33 @@ TEST(Ntu25, MappedJointsLandExactlyAndBonesArePlausible) {
   EXPECT_GT(frame[1][1].item<double>(), frame[20][1].item<double>());  // spine_mid below spine_shoulder
 }
 
+// Narrow blocks with a strided shortcut (8 -> 16 channels) once corrupted the heap inside
+// oneDNN's convolution backward; their gradients must also match a float64 copy's.
+TEST(Recognizer, NarrowStridedBlockGradientsMatchDoublePrecision) {
+  torch::manual_seed(3);
+  RecognizerBlock block(humanact12_skeleton(), 8, 16, 2, 4);
+  RecognizerBlock reference(humanact12_skeleton(), 8, 16, 2, 4);
+  {
+    torch::NoGradGuard no_grad;
+    auto source = block->parameters(), target = reference->parameters();
+    for (size_t i = 0; i < source.size(); ++i) target[i].copy_(source[i]);
+  }
+  reference->to(torch::kFloat64);
+  auto input = torch::randn({8, 60, 24, 8});  // (N, T, J, C)
+  block->forward(input).square().sum().backward();
+  reference->forward(input.to(torch::kFloat64)).square().sum().backward();
+  auto named = block->named_parameters(), reference_named = reference->named_parameters();
+  // Relative to the block's largest gradient: the temporal convolutions' biases, which batch
+  // normalisation cancels, have a true gradient of zero and a float32 one of rounding noise.
+  double scale = 0;
+  for (const auto& item : reference_named) scale = std::max(scale, item.value().grad().abs().max().item<double>());
+  for (const auto& item : named) {
+    const auto expected = reference_named[item.key()].grad();
+    const double error = (item.value().grad().to(torch::kFloat64) - expected).abs().max().item<double>();
+    EXPECT_LT(error, 1e-5 * scale) << item.key();
+  }
+}
+
 TEST(Recognizer, ShapesAndGradients) {
   for (const bool velocity : {false, true}) {
     torch::manual_seed(2);
@@ -75,32 +103,52 @@ TEST(RealData, RecognizerTrainingResumesBitForBitAndWritesItsHeldOutScores) {
   for (size_t i = 0; i < all.clips.size(); i += 8) dataset.clips.push_back(all.clips[i]);
   const size_t held_out_clips = split_by_subject(dataset, {11, 12}).second.clips.size();
   ASSERT_GT(held_out_clips, 0u);
-  auto options_for = [&](const std::string& name, int iterations, bool resume) {
-    RecognizerTrainOptions options;
-    options.batch_size = 8;
-    options.loop.out_dir = test::temp_path(name);
-    options.loop.iterations = iterations;
-    options.loop.checkpoint_every = 2;
-    options.loop.log_every = 1;
-    options.loop.quiet = true;
-    options.loop.resume = resume;
-    options.schedule_iterations = 4;  // the learning-rate schedule of the whole run
-    if (!resume) std::filesystem::remove_all(options.loop.out_dir);
-    return options;
-  };
-  train_recognizer_on(dataset, options_for("recognizer_full", 4, false));
-  train_recognizer_on(dataset, options_for("recognizer_half", 2, false));
-  torch::manual_seed(777);  // a different global state: the checkpoint must carry everything
-  train_recognizer_on(dataset, options_for("recognizer_half", 4, true));
-  auto full = load_recognizer(test::temp_path("recognizer_full")), resumed = load_recognizer(test::temp_path("recognizer_half"));
-  auto a = full.model->parameters(), b = resumed.model->parameters();
-  ASSERT_EQ(a.size(), b.size());
-  for (size_t i = 0; i < a.size(); ++i) EXPECT_TRUE(torch::equal(a[i], b[i])) << "parameter " << i;
-  const auto scores = nlohmann::json::parse(read_file(test::temp_path("recognizer_full") + "/heldout.json"));
-  EXPECT_EQ(scores["heldout_clips"].get<size_t>(), held_out_clips);
-  EXPECT_EQ(scores["heldout_confusion_matrix"].size(), 12u);
-  for (const char* key : {"heldout_accuracy", "heldout_crop_accuracy", "heldout_first_crop_accuracy"})
-    EXPECT_TRUE(scores[key].get<double>() >= 0 && scores[key].get<double>() <= 1) << key;
+  // Once as trained by default, once with mixup (its Beta draws and partners come from the
+  // checkpointed augmentation generator) and other block widths.
+  for (const double mixup_alpha : {0.0, 0.4}) {
+    SCOPED_TRACE("mixup alpha " + std::to_string(mixup_alpha));
+    const std::vector<int> channels = mixup_alpha > 0 ? std::vector<int>{8, 16, 24} : RecognizerConfig().channels;
+    auto options_for = [&](const std::string& name, int iterations, bool resume) {
+      RecognizerTrainOptions options;
+      options.batch_size = 8;
+      options.mixup_alpha = mixup_alpha;
+      options.channels = channels;
+      options.loop.out_dir = test::temp_path(name);
+      options.loop.iterations = iterations;
+      options.loop.checkpoint_every = 2;
+      options.loop.log_every = 1;
+      options.loop.quiet = true;
+      options.loop.resume = resume;
+      options.schedule_iterations = 4;  // the learning-rate schedule of the whole run
+      if (!resume) std::filesystem::remove_all(options.loop.out_dir);
+      return options;
+    };
+    train_recognizer_on(dataset, options_for("recognizer_full", 4, false));
+    train_recognizer_on(dataset, options_for("recognizer_half", 2, false));
+    torch::manual_seed(777);  // a different global state: the checkpoint must carry everything
+    train_recognizer_on(dataset, options_for("recognizer_half", 4, true));
+    auto full = load_recognizer(test::temp_path("recognizer_full")), resumed = load_recognizer(test::temp_path("recognizer_half"));
+    EXPECT_EQ(full.config.channels, channels);
+    auto a = full.model->parameters(), b = resumed.model->parameters();
+    ASSERT_EQ(a.size(), b.size());
+    for (size_t i = 0; i < a.size(); ++i) EXPECT_TRUE(torch::equal(a[i], b[i])) << "parameter " << i;
+    const auto config = nlohmann::json::parse(read_file(test::temp_path("recognizer_full") + "/config.json"));
+    EXPECT_EQ(config["config"]["training"]["mixup_alpha"].get<double>(), mixup_alpha);
+    const auto scores = nlohmann::json::parse(read_file(test::temp_path("recognizer_full") + "/heldout.json"));
+    EXPECT_EQ(scores["heldout_clips"].get<size_t>(), held_out_clips);
+    EXPECT_EQ(scores["heldout_confusion_matrix"].size(), 12u);
+    for (const char* key : {"heldout_accuracy", "heldout_crop_accuracy", "heldout_first_crop_accuracy"})
+      EXPECT_TRUE(scores[key].get<double>() >= 0 && scores[key].get<double>() <= 1) << key;
+  }
+  RecognizerTrainOptions two_blocks;
+  two_blocks.channels = {8, 16};
+  two_blocks.loop.out_dir = test::temp_path("recognizer_two_blocks");
+  try {
+    train_recognizer_on(dataset, two_blocks);
+    ADD_FAILURE() << "two widths for three blocks were accepted";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("--channels: give 3 widths"), std::string::npos) << e.what();
+  }
 }
 
 TEST(RealData, CommittedRecognizerReproducesItsHeldOutAccuracy) {

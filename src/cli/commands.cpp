@@ -224,6 +224,12 @@ void add_train_recognizer_command(CLI::App& app) {
   command->add_option("--max-speed-change", options->max_speed_change, "augmentation: relative speed change")
       ->capture_default_str();
   command->add_flag("!--no-mirror", options->mirror, "augmentation: no left/right mirroring");
+  command->add_option("--weight-decay", options->weight_decay, "Adam's L2 penalty")->capture_default_str();
+  command->add_option("--mixup", options->mixup_alpha, "mixup Beta(alpha, alpha) of training crops; 0: off")
+      ->capture_default_str();
+  command->add_option("--channels", options->channels, "model: channels of each block")
+      ->delimiter(',')
+      ->capture_default_str();
   command->add_flag("--velocity-stream", options->velocity_stream, "input: add a joint-velocity stream");
   command->add_option("--schedule-iters", options->schedule_iterations,
                       "iterations the learning-rate decay spans (default: the first run's --iters), so that a run "

@@ -36,7 +36,7 @@ class RecognizerTrainingTask : public TrainingTask {
     model_->to(device_);
     model_->train();
     optimizer_ = std::make_unique<torch::optim::Adam>(
-        model_->parameters(), torch::optim::AdamOptions(options.learning_rate).weight_decay(1e-4));
+        model_->parameters(), torch::optim::AdamOptions(options.learning_rate).weight_decay(options.weight_decay));
   }
   std::string kind() const override { return "recognizer"; }
   std::vector<std::string> loss_names() const override { return {"total", "accuracy"}; }
@@ -48,10 +48,33 @@ class RecognizerTrainingTask : public TrainingTask {
     ++step_;
     Batch batch = sampler_.next(options_.batch_size);
     auto labels = batch.labels.to(device_);
-    auto out = model_->forward(augment(batch.joints).to(device_));
-    auto loss = torch::nn::functional::cross_entropy(
-        out.logits, labels, torch::nn::functional::CrossEntropyFuncOptions().label_smoothing(options_.label_smoothing));
-    auto accuracy = out.logits.argmax(1).eq(labels).to(torch::kFloat32).mean();
+    auto joints = augment(batch.joints);  // (B, T, J, 3)
+    auto per_crop_loss = [&](const torch::Tensor& logits, const torch::Tensor& targets) {  // (B,)
+      return torch::nn::functional::cross_entropy(logits, targets,
+                                                  torch::nn::functional::CrossEntropyFuncOptions()
+                                                      .label_smoothing(options_.label_smoothing)
+                                                      .reduction(torch::kNone));
+    };
+    if (options_.mixup_alpha <= 0) {
+      auto out = model_->forward(joints.to(device_));
+      auto accuracy = out.logits.argmax(1).eq(labels).to(torch::kFloat32).mean();
+      return {{"total", per_crop_loss(out.logits, labels).mean()}, {"accuracy", accuracy.detach()}};
+    }
+    // Beta(a, a) as the ratio of two Gamma(a) draws.
+    const int64_t batch_size = joints.size(0);
+    auto alpha = torch::full({batch_size}, options_.mixup_alpha, torch::kFloat32);
+    auto first = at::_standard_gamma(alpha, augmentation_), second = at::_standard_gamma(alpha, augmentation_);
+    auto weight = first / (first + second);  // (B,)
+    auto partner = torch::randperm(batch_size, augmentation_);
+    auto blended = joints * weight.view({batch_size, 1, 1, 1}) +
+                   joints.index_select(0, partner) * (1 - weight.view({batch_size, 1, 1, 1}));
+    auto out = model_->forward(blended.to(device_));
+    auto partner_labels = labels.index_select(0, partner.to(device_));
+    weight = weight.to(device_);
+    auto loss = (weight * per_crop_loss(out.logits, labels) + (1 - weight) * per_crop_loss(out.logits, partner_labels)).mean();
+    // Accuracy against each crop's dominant label.
+    auto dominant = torch::where(weight >= 0.5, labels, partner_labels);
+    auto accuracy = out.logits.argmax(1).eq(dominant).to(torch::kFloat32).mean();
     return {{"total", loss}, {"accuracy", accuracy.detach()}};
   }
   void apply(const torch::Tensor& total) override {
@@ -66,7 +89,8 @@ class RecognizerTrainingTask : public TrainingTask {
             {"training", {{"batch_size", options_.batch_size}, {"frames", options_.frames},
                           {"learning_rate", options_.learning_rate}, {"schedule", "cosine to 1%"},
                           {"schedule_iterations", options_.schedule_iterations},
-                          {"label_smoothing", options_.label_smoothing}, {"seed", options_.seed}}},
+                          {"label_smoothing", options_.label_smoothing}, {"weight_decay", options_.weight_decay},
+                          {"mixup_alpha", options_.mixup_alpha}, {"seed", options_.seed}}},
             {"augmentation", {{"max_rotation_degrees", options_.max_rotation_degrees},
                               {"max_scale_change", options_.max_scale_change},
                               {"max_speed_change", options_.max_speed_change}, {"mirror", options_.mirror}}},
@@ -227,6 +251,9 @@ std::string train_recognizer_on(const MotionDataset& dataset, const RecognizerTr
   RecognizerConfig config;
   config.num_classes = dataset.num_classes();
   config.velocity_stream = options.velocity_stream;
+  if (options.channels.size() != config.strides.size())
+    fail("--channels", "give " + std::to_string(config.strides.size()) + " widths, one per block");
+  config.channels = options.channels;
   RecognizerTrainOptions effective = options;
   effective.classes = level == LabelLevel::coarse ? "coarse" : "fine";
   if (effective.schedule_iterations <= 0) effective.schedule_iterations = options.loop.iterations;

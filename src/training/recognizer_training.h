@@ -19,12 +19,17 @@ struct RecognizerTrainOptions {
   double learning_rate = 1e-3;   // peak; decays along a cosine to 1% at schedule_iterations
   int schedule_iterations = 0;   // 0: the first run's --iters (a resumed run keeps its saved schedule)
   double label_smoothing = 0.1;
+  double weight_decay = 1e-4;    // Adam's L2 penalty
+  // Mixup (Zhang et al. 2018): each training crop blended with another of the batch,
+  // the loss blended alike, with a Beta(alpha, alpha) weight per crop; 0 turns it off.
+  double mixup_alpha = 0;
   // Augmentation of each training crop (held-out subjects differ in size, speed,
   // handedness and how they face the camera).
   double max_rotation_degrees = 45;  // about the vertical
   double max_scale_change = 0.15;    // body size x [1 - c, 1 + c]
   double max_speed_change = 0.2;     // playback speed x [1 - c, 1 + c]
   bool mirror = true;                // left/right mirror image with probability 1/2
+  std::vector<int> channels = RecognizerConfig().channels;  // RecognizerConfig::channels, one per block
   bool velocity_stream = false;      // RecognizerConfig::velocity_stream (tried: no gain, see models/recognizer)
   uint64_t seed = 0;
   std::string device = "cpu";
