@@ -22,7 +22,7 @@ protocol=(--data "$shared/data/HumanAct12"
 # fid_gcn from the GCN recognizer (issue #7) roughly doubles a row's time at the full protocol
 # (the real row: 8.4 min wall, 4.1 min CPU, on one contended thread in session 6; it had not finished
 # after 12 minutes before posegen kept its freed memory); RECOGNIZER= (empty) leaves it out.
-recognizer=${RECOGNIZER-models/recognizer/humanact12_coarse}
+recognizer=${RECOGNIZER-models/recognizer/humanact12_coarse_all_subjects}
 [ -z "$recognizer" ] || protocol+=(--recognizer "$recognizer")
 mkdir -p "$out/evaluations" "$out/figures" "$out/runs"
 variants=(${EVALUATIONS_ONLY:-a2m init gcn proposed})

@@ -14,8 +14,12 @@
 using namespace posegen;
 
 namespace {
-// The recognizer trained by `posegen train-recognizer` and committed with its held-out figure.
-std::string committed_recognizer() { return std::string(POSEGEN_SOURCE_DIR) + "/models/recognizer/humanact12_coarse"; }
+// The recognizers trained by `posegen train-recognizer` and committed (models/recognizer/README.md):
+// one with P11 and P12 held out, scored on them, and the one fid_gcn uses, trained on every subject.
+std::string heldout_recognizer() { return std::string(POSEGEN_SOURCE_DIR) + "/models/recognizer/humanact12_coarse"; }
+std::string fid_recognizer() {
+  return std::string(POSEGEN_SOURCE_DIR) + "/models/recognizer/humanact12_coarse_all_subjects";
+}
 }  // namespace
 
 TEST(Ntu25, MappedJointsLandExactlyAndBonesArePlausible) {
@@ -95,6 +99,66 @@ TEST(Recognizer, ShapesAndGradients) {
   EXPECT_FALSE(recognizer_config_from_json(old, "old config").velocity_stream);
 }
 
+TEST(Recognizer, ViewNormalisationIgnoresHowTheSubjectFacesTheCamera) {
+  torch::manual_seed(3);
+  const Skeleton& smpl = humanact12_skeleton();
+  RecognizerConfig config;
+  config.normalize_view = true;
+  config.view_up = {0, -1, 0};  // HumanAct12's camera frame: y points down
+  ActionRecognizer model(config, smpl);
+  model->eval();
+  auto joints = forward_kinematics(smpl, torch::randn({2, 60, 24, 3}) * 0.3, torch::full({24}, 0.15));
+  joints = joints - joints.select(1, 0).select(1, 0).view({2, 1, 1, 3});  // frame 0's root at the origin
+  const auto up = torch::tensor({0.f, -1.f, 0.f});
+  auto normalized = model->normalize_input(joints);
+  // Frame 0's hip line, on the ground plane, points the same way for every clip (along x, for this
+  // camera frame, where z is the depth axis).
+  auto hips = normalized.select(1, 0).select(1, 1) - normalized.select(1, 0).select(1, 2);  // (N, 3)
+  EXPECT_LT(hips.select(1, 2).abs().max().item<float>(), 1e-5);
+  EXPECT_GT(hips.select(1, 0).abs().min().item<float>(), 1e-3);
+  EXPECT_GT((hips.select(1, 0)[0] * hips.select(1, 0)[1]).item<float>(), 0);
+  // Turning the whole clip about the vertical changes nothing the network sees.
+  for (const double degrees : {30.0, 135.0, -100.0}) {
+    auto turned = torch::einsum("ij,ntkj->ntki", {exp_map(up * (degrees * M_PI / 180)), joints});
+    EXPECT_LT((model->normalize_input(turned) - normalized).abs().max().item<float>(), 1e-5) << degrees;
+    EXPECT_LT((model->forward(turned).features - model->forward(joints).features).abs().max().item<float>(), 1e-4);
+  }
+  // Without a vertical the config is refused, naming where it came from.
+  auto saved = to_json(config);
+  saved.erase("view_up");
+  EXPECT_THROW(recognizer_config_from_json(saved, "config.json"), Error);
+}
+
+TEST(Recognizer, CanonicalBonesKeepDirectionsAndTheRootPathButNotBodySize) {
+  torch::manual_seed(4);
+  const Skeleton& smpl = humanact12_skeleton();
+  RecognizerConfig config;
+  config.canonical_bones = true;
+  ActionRecognizer model(config, smpl);
+  auto reference = torch::rand({24}) * 0.2f + 0.05f;
+  model->reference_bone_lengths.copy_(reference);
+  auto pose = torch::randn({2, 30, 24, 3}) * 0.3;
+  auto joints = forward_kinematics(smpl, pose, torch::rand({24}) * 0.3f + 0.05f);
+  auto normalized = model->normalize_input(joints);
+  auto expected = forward_kinematics(smpl, pose, reference);
+  EXPECT_LT((normalized - expected).abs().max().item<float>(), 1e-5);
+  EXPECT_TRUE(torch::equal(normalized.select(2, 0), joints.select(2, 0)));
+  // Another person's proportions doing the same thing look the same.
+  auto other = forward_kinematics(smpl, pose, torch::rand({24}) * 0.3f + 0.05f);
+  EXPECT_LT((model->normalize_input(other) - normalized).abs().max().item<float>(), 1e-5);
+  // The reference lengths are part of the model's saved state.
+  EXPECT_TRUE(model->named_buffers().contains("reference_bone_lengths"));
+  RecognizerConfig plain;
+  EXPECT_FALSE(ActionRecognizer(plain, smpl)->named_buffers().contains("reference_bone_lengths"));
+  // A config saved before these options existed loads with both off.
+  auto old = to_json(RecognizerConfig{});
+  old.erase("normalize_view");
+  old.erase("canonical_bones");
+  old.erase("view_up");
+  const auto loaded = recognizer_config_from_json(old, "old config");
+  EXPECT_FALSE(loaded.normalize_view || loaded.canonical_bones);
+}
+
 TEST(RealData, RecognizerTrainingResumesBitForBitAndWritesItsHeldOutScores) {
   POSEGEN_REQUIRE_SHARED(shared);
   const MotionDataset all = load_humanact12(test::humanact12_dir());
@@ -103,16 +167,21 @@ TEST(RealData, RecognizerTrainingResumesBitForBitAndWritesItsHeldOutScores) {
   for (size_t i = 0; i < all.clips.size(); i += 8) dataset.clips.push_back(all.clips[i]);
   const size_t held_out_clips = split_by_subject(dataset, {11, 12}).second.clips.size();
   ASSERT_GT(held_out_clips, 0u);
-  // Once as trained by default, once with mixup (its Beta draws and partners come from the
-  // checkpointed augmentation generator) and other block widths.
-  for (const double mixup_alpha : {0.0, 0.4}) {
-    SCOPED_TRACE("mixup alpha " + std::to_string(mixup_alpha));
-    const std::vector<int> channels = mixup_alpha > 0 ? std::vector<int>{8, 16, 24} : RecognizerConfig().channels;
+  // Once as trained by default; once with mixup (its Beta draws and partners come from the
+  // checkpointed augmentation generator) and other block widths; once on every subject with
+  // both input normalisations (the reference bone lengths are a buffer the checkpoint carries).
+  for (const int variant : {0, 1, 2}) {
+    const double mixup_alpha = variant == 1 ? 0.4 : 0.0;
+    const bool all_subjects = variant == 2;
+    SCOPED_TRACE("variant " + std::to_string(variant));
+    const std::vector<int> channels = variant == 1 ? std::vector<int>{8, 16, 24} : RecognizerConfig().channels;
     auto options_for = [&](const std::string& name, int iterations, bool resume) {
       RecognizerTrainOptions options;
       options.batch_size = 8;
       options.mixup_alpha = mixup_alpha;
       options.channels = channels;
+      options.normalize_view = options.canonical_bones = all_subjects;
+      if (all_subjects) options.holdout_subjects.clear();
       options.loop.out_dir = test::temp_path(name);
       options.loop.iterations = iterations;
       options.loop.checkpoint_every = 2;
@@ -134,6 +203,17 @@ TEST(RealData, RecognizerTrainingResumesBitForBitAndWritesItsHeldOutScores) {
     for (size_t i = 0; i < a.size(); ++i) EXPECT_TRUE(torch::equal(a[i], b[i])) << "parameter " << i;
     const auto config = nlohmann::json::parse(read_file(test::temp_path("recognizer_full") + "/config.json"));
     EXPECT_EQ(config["config"]["training"]["mixup_alpha"].get<double>(), mixup_alpha);
+    if (all_subjects) {
+      EXPECT_TRUE(full.config.normalize_view && full.config.canonical_bones);
+      EXPECT_EQ(full.config.view_up, (std::vector<double>{0, -1, 0}));  // HumanAct12's y points down
+      EXPECT_TRUE(torch::allclose(full.model->reference_bone_lengths,
+                                  dataset.mean_bone_lengths().to(torch::kFloat32)));
+      EXPECT_TRUE(full.holdout_subjects.empty());
+      EXPECT_FALSE(std::filesystem::exists(test::temp_path("recognizer_full") + "/heldout.json"));
+      const auto scores = nlohmann::json::parse(read_file(test::temp_path("recognizer_full") + "/training_scores.json"));
+      EXPECT_EQ(scores["training_clips"].get<size_t>(), dataset.clips.size());
+      continue;
+    }
     const auto scores = nlohmann::json::parse(read_file(test::temp_path("recognizer_full") + "/heldout.json"));
     EXPECT_EQ(scores["heldout_clips"].get<size_t>(), held_out_clips);
     EXPECT_EQ(scores["heldout_confusion_matrix"].size(), 12u);
@@ -153,25 +233,41 @@ TEST(RealData, RecognizerTrainingResumesBitForBitAndWritesItsHeldOutScores) {
 
 TEST(RealData, CommittedRecognizerReproducesItsHeldOutAccuracy) {
   POSEGEN_REQUIRE_SHARED(shared);
-  ASSERT_TRUE(std::filesystem::exists(committed_recognizer() + "/checkpoint.pt"));
-  TrainedRecognizer recognizer = load_recognizer(committed_recognizer());
+  ASSERT_TRUE(std::filesystem::exists(heldout_recognizer() + "/checkpoint.pt"));
+  TrainedRecognizer recognizer = load_recognizer(heldout_recognizer());
   const MotionDataset dataset = load_humanact12(test::humanact12_dir());
   auto [training, held_out] = split_by_subject(dataset, recognizer.holdout_subjects);
   EXPECT_EQ(recognizer.holdout_subjects, (std::vector<int>{11, 12}));
   EXPECT_EQ(held_out.clips.size(), 272u);
   const double accuracy = recognizer_accuracy(recognizer, held_out);
-  const auto committed = nlohmann::json::parse(read_file(committed_recognizer() + "/heldout.json"));
+  const auto committed = nlohmann::json::parse(read_file(heldout_recognizer() + "/heldout.json"));
   std::cout << "held-out (P11, P12) accuracy: " << accuracy << "\n";
-  // The committed figure is what this model really scores, per clip over all its crops
-  // (issue #7 asks for >= 0.90, which it does not reach yet: see models/recognizer/README.md).
+  // The committed figure is what this model really scores, per clip over all its crops. P11 and
+  // P12 are the hardest pair of subjects (cross-validation: models/recognizer/README.md).
   EXPECT_NEAR(accuracy, committed["heldout_accuracy"].get<double>(), 1e-6);
   EXPECT_GT(accuracy, 0.5);  // far above the 12-class chance level
   EXPECT_GT(score_recognizer(recognizer, training, 60, 30).clip_accuracy, accuracy);  // sparser crops: faster
 }
 
+TEST(RealData, FidRecognizerReproducesItsTrainingScores) {
+  POSEGEN_REQUIRE_SHARED(shared);
+  ASSERT_TRUE(std::filesystem::exists(fid_recognizer() + "/checkpoint.pt"));
+  TrainedRecognizer recognizer = load_recognizer(fid_recognizer());
+  EXPECT_TRUE(recognizer.holdout_subjects.empty());
+  EXPECT_TRUE(recognizer.config.normalize_view);
+  const MotionDataset dataset = load_humanact12(test::humanact12_dir());
+  const auto committed = nlohmann::json::parse(read_file(fid_recognizer() + "/training_scores.json"));
+  EXPECT_EQ(committed["training_clips"].get<size_t>(), dataset.clips.size());
+  // Loading, the view normalisation and scoring give what training wrote, on each clip's first
+  // 60 frames (its every crop would take minutes).
+  const RecognizerScores scores = score_recognizer(recognizer, dataset, 60, 1 << 20);
+  std::cout << "accuracy on the first 60 frames of every clip: " << scores.first_crop_accuracy << "\n";
+  EXPECT_NEAR(scores.first_crop_accuracy, committed["training_first_crop_accuracy"].get<double>(), 1e-6);
+}
+
 TEST(RealData, GcnFidSeparatesRealFromWrongMotion) {
   POSEGEN_REQUIRE_SHARED(shared);
-  TrainedRecognizer recognizer = load_recognizer(committed_recognizer());
+  TrainedRecognizer recognizer = load_recognizer(fid_recognizer());
   const MotionDataset dataset = load_humanact12(test::humanact12_dir());
   std::mt19937_64 rng(5);
   enum class Wrong { none, reversed, frozen };
@@ -203,7 +299,7 @@ TEST(CommandLine, EvaluateAddsTheGcnMetrics) {
   const std::string json = test::temp_path("eval_gcn.json");
   auto result = test::run_posegen("evaluate --real --data " + test::humanact12_dir() + " --classifier " + shared +
                                   "/models/action2motion/action_recognition_model_humanact12.tar --samples 300"
-                                  " --replications 2 --recognizer " + committed_recognizer() + " --json " + json);
+                                  " --replications 2 --recognizer " + fid_recognizer() + " --json " + json);
   ASSERT_EQ(result.exit_code, 0) << result.output;
   EXPECT_NE(result.output.find("fid_gcn"), std::string::npos);
   auto parsed = nlohmann::json::parse(read_file(json));

@@ -215,7 +215,9 @@ void add_train_recognizer_command(CLI::App& app) {
   command->add_option("--data", options->data_dir, "HumanAct12 folder")->required();
   command->add_option("--out", options->loop.out_dir, "run directory")->required();
   command->add_option("--classes", options->classes, "coarse or fine")->capture_default_str();
-  command->add_option("--holdout-subjects", *holdout, "subjects held out for testing")->capture_default_str();
+  command->add_option("--holdout-subjects", *holdout,
+                      "subjects held out for testing; none trains on all (score the recipe with "
+                      "scripts/recognizer-folds.sh)")->capture_default_str();
   command->add_option("--iters", options->loop.iterations, "iterations")->capture_default_str();
   command->add_option("--batch-size", options->batch_size, "clips per batch")->capture_default_str();
   command->add_option("--lr", options->learning_rate, "peak learning rate (cosine decay)")->capture_default_str();
@@ -231,6 +233,10 @@ void add_train_recognizer_command(CLI::App& app) {
       ->delimiter(',')
       ->capture_default_str();
   command->add_flag("--velocity-stream", options->velocity_stream, "input: add a joint-velocity stream");
+  command->add_flag("--normalize-view", options->normalize_view,
+                    "input: turn each crop about the vertical so that frame 0's hips face one way");
+  command->add_flag("--canonical-bones", options->canonical_bones,
+                    "input: rebuild poses with the training clips' mean bone lengths");
   command->add_option("--schedule-iters", options->schedule_iterations,
                       "iterations the learning-rate decay spans (default: the first run's --iters), so that a run "
                       "stopped and scored at earlier budgets follows the same schedule");
@@ -242,7 +248,7 @@ void add_train_recognizer_command(CLI::App& app) {
   command->callback([=] {
     g_selected = [=] {
       options->holdout_subjects.clear();
-      std::stringstream list(*holdout);
+      std::stringstream list(*holdout == "none" ? std::string() : *holdout);
       for (std::string item; std::getline(list, item, ',');) {
         if (item.size() < 2 || (item[0] != 'P' && item[0] != 'p') || !std::all_of(item.begin() + 1, item.end(), ::isdigit))
           throw Error("--holdout-subjects " + *holdout + ": expected a list like P11,P12");

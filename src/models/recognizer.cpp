@@ -1,11 +1,13 @@
 #include "models/recognizer.h"
 
+#include "skeleton/kinematics.h"
 #include "util/error.h"
 
 namespace posegen {
 
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(RecognizerConfig, num_classes, channels, strides, scales,
-                                                feature_size, velocity_stream)
+                                                feature_size, velocity_stream, normalize_view, view_up,
+                                                canonical_bones)
 
 nlohmann::json to_json(const RecognizerConfig& config) { return nlohmann::json(config); }
 
@@ -14,6 +16,8 @@ RecognizerConfig recognizer_config_from_json(const nlohmann::json& json, const s
     RecognizerConfig config = json.get<RecognizerConfig>();
     if (config.channels.empty() || config.channels.size() != config.strides.size())
       fail(source, "recognizer config needs one stride per block");
+    if (config.normalize_view && config.view_up.size() != 3)
+      fail(source, "recognizer config normalizes the view but has no 3-vector view_up");
     return config;
   } catch (const nlohmann::json::exception& e) {
     fail(source, std::string("bad recognizer config: ") + e.what());
@@ -58,10 +62,22 @@ torch::Tensor RecognizerBlockImpl::forward(const torch::Tensor& x) {
 ActionRecognizerImpl::ActionRecognizerImpl(const RecognizerConfig& config_, const Skeleton& skeleton)
     : config(config_),
       parents(torch::tensor(skeleton.parents, torch::kLong).clamp_min(0)),
+      joint_parents(skeleton.parents),
       embed(register_module("embed", torch::nn::Linear(config_.velocity_stream ? 9 : 6, config_.channels.front()))),
       feature(register_module("feature", torch::nn::Linear(config_.channels.back(), config_.feature_size))),
       classifier(register_module("classifier", torch::nn::Linear(config_.feature_size, config_.num_classes))),
       blocks(register_module("blocks", torch::nn::ModuleList())) {
+  // The root's children that mirror each other are the hips (SMPL's left_hip and right_hip).
+  const auto mirror = skeleton.mirror_permutation();
+  hip_joints = {-1, -1};
+  for (int j = 1; j < skeleton.num_joints(); ++j)
+    if (skeleton.parents[j] == 0 && mirror[j] != j && skeleton.side_of_joint(j) == "left") hip_joints = {j, mirror[j]};
+  if (config.normalize_view && hip_joints.first < 0)
+    fail("skeleton " + skeleton.name, "view normalisation needs a mirrored pair of the root's children (hips)");
+  // Chain order places every parent before its children (Skeleton::validate checks it).
+  for (const auto& chain : skeleton.chains) joint_order.insert(joint_order.end(), chain.begin() + 1, chain.end());
+  if (config.canonical_bones)
+    reference_bone_lengths = register_buffer("reference_bone_lengths", torch::ones({skeleton.num_joints()}));
   int in = config.channels.front();
   for (size_t b = 0; b < config.channels.size(); ++b) {
     blocks->push_back(RecognizerBlock(skeleton, in, config.channels[b], config.strides[b], config.scales));
@@ -69,7 +85,37 @@ ActionRecognizerImpl::ActionRecognizerImpl(const RecognizerConfig& config_, cons
   }
 }
 
-ActionRecognizerImpl::Output ActionRecognizerImpl::forward(const torch::Tensor& joints) {
+torch::Tensor ActionRecognizerImpl::normalize_input(const torch::Tensor& joints_in) const {
+  auto joints = joints_in;  // (N, T, J, 3)
+  if (config.canonical_bones) {
+    const auto bones = joints - joints.index_select(2, parents.to(joints.device()));
+    const auto directions = bones / bones.norm(2, -1, true).clamp_min(1e-8);
+    std::vector<torch::Tensor> rebuilt(joints.size(2));
+    rebuilt[0] = joints.select(2, 0);
+    const auto lengths = reference_bone_lengths.to(joints.dtype());
+    for (const int64_t j : joint_order)
+      rebuilt[j] = rebuilt[joint_parents[j]] + directions.select(2, j) * lengths[j];
+    joints = torch::stack(rebuilt, 2);
+  }
+  if (config.normalize_view) {
+    // The angle about the vertical from frame 0's hip line (on the ground plane) to a fixed
+    // lateral axis; rotating about the origin keeps frame 0's root there.
+    const auto up = torch::tensor(config.view_up, joints.options());
+    auto lateral = torch::cross(up, torch::tensor({0.0, 0.0, 1.0}, joints.options()), 0);
+    if (lateral.norm().item<double>() < 0.5) lateral = torch::tensor({1.0, 0.0, 0.0}, joints.options());
+    lateral = lateral / lateral.norm();
+    auto hips = joints.select(1, 0).select(1, hip_joints.first) - joints.select(1, 0).select(1, hip_joints.second);  // (N, 3)
+    hips = hips - (hips * up).sum(-1, true) * up;
+    const auto sine = (torch::cross(hips, lateral.expand_as(hips), -1) * up).sum(-1);   // (N,)
+    const auto cosine = (hips * lateral).sum(-1);
+    const auto rotations = exp_map(torch::atan2(sine, cosine).unsqueeze(-1) * up);       // (N, 3, 3)
+    joints = torch::einsum("nij,ntkj->ntki", {rotations, joints});
+  }
+  return joints;
+}
+
+ActionRecognizerImpl::Output ActionRecognizerImpl::forward(const torch::Tensor& joints_in) {
+  const auto joints = normalize_input(joints_in);
   // Input streams per joint, as in MS-G3D's joint and bone inputs: the joint relative
   // to its frame's root (the root's row carrying the root's own path from frame 0),
   // and its bone vector from its parent, which does not depend on where the body is.

@@ -19,6 +19,15 @@ struct RecognizerConfig {
   // A third input stream, per-frame joint velocity (train-recognizer --velocity-stream).
   // Off by default, which is also what configs saved before it existed describe.
   bool velocity_stream = false;
+  // Input normalisations against what differs between people rather than actions (both off by
+  // default, which is also what configs saved before they existed describe):
+  // - normalize_view turns each crop about `view_up` so that frame 0's hip line points one fixed
+  //   way, so how a subject stood to the camera no longer matters;
+  // - canonical_bones rebuilds each pose with the reference bone lengths (the training set's
+  //   mean, a buffer of the model), keeping only bone directions and the root's path.
+  bool normalize_view = false;
+  std::vector<double> view_up;  // (3,) unit vertical of the data's camera frame, when normalize_view
+  bool canonical_bones = false;
 };
 nlohmann::json to_json(const RecognizerConfig& config);
 RecognizerConfig recognizer_config_from_json(const nlohmann::json& json, const std::string& source);
@@ -51,8 +60,14 @@ struct ActionRecognizerImpl : torch::nn::Module {
   };
   // joints (N, T, J, 3), frame 0's root at the origin.
   Output forward(const torch::Tensor& joints);
+  // The config's input normalisations applied to joints (N, T, J, 3); the identity when both are off.
+  torch::Tensor normalize_input(const torch::Tensor& joints) const;
   RecognizerConfig config;
   torch::Tensor parents;  // (J,) each joint's parent (the root its own)
+  std::vector<int> joint_parents;         // skeleton.parents
+  std::vector<int64_t> joint_order;       // non-root joints, parents before children
+  std::pair<int64_t, int64_t> hip_joints;  // a mirrored pair of the root's children (left, right)
+  torch::Tensor reference_bone_lengths;   // (J,) buffer, only with canonical_bones
   torch::nn::Linear embed{nullptr}, feature{nullptr}, classifier{nullptr};
   torch::nn::ModuleList blocks;
 };

@@ -31,8 +31,10 @@ class RecognizerTrainingTask : public TrainingTask {
     if (lateral.norm().item<float>() < 0.5f) lateral = torch::tensor({1.f, 0.f, 0.f});
     lateral = lateral / lateral.norm();
     reflection_ = torch::eye(3) - 2 * torch::outer(lateral, lateral);
+    if (config_.normalize_view) config_.view_up = {up[0], up[1], up[2]};
     torch::manual_seed(options.seed);
     model_ = ActionRecognizer(config_, training.skeleton);
+    if (config_.canonical_bones) model_->reference_bone_lengths.copy_(training.mean_bone_lengths());
     model_->to(device_);
     model_->train();
     optimizer_ = std::make_unique<torch::optim::Adam>(
@@ -246,11 +248,13 @@ std::string train_recognizer(const RecognizerTrainOptions& options) {
 std::string train_recognizer_on(const MotionDataset& dataset, const RecognizerTrainOptions& options) {
   const LabelLevel level = dataset.level;
   auto [training, held_out] = split_by_subject(dataset, options.holdout_subjects);
-  if (training.clips.empty() || held_out.clips.empty())
+  if (training.clips.empty() || (held_out.clips.empty() && !options.holdout_subjects.empty()))
     fail("--holdout-subjects", "the split leaves no training or no held-out clips");
   RecognizerConfig config;
   config.num_classes = dataset.num_classes();
   config.velocity_stream = options.velocity_stream;
+  config.normalize_view = options.normalize_view;
+  config.canonical_bones = options.canonical_bones;
   if (options.channels.size() != config.strides.size())
     fail("--channels", "give " + std::to_string(config.strides.size()) + " widths, one per block");
   config.channels = options.channels;
@@ -270,8 +274,26 @@ std::string train_recognizer_on(const MotionDataset& dataset, const RecognizerTr
     run_training(task, options.loop);
   }
   TrainedRecognizer recognizer = load_recognizer(options.loop.out_dir);
-  const RecognizerScores scores = score_recognizer(recognizer, held_out);
   const RecognizerScores training_scores = score_recognizer(recognizer, training);
+  if (held_out.clips.empty()) {
+    // Every subject trained on: no held-out figure exists for this run, only for its recipe.
+    const nlohmann::json result = {
+        {"training_accuracy", training_scores.clip_accuracy},
+        {"training_crop_accuracy", training_scores.crop_accuracy},
+        {"training_first_crop_accuracy", training_scores.first_crop_accuracy},
+        {"training_clips", training.clips.size()},
+        {"classes", effective.classes},
+        {"iterations", recognizer.iteration},
+        {"heldout", "none: every subject is trained on; scripts/recognizer-folds.sh measures the recipe on "
+                    "held-out subjects"}};
+    write_text_atomically((std::filesystem::path(options.loop.out_dir) / "training_scores.json").string(),
+                          result.dump(2) + "\n");
+    std::ostringstream out;
+    out << "no subjects held out; accuracy on the " << training.clips.size() << " training clips "
+        << training_scores.clip_accuracy;
+    return out.str();
+  }
+  const RecognizerScores scores = score_recognizer(recognizer, held_out);
   const auto& confusion = scores.confusion;
   nlohmann::json per_class = nlohmann::json::object(), rows = nlohmann::json::array();
   const auto& names = action_names(level);

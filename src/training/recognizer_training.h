@@ -31,6 +31,8 @@ struct RecognizerTrainOptions {
   bool mirror = true;                // left/right mirror image with probability 1/2
   std::vector<int> channels = RecognizerConfig().channels;  // RecognizerConfig::channels, one per block
   bool velocity_stream = false;      // RecognizerConfig::velocity_stream (tried: no gain, see models/recognizer)
+  bool normalize_view = false;       // RecognizerConfig::normalize_view (the vertical is inferred from the data)
+  bool canonical_bones = false;      // RecognizerConfig::canonical_bones (reference: the training clips' mean)
   uint64_t seed = 0;
   std::string device = "cpu";
   LoopConfig loop;
