@@ -18,6 +18,20 @@ double max_abs(const torch::Tensor& t) { return t.abs().max().item<double>(); }
 
 }  // namespace
 
+TEST(CameraLateralAxis, IsHorizontalAndAcrossTheDepthAxis) {
+  // HumanAct12's camera frame (y down): the axis across the view is x, with up x z's sign.
+  EXPECT_TRUE(torch::allclose(camera_lateral_axis(torch::tensor({0.0, -1.0, 0.0})), torch::tensor({-1.0, 0.0, 0.0})));
+  EXPECT_TRUE(torch::allclose(camera_lateral_axis(torch::tensor({0.0, 1.0, 0.0})), torch::tensor({1.0, 0.0, 0.0})));
+  // When the vertical is the depth axis, x is still horizontal.
+  EXPECT_TRUE(torch::allclose(camera_lateral_axis(torch::tensor({0.0, 0.0, -1.0})), torch::tensor({1.0, 0.0, 0.0})));
+  auto tilted = torch::tensor({0.3, -0.9, 0.1}, torch::kFloat64);
+  tilted = tilted / tilted.norm();
+  const auto lateral = camera_lateral_axis(tilted);
+  EXPECT_NEAR(lateral.norm().item<double>(), 1.0, 1e-12);
+  EXPECT_NEAR(lateral.dot(tilted).item<double>(), 0.0, 1e-12);
+  EXPECT_NEAR(lateral[2].item<double>(), 0.0, 1e-12);
+}
+
 TEST(ExpLog, RoundTripsRandomRotations) {
   torch::manual_seed(1);
   auto v = random_axis_angles(10000, 0.0, M_PI - 1e-3, torch::kFloat64);

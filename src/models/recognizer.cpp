@@ -72,8 +72,12 @@ ActionRecognizerImpl::ActionRecognizerImpl(const RecognizerConfig& config_, cons
   hip_joints = {-1, -1};
   for (int j = 1; j < skeleton.num_joints(); ++j)
     if (skeleton.parents[j] == 0 && mirror[j] != j && skeleton.side_of_joint(j) == "left") hip_joints = {j, mirror[j]};
-  if (config.normalize_view && hip_joints.first < 0)
-    fail("skeleton " + skeleton.name, "view normalisation needs a mirrored pair of the root's children (hips)");
+  if (config.normalize_view) {
+    if (hip_joints.first < 0)
+      fail("skeleton " + skeleton.name, "view normalisation needs a mirrored pair of the root's children (hips)");
+    view_up = torch::tensor(config.view_up, torch::kFloat64);
+    view_lateral = camera_lateral_axis(view_up);
+  }
   // Chain order places every parent before its children (Skeleton::validate checks it).
   for (const auto& chain : skeleton.chains) joint_order.insert(joint_order.end(), chain.begin() + 1, chain.end());
   if (config.canonical_bones)
@@ -100,10 +104,7 @@ torch::Tensor ActionRecognizerImpl::normalize_input(const torch::Tensor& joints_
   if (config.normalize_view) {
     // The angle about the vertical from frame 0's hip line (on the ground plane) to a fixed
     // lateral axis; rotating about the origin keeps frame 0's root there.
-    const auto up = torch::tensor(config.view_up, joints.options());
-    auto lateral = torch::cross(up, torch::tensor({0.0, 0.0, 1.0}, joints.options()), 0);
-    if (lateral.norm().item<double>() < 0.5) lateral = torch::tensor({1.0, 0.0, 0.0}, joints.options());
-    lateral = lateral / lateral.norm();
+    const auto up = view_up.to(joints.options()), lateral = view_lateral.to(joints.options());
     auto hips = joints.select(1, 0).select(1, hip_joints.first) - joints.select(1, 0).select(1, hip_joints.second);  // (N, 3)
     hips = hips - (hips * up).sum(-1, true) * up;
     const auto sine = (torch::cross(hips, lateral.expand_as(hips), -1) * up).sum(-1);   // (N,)

@@ -68,6 +68,7 @@ struct ActionRecognizerImpl : torch::nn::Module {
   std::vector<int64_t> joint_order;       // non-root joints, parents before children
   std::pair<int64_t, int64_t> hip_joints;  // a mirrored pair of the root's children (left, right)
   torch::Tensor reference_bone_lengths;   // (J,) buffer, only with canonical_bones
+  torch::Tensor view_up, view_lateral;    // (3,) float64, only with normalize_view: the fixed way hips face
   torch::nn::Linear embed{nullptr}, feature{nullptr}, classifier{nullptr};
   torch::nn::ModuleList blocks;
 };

@@ -27,9 +27,7 @@ class RecognizerTrainingTask : public TrainingTask {
     up_ = torch::tensor({up[0], up[1], up[2]}, torch::kFloat32);
     // The mirror plane holds the vertical and the camera's depth axis, so a subject
     // facing the camera still faces it; other vertical planes follow by rotation.
-    auto lateral = torch::cross(up_, torch::tensor({0.f, 0.f, 1.f}), 0);
-    if (lateral.norm().item<float>() < 0.5f) lateral = torch::tensor({1.f, 0.f, 0.f});
-    lateral = lateral / lateral.norm();
+    const auto lateral = camera_lateral_axis(up_);
     reflection_ = torch::eye(3) - 2 * torch::outer(lateral, lateral);
     if (config_.normalize_view) config_.view_up = {up[0], up[1], up[2]};
     torch::manual_seed(options.seed);
