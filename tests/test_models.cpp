@@ -208,40 +208,139 @@ TEST(Config, PresetsAndTrainingConfigRoundTripThroughJson) {
   EXPECT_TRUE(model_preset("proposed").initial_frame_vae && model_preset("proposed").gcn_decoder);
 }
 
-// The inference GEMMs (oneDNN sgemm) compute what libtorch's ops compute, up to fp32 rounding,
-// and step aside whenever a gradient is wanted.
-TEST(DenseInference, MatchesLibtorchAndLeavesAutogradToIt) {
+// The oneDNN products compute what libtorch's ops compute, up to fp32 rounding, without autograd...
+TEST(DenseKernels, MatchLibtorchWithoutGradients) {
   torch::manual_seed(4);
   const auto input = torch::randn({37, 5, 48}), weight = torch::randn({40, 48}), bias = torch::randn({40});
   const auto matrix = torch::randn({48, 40}), hidden = torch::randn({37, 32});
   const auto w_ih = torch::randn({96, 48}), w_hh = torch::randn({96, 32}), b_ih = torch::randn({96}),
              b_hh = torch::randn({96});
   const auto flat = input.reshape({-1, 48});
-  {
-    torch::NoGradGuard no_grad;
-    EXPECT_TRUE(torch::allclose(dense_linear(input, weight, bias), torch::linear(input, weight, bias), 1e-5, 1e-4));
-    EXPECT_TRUE(torch::allclose(dense_linear(input, weight, torch::Tensor()), torch::linear(input, weight), 1e-5, 1e-4));
-    EXPECT_TRUE(torch::allclose(dense_addmm(bias, flat, matrix), torch::addmm(bias, flat, matrix), 1e-5, 1e-4));
-    // A transposed (non-contiguous) operand is read correctly.
-    const auto transposed = torch::randn({40, 48}).t();
-    EXPECT_TRUE(torch::allclose(dense_addmm(bias, flat, transposed), torch::addmm(bias, flat, transposed), 1e-5, 1e-4));
-    const auto x = input.select(1, 0);
-    EXPECT_TRUE(torch::allclose(dense_gru_cell(x, hidden, w_ih, w_hh, b_ih, b_hh),
-                                at::gru_cell(x, hidden, w_ih, w_hh, b_ih, b_hh), 1e-5, 1e-5));
-    // One row: the output is a fresh buffer, and the bias is left as it was.
-    const auto bias_before = bias.clone();
-    const auto row = flat.narrow(0, 0, 1);
-    EXPECT_TRUE(torch::allclose(dense_linear(row, weight, bias), torch::linear(row, weight, bias), 1e-5, 1e-4));
-    EXPECT_TRUE(torch::allclose(dense_addmm(bias, row, matrix), torch::addmm(bias, row, matrix), 1e-5, 1e-4));
-    EXPECT_TRUE(torch::equal(bias, bias_before));
-    // An empty batch stays empty.
-    EXPECT_EQ(dense_linear(torch::zeros({0, 48}), weight, bias).sizes(), (std::vector<int64_t>{0, 40}));
+  torch::NoGradGuard no_grad;
+  EXPECT_TRUE(torch::allclose(dense_linear(input, weight, bias), torch::linear(input, weight, bias), 1e-5, 1e-4));
+  EXPECT_TRUE(torch::allclose(dense_linear(input, weight, torch::Tensor()), torch::linear(input, weight), 1e-5, 1e-4));
+  EXPECT_TRUE(torch::allclose(dense_addmm(bias, flat, matrix), torch::addmm(bias, flat, matrix), 1e-5, 1e-4));
+  // A transposed (non-contiguous) operand is read correctly.
+  const auto transposed = torch::randn({40, 48}).t();
+  EXPECT_TRUE(torch::allclose(dense_addmm(bias, flat, transposed), torch::addmm(bias, flat, transposed), 1e-5, 1e-4));
+  const auto x = input.select(1, 0);
+  EXPECT_TRUE(torch::allclose(gru_cell_from_gates(dense_linear(x, w_ih, b_ih), hidden, w_hh, b_hh),
+                              at::gru_cell(x, hidden, w_ih, w_hh, b_ih, b_hh), 1e-5, 1e-5));
+  // One row: the output is a fresh buffer, and the bias is left as it was.
+  const auto bias_before = bias.clone();
+  const auto row = flat.narrow(0, 0, 1);
+  EXPECT_TRUE(torch::allclose(dense_linear(row, weight, bias), torch::linear(row, weight, bias), 1e-5, 1e-4));
+  EXPECT_TRUE(torch::allclose(dense_addmm(bias, row, matrix), torch::addmm(bias, row, matrix), 1e-5, 1e-4));
+  EXPECT_TRUE(torch::equal(bias, bias_before));
+  // An empty batch stays empty.
+  EXPECT_EQ(dense_linear(torch::zeros({0, 48}), weight, bias).sizes(), (std::vector<int64_t>{0, 40}));
+}
+
+namespace {
+
+// Leaf copies of `tensors` that want gradients.
+std::vector<torch::Tensor> leaves(const std::vector<torch::Tensor>& tensors) {
+  std::vector<torch::Tensor> copies;
+  for (const auto& tensor : tensors) copies.push_back(tensor.detach().clone().requires_grad_(true));
+  return copies;
+}
+
+// Backpropagates a fixed random upstream gradient through `output`; returns the inputs' gradients.
+std::vector<torch::Tensor> gradients(const torch::Tensor& output, const std::vector<torch::Tensor>& inputs) {
+  torch::manual_seed(11);
+  const auto upstream = torch::randn(output.sizes());
+  return torch::autograd::grad({output}, inputs, {upstream});
+}
+
+void expect_close(const std::vector<torch::Tensor>& actual, const std::vector<torch::Tensor>& expected, double rtol,
+                  double atol) {
+  ASSERT_EQ(actual.size(), expected.size());
+  for (size_t i = 0; i < actual.size(); ++i) {
+    ASSERT_EQ(actual[i].sizes(), expected[i].sizes()) << "input " << i;
+    EXPECT_TRUE(torch::allclose(actual[i], expected[i], rtol, atol))
+        << "input " << i << ": max |difference| " << (actual[i] - expected[i]).abs().max().item<double>();
   }
-  // With autograd on, gradients flow through libtorch's own op.
-  auto trained = weight.clone().requires_grad_(true);
-  dense_linear(input, trained, bias).sum().backward();
-  ASSERT_TRUE(trained.grad().defined());
-  EXPECT_TRUE(torch::allclose(trained.grad(), (torch::ones({37 * 5, 40}).t().matmul(flat)), 1e-4, 1e-3));
+}
+
+}  // namespace
+
+// ...and their written-out backward passes give libtorch's autograd gradients for every input:
+// the Linear, the GCN's mixing product, one GRU cell and a whole GRU layer (with its initial state).
+TEST(DenseKernels, GradientsMatchLibtorchAutograd) {
+  torch::manual_seed(5);
+  const int64_t frames = 7, batch = 9, in = 20, h = 16;
+  {
+    auto ours = leaves({torch::randn({batch, 3, in}), torch::randn({h, in}), torch::randn({h})});
+    auto theirs = leaves(ours);
+    auto out = dense_linear(ours[0], ours[1], ours[2]);
+    auto expected = torch::linear(theirs[0], theirs[1], theirs[2]);
+    EXPECT_TRUE(torch::allclose(out, expected, 1e-5, 1e-4));
+    expect_close(gradients(out, ours), gradients(expected, theirs), 1e-5, 1e-4);
+  }
+  {
+    auto ours = leaves({torch::randn({h}), torch::randn({batch, in}), torch::randn({in, h})});
+    auto theirs = leaves(ours);
+    expect_close(gradients(dense_addmm(ours[0], ours[1], ours[2]), ours),
+                 gradients(torch::addmm(theirs[0], theirs[1], theirs[2]), theirs), 1e-5, 1e-4);
+  }
+  const auto make_gru = [&] {
+    return leaves({torch::randn({batch, in}), torch::randn({batch, h}), torch::randn({3 * h, in}) * 0.3,
+                   torch::randn({3 * h, h}) * 0.3, torch::randn({3 * h}), torch::randn({3 * h})});
+  };
+  {
+    auto ours = make_gru();  // x, h, w_ih, w_hh, b_ih, b_hh
+    auto theirs = leaves(ours);
+    auto out = gru_cell_from_gates(dense_linear(ours[0], ours[2], ours[4]), ours[1], ours[3], ours[5]);
+    auto expected = at::gru_cell(theirs[0], theirs[1], theirs[2], theirs[3], theirs[4], theirs[5]);
+    EXPECT_TRUE(torch::allclose(out, expected, 1e-5, 1e-5));
+    expect_close(gradients(out, ours), gradients(expected, theirs), 1e-4, 1e-4);
+  }
+  {
+    auto ours = make_gru();
+    ours[0] = torch::randn({frames, batch, in}).requires_grad_(true);
+    auto theirs = leaves(ours);
+    auto out = gru_layer_from_gates(dense_linear(ours[0], ours[2], ours[4]), ours[1], ours[3], ours[5]);
+    auto expected = std::get<0>(at::gru(theirs[0], theirs[1].unsqueeze(0), {theirs[2], theirs[3], theirs[4], theirs[5]},
+                                        true, 1, 0.0, true, false, false));
+    EXPECT_TRUE(torch::allclose(out, expected, 1e-5, 1e-5));
+    expect_close(gradients(out, ours), gradients(expected, theirs), 1e-4, 1e-4);
+  }
+}
+
+// bf16 rounds only the GEMM operands: results stay within bf16's relative precision of fp32's,
+// gradients included, and the scope ends where it is closed.
+TEST(DenseKernels, Bf16OperandsStayNearFp32) {
+  try {
+    gemm_precision_from_name("bf16", "test");
+  } catch (const Error& e) {
+    GTEST_SKIP() << e.what();
+  }
+  EXPECT_THROW(gemm_precision_from_name("fp16", "--precision"), Error);
+  torch::manual_seed(6);
+  // x (T, B, 64), a Linear's weight, h0 (B, 64), w_ih, w_hh, b_ih
+  auto inputs = leaves({torch::randn({6, 5, 64}), torch::randn({64, 64}) * 0.2, torch::randn({5, 64}),
+                        torch::randn({192, 64}) * 0.1, torch::randn({192, 64}) * 0.1, torch::randn({192})});
+  const auto run = [&](GemmPrecision precision) {
+    GemmPrecisionScope scope(precision);
+    auto projected = dense_linear(inputs[0], inputs[1], torch::Tensor());
+    auto states = gru_layer_from_gates(dense_linear(projected, inputs[3], inputs[5]), inputs[2], inputs[4],
+                                       torch::Tensor());  // (T, B, 64)
+    std::vector<torch::Tensor> result{states.detach()};
+    for (auto& g : torch::autograd::grad({states.sum()}, inputs)) result.push_back(g);
+    return result;
+  };
+  const auto fp32 = run(GemmPrecision::fp32);
+  const auto bf16 = run(GemmPrecision::bf16);
+  EXPECT_EQ(gemm_precision(), GemmPrecision::fp32);
+  for (size_t i = 0; i < fp32.size(); ++i) {
+    const double scale = fp32[i].abs().max().item<double>();
+    const double difference = (bf16[i] - fp32[i]).abs().max().item<double>();
+    EXPECT_GT(difference, 0.0) << "output " << i << " was not computed in bf16";
+    EXPECT_LT(difference, 0.05 * scale) << "output " << i;
+  }
+}
+
+TEST(DenseKernels, LinearModuleKeepsTorchNames) {
   // A posegen::Linear is a torch::nn::Linear: same parameter names, so checkpoints load either way.
   Linear layer(48, 40);
   std::vector<std::string> names;

@@ -2,68 +2,310 @@
 
 #include <dnnl.h>
 
+#include <cstdint>
+
 #include "util/error.h"
+
+// oneDNN 2.6 exports its bf16 GEMM (row-major, bf16 A and B, fp32 C) but its public header does
+// not declare it; its bfloat16_t is a 16-bit value type, passed here as its bit pattern.
+extern "C" dnnl_status_t dnnl_gemm_bf16bf16f32(char transa, char transb, dnnl_dim_t M, dnnl_dim_t N, dnnl_dim_t K,
+                                               float alpha, const uint16_t* A, dnnl_dim_t lda, const uint16_t* B,
+                                               dnnl_dim_t ldb, float beta, float* C, dnnl_dim_t ldc);
 
 namespace posegen {
 namespace {
 
-bool use_onednn(std::initializer_list<const torch::Tensor*> tensors) {
-  const bool grad = torch::GradMode::is_enabled();
-  for (const torch::Tensor* tensor : tensors) {
-    if (!tensor->defined()) continue;
-    if (!tensor->device().is_cpu() || tensor->scalar_type() != torch::kFloat32) return false;
-    if (grad && tensor->requires_grad()) return false;
+using torch::Tensor;
+using torch::autograd::AutogradContext;
+using torch::autograd::variable_list;
+
+thread_local GemmPrecision current_precision = GemmPrecision::fp32;
+
+// c (M, N) = op(a) op(b) + beta c, row-major; a and b contiguous, both float or both bf16;
+// c float with unit column stride (it may be a slice of a larger buffer).
+void gemm(const Tensor& a, bool transpose_a, const Tensor& b, bool transpose_b, float beta, Tensor& c) {
+  const int64_t m = c.size(0), n = c.size(1), k = transpose_a ? a.size(0) : a.size(1);
+  if (m == 0 || n == 0) return;
+  if (k == 0) {
+    c.mul_(beta);
+    return;
   }
-  return true;
+  const char ta = transpose_a ? 'T' : 'N', tb = transpose_b ? 'T' : 'N';
+  dnnl_status_t status;
+  if (a.scalar_type() == torch::kBFloat16) {
+    status = dnnl_gemm_bf16bf16f32(ta, tb, m, n, k, 1.0f, reinterpret_cast<const uint16_t*>(a.data_ptr()), a.size(1),
+                                   reinterpret_cast<const uint16_t*>(b.data_ptr()), b.size(1), beta,
+                                   c.data_ptr<float>(), c.stride(0));
+  } else {
+    status = dnnl_sgemm(ta, tb, m, n, k, 1.0f, a.data_ptr<float>(), a.size(1), b.data_ptr<float>(), b.size(1), beta,
+                        c.data_ptr<float>(), c.stride(0));
+  }
+  if (status != dnnl_success) fail("oneDNN GEMM", "failed with status " + std::to_string(static_cast<int>(status)));
 }
 
-// C (M, N) = A (M, K) x op(B) + C, row-major; B is (K, N), or (N, K) when transpose_b.
-void sgemm_accumulate(const torch::Tensor& a, const torch::Tensor& b, bool transpose_b, torch::Tensor& c) {
-  const int64_t m = a.size(0), k = a.size(1), n = c.size(1);
-  if (m == 0 || n == 0) return;
-  const dnnl_status_t status =
-      dnnl_sgemm('N', transpose_b ? 'T' : 'N', m, n, k, 1.0f, a.data_ptr<float>(), k, b.data_ptr<float>(),
-                 transpose_b ? k : n, 1.0f, c.data_ptr<float>(), n);
-  if (status != dnnl_success) fail("oneDNN sgemm", "failed with status " + std::to_string(static_cast<int>(status)));
+// A GEMM operand in the given precision, contiguous.
+Tensor operand(const Tensor& tensor, GemmPrecision precision) {
+  return precision == GemmPrecision::bf16 ? tensor.to(torch::kBFloat16).contiguous() : tensor.contiguous();
+}
+
+GemmPrecision precision_of(const Tensor& operand_tensor) {
+  return operand_tensor.scalar_type() == torch::kBFloat16 ? GemmPrecision::bf16 : GemmPrecision::fp32;
 }
 
 // A fresh (rows, columns) output holding the bias in every row. Always a new buffer: for one row,
 // bias.expand(...).contiguous() would be the bias itself, and the GEMM would accumulate into it.
-torch::Tensor bias_rows(const torch::Tensor& bias, int64_t rows, int64_t columns, const torch::TensorOptions& options) {
-  if (!bias.defined()) return torch::zeros({rows, columns}, options);
+Tensor bias_rows(const Tensor& bias, int64_t rows, int64_t columns, const torch::TensorOptions& options) {
+  if (!bias.defined() || bias.numel() == 0) return torch::zeros({rows, columns}, options);
   return torch::empty({rows, columns}, options).copy_(bias.expand({rows, columns}));
 }
 
+// libtorch's custom functions take no undefined tensor inputs, so "no bias" travels as an empty one.
+Tensor bias_or_empty(const Tensor& bias, const Tensor& like) {
+  return bias.defined() ? bias : torch::empty({0}, like.options());
+}
+
+// A GRU function's bias gradient (the rows' sum of d gh) where one is wanted; the bias is input 3.
+Tensor gru_bias_gradient(AutogradContext* ctx, const Tensor& d_output) {
+  return ctx->needs_input_grad(3) ? d_output.sum(0) : Tensor();
+}
+
+// y (M, N) = x (M, K) op(w) + bias, op(w) = w^T for a Linear weight (N, K), w for a matrix (K, N).
+struct DenseProduct : torch::autograd::Function<DenseProduct> {
+  static Tensor forward(AutogradContext* ctx, const Tensor& x, const Tensor& w, const Tensor& bias, bool linear_weight) {
+    const GemmPrecision precision = gemm_precision();
+    auto x_operand = operand(x, precision), w_operand = operand(w, precision);
+    auto y = bias_rows(bias, x.size(0), linear_weight ? w.size(0) : w.size(1), x.options());
+    gemm(x_operand, false, w_operand, linear_weight, 1.0f, y);
+    ctx->saved_data["x"] = x_operand;
+    ctx->saved_data["w"] = w_operand;
+    ctx->saved_data["linear_weight"] = linear_weight;
+    ctx->saved_data["has_bias"] = bias.numel() > 0;
+    return y;
+  }
+
+  static variable_list backward(AutogradContext* ctx, variable_list grads) {
+    const auto x = ctx->saved_data["x"].toTensor(), w = ctx->saved_data["w"].toTensor();
+    const bool linear_weight = ctx->saved_data["linear_weight"].toBool();
+    const auto& dy = grads[0];                                // (M, N)
+    const auto dy_operand = operand(dy, precision_of(x));
+    Tensor dx, dw, dbias;
+    if (ctx->needs_input_grad(0)) {
+      dx = torch::empty({x.size(0), x.size(1)}, dy.options());
+      gemm(dy_operand, false, w, !linear_weight, 0.0f, dx);  // dy w, or dy w^T
+    }
+    if (ctx->needs_input_grad(1)) {
+      dw = torch::empty(w.sizes(), dy.options());
+      if (linear_weight) {
+        gemm(dy_operand, true, x, false, 0.0f, dw);  // dy^T x: (N, K)
+      } else {
+        gemm(x, true, dy_operand, false, 0.0f, dw);  // x^T dy: (K, N)
+      }
+    }
+    if (ctx->saved_data["has_bias"].toBool() && ctx->needs_input_grad(2)) dbias = dy.sum(0);
+    return {dx, dw, dbias, Tensor()};
+  }
+};
+
+// The GRU's elementwise part, with r, z, n = sigmoid, sigmoid, tanh of
+//   gi_r + gh_r, gi_z + gh_z, gi_n + r * gh_n, and h' = (1 - z) n + z h,
+// written into caller-owned buffers so a whole layer reuses one allocation per quantity.
+struct GateBuffers {
+  Tensor reset_update;  // (B, 2H): r and z
+  Tensor candidate;     // (B, H): n
+  Tensor hidden_gates;  // (B, 3H): h W_hh^T + b_hh
+};
+
+void gates_forward(const Tensor& input_gates, GateBuffers& gates, const Tensor& hidden, Tensor& next_hidden) {
+  const int64_t h = hidden.size(1);
+  at::add_out(gates.reset_update, input_gates.narrow(1, 0, 2 * h), gates.hidden_gates.narrow(1, 0, 2 * h));
+  gates.reset_update.sigmoid_();
+  const auto reset = gates.reset_update.narrow(1, 0, h), update = gates.reset_update.narrow(1, h, h);
+  at::addcmul_out(gates.candidate, input_gates.narrow(1, 2 * h, h), reset, gates.hidden_gates.narrow(1, 2 * h, h));
+  gates.candidate.tanh_();
+  at::sub_out(next_hidden, hidden, gates.candidate);
+  next_hidden.mul_(update).add_(gates.candidate);
+}
+
+// From d h' (B, H): writes d gi and d gh (B, 3H each); returns d h' * z, the direct part of d h.
+Tensor gates_backward(const Tensor& d_next, const GateBuffers& gates, const Tensor& hidden, Tensor& d_input_gates,
+                      Tensor& d_hidden_gates) {
+  const int64_t h = hidden.size(1);
+  const auto& rz = gates.reset_update;
+  const auto reset = rz.narrow(1, 0, h), update = rz.narrow(1, h, h);
+  const auto& n = gates.candidate;
+  auto d_hidden = d_next * update;
+  auto d_candidate = d_next - d_hidden;                             // d n = d h' (1 - z)
+  auto d_n = d_input_gates.narrow(1, 2 * h, h);
+  at::sub_out(d_n, d_candidate, d_candidate * n * n);               // d n (1 - n^2)
+  auto d_gh_n = d_hidden_gates.narrow(1, 2 * h, h);
+  at::mul_out(d_gh_n, d_n, reset);
+  auto sigmoid_slope = rz - rz * rz;                                // r (1 - r), z (1 - z)
+  auto d_r = d_input_gates.narrow(1, 0, h), d_z = d_input_gates.narrow(1, h, h);
+  at::mul_out(d_r, d_n, gates.hidden_gates.narrow(1, 2 * h, h));
+  d_r.mul_(sigmoid_slope.narrow(1, 0, h));
+  at::sub_out(d_z, hidden, n);
+  d_z.mul_(d_next).mul_(sigmoid_slope.narrow(1, h, h));
+  d_hidden_gates.narrow(1, 0, 2 * h).copy_(d_input_gates.narrow(1, 0, 2 * h));
+  return d_hidden;
+}
+
+struct GRUCellFunction : torch::autograd::Function<GRUCellFunction> {
+  // input_gates (B, 3H), hidden (B, H) -> (B, H)
+  static Tensor forward(AutogradContext* ctx, const Tensor& input_gates, const Tensor& hidden, const Tensor& weight_hh,
+                        const Tensor& bias_hh) {
+    const GemmPrecision precision = gemm_precision();
+    const int64_t batch = hidden.size(0), h = hidden.size(1);
+    const auto options = hidden.options();
+    auto w = operand(weight_hh, precision), hidden_operand = operand(hidden, precision);
+    GateBuffers gates{torch::empty({batch, 2 * h}, options), torch::empty({batch, h}, options),
+                      bias_rows(bias_hh, batch, 3 * h, options)};
+    gemm(hidden_operand, false, w, true, 1.0f, gates.hidden_gates);
+    auto next = torch::empty({batch, h}, options);
+    const auto previous = hidden.contiguous();
+    gates_forward(input_gates, gates, previous, next);
+    ctx->saved_data["hidden"] = previous;
+    ctx->saved_data["hidden_operand"] = hidden_operand;
+    ctx->saved_data["w"] = w;
+    ctx->saved_data["rz"] = gates.reset_update;
+    ctx->saved_data["n"] = gates.candidate;
+    ctx->saved_data["gh"] = gates.hidden_gates;
+    return next;
+  }
+
+  static variable_list backward(AutogradContext* ctx, variable_list grads) {
+    const auto hidden = ctx->saved_data["hidden"].toTensor(), w = ctx->saved_data["w"].toTensor();
+    const GateBuffers gates{ctx->saved_data["rz"].toTensor(), ctx->saved_data["n"].toTensor(),
+                            ctx->saved_data["gh"].toTensor()};
+    const int64_t batch = hidden.size(0), h = hidden.size(1);
+    auto d_input_gates = torch::empty({batch, 3 * h}, hidden.options());
+    auto d_hidden_gates = torch::empty({batch, 3 * h}, hidden.options());
+    auto d_hidden = gates_backward(grads[0].contiguous(), gates, hidden, d_input_gates, d_hidden_gates);
+    const auto dgh_operand = operand(d_hidden_gates, precision_of(w));
+    gemm(dgh_operand, false, w, false, 1.0f, d_hidden);  // += d gh W_hh
+    auto d_weight = torch::empty({3 * h, h}, hidden.options());
+    gemm(dgh_operand, true, ctx->saved_data["hidden_operand"].toTensor(), false, 0.0f, d_weight);
+    return {d_input_gates, d_hidden, d_weight, gru_bias_gradient(ctx, d_hidden_gates)};
+  }
+};
+
+struct GRULayerFunction : torch::autograd::Function<GRULayerFunction> {
+  // input_gates (T, B, 3H), initial hidden (B, H) -> hidden states (T, B, H)
+  static Tensor forward(AutogradContext* ctx, const Tensor& input_gates, const Tensor& initial_hidden,
+                        const Tensor& weight_hh, const Tensor& bias_hh) {
+    const GemmPrecision precision = gemm_precision();
+    const int64_t frames = input_gates.size(0), batch = initial_hidden.size(0), h = initial_hidden.size(1);
+    const auto options = initial_hidden.options();
+    auto w = operand(weight_hh, precision);
+    auto states = torch::empty({frames, batch, h}, options);
+    auto reset_update = torch::empty({frames, batch, 2 * h}, options);
+    auto candidate = torch::empty({frames, batch, h}, options);
+    auto hidden_gates = torch::empty({frames, batch, 3 * h}, options);
+    if (bias_hh.numel() > 0) hidden_gates.copy_(bias_hh.expand({frames, batch, 3 * h}));
+    else hidden_gates.zero_();
+    const auto gates_in = input_gates.contiguous();
+    const auto initial = initial_hidden.contiguous();
+    for (int64_t t = 0; t < frames; ++t) {
+      const Tensor previous = t == 0 ? initial : states[t - 1];
+      GateBuffers gates{reset_update[t], candidate[t], hidden_gates[t]};
+      gemm(operand(previous, precision), false, w, true, 1.0f, gates.hidden_gates);
+      auto next = states[t];
+      gates_forward(gates_in[t], gates, previous, next);
+    }
+    ctx->saved_data["initial"] = initial;
+    // detach(): the saved alias must not carry this node as its grad_fn (a reference cycle).
+    ctx->saved_data["states"] = states.detach();
+    ctx->saved_data["w"] = w;
+    ctx->saved_data["rz"] = reset_update;
+    ctx->saved_data["n"] = candidate;
+    ctx->saved_data["gh"] = hidden_gates;
+    return states;
+  }
+
+  static variable_list backward(AutogradContext* ctx, variable_list grads) {
+    const auto initial = ctx->saved_data["initial"].toTensor(), states = ctx->saved_data["states"].toTensor();
+    const auto w = ctx->saved_data["w"].toTensor();
+    const auto reset_update = ctx->saved_data["rz"].toTensor(), candidate = ctx->saved_data["n"].toTensor();
+    const auto hidden_gates = ctx->saved_data["gh"].toTensor();
+    const GemmPrecision precision = precision_of(w);
+    const int64_t frames = states.size(0), batch = states.size(1), h = states.size(2);
+    const auto d_states = grads[0].contiguous();
+    auto d_input_gates = torch::empty({frames, batch, 3 * h}, states.options());
+    auto d_hidden_gates = torch::empty({frames, batch, 3 * h}, states.options());
+    Tensor d_carry;  // d loss / d h_t through the later frames, (B, H)
+    for (int64_t t = frames - 1; t >= 0; --t) {
+      const Tensor previous = t == 0 ? initial : states[t - 1];
+      const Tensor d_next = d_carry.defined() ? d_states[t] + d_carry : d_states[t];
+      GateBuffers gates{reset_update[t], candidate[t], hidden_gates[t]};
+      auto d_gi = d_input_gates[t], d_gh = d_hidden_gates[t];
+      d_carry = gates_backward(d_next, gates, previous, d_gi, d_gh);
+      gemm(operand(d_gh, precision), false, w, false, 1.0f, d_carry);  // += d gh W_hh
+    }
+    // The weight's gradient over all frames at once: d gh (T*B, 3H)^T h_{t-1} (T*B, H).
+    auto previous_states = torch::cat({initial.unsqueeze(0), states.narrow(0, 0, frames - 1)}, 0).view({-1, h});
+    auto d_gh_flat = d_hidden_gates.view({-1, 3 * h});
+    auto d_weight = torch::empty({3 * h, h}, states.options());
+    gemm(operand(d_gh_flat, precision), true, operand(previous_states, precision), false, 0.0f, d_weight);
+    return {d_input_gates, d_carry, d_weight, gru_bias_gradient(ctx, d_gh_flat)};
+  }
+};
+
 }  // namespace
 
+GemmPrecision gemm_precision_from_name(const std::string& name, const std::string& source) {
+  if (name == "fp32") return GemmPrecision::fp32;
+  if (name != "bf16") fail(source, "unknown precision '" + name + "' (use fp32 or bf16)");
+  // Probe once: oneDNN reports "unimplemented" on CPUs without AVX-512 bf16 support.
+  static const dnnl_status_t probe = [] {
+    const uint16_t one = 0x3f80;  // 1.0 in bf16
+    float out = 0.0f;
+    return dnnl_gemm_bf16bf16f32('N', 'N', 1, 1, 1, 1.0f, &one, 1, &one, 1, 0.0f, &out, 1);
+  }();
+  if (probe != dnnl_success)
+    fail(source, "bf16 needs a CPU with AVX-512 (oneDNN's bf16 GEMM reports status " +
+                     std::to_string(static_cast<int>(probe)) + " here); use fp32");
+  return GemmPrecision::bf16;
+}
+
+std::string gemm_precision_name(GemmPrecision precision) {
+  return precision == GemmPrecision::bf16 ? "bf16" : "fp32";
+}
+
+GemmPrecision gemm_precision() { return current_precision; }
+
+GemmPrecisionScope::GemmPrecisionScope(GemmPrecision precision) : previous(current_precision) {
+  current_precision = precision;
+}
+GemmPrecisionScope::~GemmPrecisionScope() { current_precision = previous; }
+
+bool dense_route(std::initializer_list<const torch::Tensor*> tensors) {
+  for (const torch::Tensor* tensor : tensors)
+    if (tensor->defined() && (!tensor->device().is_cpu() || tensor->scalar_type() != torch::kFloat32)) return false;
+  return true;
+}
+
 torch::Tensor dense_linear(const torch::Tensor& input, const torch::Tensor& weight, const torch::Tensor& bias) {
-  if (!use_onednn({&input, &weight, &bias}) || input.dim() < 1) return torch::linear(input, weight, bias);
+  if (!dense_route({&input, &weight, &bias}) || input.dim() < 1) return torch::linear(input, weight, bias);
   const int64_t in_features = input.size(-1), out_features = weight.size(0);
-  const auto flat = input.reshape({-1, in_features}).contiguous();  // (M, K)
-  auto out = bias_rows(bias, flat.size(0), out_features, flat.options());
-  sgemm_accumulate(flat, weight.contiguous(), /*transpose_b=*/true, out);
+  auto out = DenseProduct::apply(input.reshape({-1, in_features}), weight, bias_or_empty(bias, input),
+                                 /*linear_weight=*/true);
   std::vector<int64_t> shape = input.sizes().vec();
   shape.back() = out_features;
   return out.view(shape);
 }
 
 torch::Tensor dense_addmm(const torch::Tensor& bias, const torch::Tensor& input, const torch::Tensor& matrix) {
-  if (!use_onednn({&bias, &input, &matrix})) return torch::addmm(bias, input, matrix);
-  auto out = bias_rows(bias, input.size(0), matrix.size(1), input.options());
-  sgemm_accumulate(input.contiguous(), matrix.contiguous(), /*transpose_b=*/false, out);
-  return out;
+  if (!dense_route({&bias, &input, &matrix})) return torch::addmm(bias, input, matrix);
+  return DenseProduct::apply(input, matrix, bias_or_empty(bias, input), /*linear_weight=*/false);
 }
 
-torch::Tensor dense_gru_cell(const torch::Tensor& input, const torch::Tensor& hidden, const torch::Tensor& weight_ih,
-                             const torch::Tensor& weight_hh, const torch::Tensor& bias_ih, const torch::Tensor& bias_hh) {
-  if (!use_onednn({&input, &hidden, &weight_ih, &weight_hh, &bias_ih, &bias_hh}))
-    return at::gru_cell(input, hidden, weight_ih, weight_hh, bias_ih, bias_hh);
-  const auto input_gates = dense_linear(input, weight_ih, bias_ih).chunk(3, 1);   // r, z, n: (B, H) each
-  const auto hidden_gates = dense_linear(hidden, weight_hh, bias_hh).chunk(3, 1);
-  const auto reset = torch::sigmoid(input_gates[0] + hidden_gates[0]);
-  const auto update = torch::sigmoid(input_gates[1] + hidden_gates[1]);
-  const auto candidate = torch::tanh(input_gates[2] + reset * hidden_gates[2]);
-  return candidate + update * (hidden - candidate);  // (1 - z) n + z h
+torch::Tensor gru_cell_from_gates(const torch::Tensor& input_gates, const torch::Tensor& hidden,
+                                  const torch::Tensor& weight_hh, const torch::Tensor& bias_hh) {
+  return GRUCellFunction::apply(input_gates, hidden, weight_hh, bias_or_empty(bias_hh, hidden));
+}
+
+torch::Tensor gru_layer_from_gates(const torch::Tensor& input_gates, const torch::Tensor& initial_hidden,
+                                   const torch::Tensor& weight_hh, const torch::Tensor& bias_hh) {
+  return GRULayerFunction::apply(input_gates, initial_hidden, weight_hh, bias_or_empty(bias_hh, initial_hidden));
 }
 
 }  // namespace posegen

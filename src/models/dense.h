@@ -1,20 +1,51 @@
-// Owns the dense matrix products of the models' layers when no gradient is wanted (sampling,
-// evaluation): they run on oneDNN's fp32 sgemm, whose AVX-512 kernels are about twice as fast
-// here as the OpenBLAS AVX2 kernels that libtorch 1.13 calls for fp32 (OPENBLAS_CORETYPE pins
-// those, and posegen leaves it alone). Still fp32: results differ from libtorch's only by
-// rounding. With autograd on, or off the CPU, or for other dtypes, libtorch's own op runs.
+// Owns the models' dense matrix products and the GRU recurrence, forward and backward, on
+// oneDNN. libtorch 1.13 sends fp32 products to OpenBLAS, whose AVX2 kernels (OPENBLAS_CORETYPE
+// pins those, and posegen leaves it alone) run at about half the rate of oneDNN's AVX-512
+// sgemm here, and its CPU GRU is a chain of a dozen small autograd ops per frame. Here a Linear,
+// a GCN mixing product and a GRU cell or whole GRU layer are each one autograd node whose
+// backward is written out and runs on the same GEMMs.
+//
+// Precision: fp32, or bf16 operands with fp32 accumulation and fp32 outputs (oneDNN's
+// gemm_bf16bf16f32, AVX-512 BF16 units). Only the GEMM operands are rounded to bf16: weights,
+// gradients, optimiser state and every elementwise op (gates, FK, losses) stay fp32.
+// Off the CPU or for other dtypes, libtorch's own ops run.
 #pragma once
+#include <string>
+
 #include <torch/torch.h>
 
 namespace posegen {
+
+enum class GemmPrecision { fp32, bf16 };
+// "fp32" | "bf16"; anything else fails naming `source`. bf16 also fails, with the reason, where
+// this CPU has no bf16 GEMM.
+GemmPrecision gemm_precision_from_name(const std::string& name, const std::string& source);
+std::string gemm_precision_name(GemmPrecision precision);
+// This thread's precision for the products below (fp32 unless a scope says otherwise).
+GemmPrecision gemm_precision();
+struct GemmPrecisionScope {
+  explicit GemmPrecisionScope(GemmPrecision precision);
+  ~GemmPrecisionScope();
+  GemmPrecisionScope(const GemmPrecisionScope&) = delete;
+  GemmPrecisionScope& operator=(const GemmPrecisionScope&) = delete;
+  GemmPrecision previous;
+};
 
 // input (..., K) x weight (N, K)^T + bias (N,) -> (..., N), as torch::linear.
 torch::Tensor dense_linear(const torch::Tensor& input, const torch::Tensor& weight, const torch::Tensor& bias);
 // bias (N,) + input (M, K) x matrix (K, N) -> (M, N), as torch::addmm with a broadcast bias.
 torch::Tensor dense_addmm(const torch::Tensor& bias, const torch::Tensor& input, const torch::Tensor& matrix);
-// PyTorch's GRUCell (gates r, z, n) on dense_linear: the same formula as at::gru_cell.
-torch::Tensor dense_gru_cell(const torch::Tensor& input, const torch::Tensor& hidden, const torch::Tensor& weight_ih,
-                             const torch::Tensor& weight_hh, const torch::Tensor& bias_ih, const torch::Tensor& bias_hh);
+
+// PyTorch's GRU (gates r, z, n) from precomputed input gates x W_ih^T + b_ih, which do not
+// depend on the recurrence and so can be one product over all frames:
+//   one step:  input_gates (B, 3H), hidden (B, H) -> (B, H)
+//   a layer:   input_gates (T, B, 3H), initial hidden (B, H) -> hidden states (T, B, H)
+torch::Tensor gru_cell_from_gates(const torch::Tensor& input_gates, const torch::Tensor& hidden,
+                                  const torch::Tensor& weight_hh, const torch::Tensor& bias_hh);
+torch::Tensor gru_layer_from_gates(const torch::Tensor& input_gates, const torch::Tensor& initial_hidden,
+                                   const torch::Tensor& weight_hh, const torch::Tensor& bias_hh);
+// Whether the oneDNN routes above serve these tensors (CPU float32); otherwise callers use libtorch's ops.
+bool dense_route(std::initializer_list<const torch::Tensor*> tensors);
 
 // torch::nn::Linear whose forward is dense_linear; same parameters, names and initialisation,
 // so checkpoints of either load into the other.

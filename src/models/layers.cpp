@@ -29,16 +29,31 @@ std::vector<torch::Tensor> GRUStackImpl::initial_state(int64_t batch) {
 }
 
 torch::Tensor GRUStackImpl::sequence(const torch::Tensor& inputs) {
-  auto h0 = initial_hidden.expand({layers, inputs.size(0), hidden_size}).contiguous();  // (L, B, H)
-  auto result = at::gru(inputs, h0, weights, /*has_biases=*/true, layers, /*dropout=*/0.0, is_training(),
-                        /*bidirectional=*/false, /*batch_first=*/true);
-  return std::get<0>(result);
+  const int64_t batch = inputs.size(0);
+  if (!dense_route({&inputs, &weights[0]})) {
+    auto h0 = initial_hidden.expand({layers, batch, hidden_size}).contiguous();  // (L, B, H)
+    auto result = at::gru(inputs, h0, weights, /*has_biases=*/true, layers, /*dropout=*/0.0, is_training(),
+                          /*bidirectional=*/false, /*batch_first=*/true);
+    return std::get<0>(result);
+  }
+  // Time-major inside: each frame's slice is then one contiguous (B, .) block for the GEMMs.
+  torch::Tensor x = inputs.transpose(0, 1);  // (T, B, in)
+  for (int l = 0; l < layers; ++l) {
+    auto input_gates = dense_linear(x, weights[4 * l], weights[4 * l + 2]);  // (T, B, 3H), all frames at once
+    x = gru_layer_from_gates(input_gates, initial_hidden[l].expand({batch, hidden_size}), weights[4 * l + 1],
+                             weights[4 * l + 3]);  // (T, B, H)
+  }
+  return x.transpose(0, 1);  // (B, T, H)
 }
 
 torch::Tensor GRUStackImpl::step(const torch::Tensor& input, std::vector<torch::Tensor>& state) {
+  const bool dense = dense_route({&input, &weights[0]});
   torch::Tensor x = input;
   for (int l = 0; l < layers; ++l) {
-    state[l] = dense_gru_cell(x, state[l], weights[4 * l], weights[4 * l + 1], weights[4 * l + 2], weights[4 * l + 3]);
+    const auto &weight_ih = weights[4 * l], &weight_hh = weights[4 * l + 1];
+    const auto &bias_ih = weights[4 * l + 2], &bias_hh = weights[4 * l + 3];
+    state[l] = dense ? gru_cell_from_gates(dense_linear(x, weight_ih, bias_ih), state[l], weight_hh, bias_hh)
+                     : at::gru_cell(x, state[l], weight_ih, weight_hh, bias_ih, bias_hh);
     x = state[l];
   }
   return x;

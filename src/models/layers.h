@@ -12,9 +12,10 @@
 
 namespace posegen {
 
-// Stacked GRU cells (PyTorch gate order r, z, n) whose weights serve both the
-// fused whole-sequence op (at::gru) and single steps (at::gru_cell), so the
-// teacher-forced path runs without a per-frame loop.
+// Stacked GRU cells (PyTorch gate order r, z, n, PyTorch's parameter names) usable over a whole
+// sequence or one step at a time. On the CPU both run on models/dense (the input gates of a whole
+// sequence as one product, each layer's recurrence as one autograd node); elsewhere at::gru and
+// at::gru_cell.
 struct GRUStackImpl : torch::nn::Module {
   GRUStackImpl(int input_size, int hidden_size, int layers, bool learnable_initial_hidden);
   // Initial state per layer, each (B, H): zeros, or the learned h0 expanded.
