@@ -162,7 +162,7 @@ int main(int argc, char** argv) {
   for (const auto& preset : model_preset_names()) {
     benchmark::RegisterBenchmark(("train_iteration/" + preset).c_str(), BM_TrainIteration, preset)
         ->Unit(benchmark::kMillisecond)
-        ->MinTime(5.0);
+        ->Iterations(20);  // a fixed count: the same seeded mix of fed-back and teacher-forced batches every run
     benchmark::RegisterBenchmark(("sample_1000x60/" + preset).c_str(), BM_Sample1000, preset)
         ->Unit(benchmark::kMillisecond)
         ->MinTime(2.0);

@@ -110,7 +110,7 @@ TEST(ForwardKinematics, GradientsMatchFiniteDifferences) {
   const double step = 1e-6;
   auto check = [&](const torch::Tensor& variable, const torch::Tensor& gradient, const char* name) {
     auto flat = variable.detach().flatten();
-    for (int64_t i = 0; i < flat.numel(); i += 7) {
+    for (int64_t i = 0; i < flat.numel(); ++i) {
       auto plus = flat.clone(), minus = flat.clone();
       plus[i] += step;
       minus[i] -= step;
@@ -126,6 +126,26 @@ TEST(ForwardKinematics, GradientsMatchFiniteDifferences) {
   };
   check(pose, pose.grad(), "pose");
   check(lengths, lengths.grad(), "bone lengths");
+}
+
+// The CPU's one-pass chain and the op-by-op chain other devices run agree, forward and backward,
+// for a batch with leading dimensions and bone lengths broadcast from (J,).
+TEST(ForwardKinematics, OnePassChainMatchesTheOpByOpChain) {
+  const Skeleton& skeleton = humanact12_skeleton();
+  torch::manual_seed(8);
+  for (auto dtype : {torch::kFloat64, torch::kFloat32}) {
+    auto pose = (torch::randn({3, 5, 24, 3}, dtype) * 0.8).requires_grad_(true);
+    auto lengths = (torch::rand({24}, dtype) * 0.3 + 0.05).requires_grad_(true);
+    auto weights = torch::randn({3, 5, 24, 3}, dtype);
+    auto ours = forward_kinematics(skeleton, pose, lengths);
+    auto ours_grad = torch::autograd::grad({(ours * weights).sum()}, {pose, lengths});
+    auto by_ops = forward_kinematics_by_ops(skeleton, pose, lengths);
+    auto by_ops_grad = torch::autograd::grad({(by_ops * weights).sum()}, {pose, lengths});
+    const double tolerance = dtype == torch::kFloat64 ? 1e-12 : 1e-4;
+    EXPECT_LT(max_abs(ours - by_ops), tolerance);
+    EXPECT_LT(max_abs(ours_grad[0] - by_ops_grad[0]), tolerance);
+    EXPECT_LT(max_abs(ours_grad[1] - by_ops_grad[1]), tolerance * 10);
+  }
 }
 
 TEST(Kinematics, InverseThenForwardOnRandomSkeletonPoses) {

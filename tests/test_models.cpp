@@ -53,6 +53,58 @@ TEST_P(EveryVariant, ShapesOfTrainingAndSampling) {
   EXPECT_LE(samples.narrow(2, 1, 23).abs().max().item<float>(), static_cast<float>(M_PI));
 }
 
+// The frame-by-frame pass splits each input projection into a per-frame product of the fed-back
+// pose and one product over all frames for the rest; it must compute exactly the literal
+// formula: prior on [previous pose, c_t], decoder on [previous pose, c_t, z_t]. Checked for the
+// variants without the initial-frame VAE, whose first "previous pose" is zero, in sampling (z_t
+// from the prior) and in the fed-back training pass (z_t from the posterior, prior only scored).
+TEST_P(EveryVariant, FrameByFramePassIsTheLiteralFormula) {
+  torch::manual_seed(0);
+  MotionGenerator model(model_preset(GetParam()), humanact12_skeleton());
+  if (model->config.initial_frame_vae) GTEST_SKIP() << "first frame from z_f: covered by the shape and gradient tests";
+  const int64_t batch = 5, frames = 9, pose_size = 72;
+  auto in = random_inputs(batch, frames);
+  auto conditions = frame_conditions(in.labels, 12, frames);  // (B, T, C)
+  const auto literal = [&](const torch::Tensor& given_latents, const torch::Tensor& noise) {
+    auto prior_state = model->prior->gru->initial_state(batch);
+    auto decoder_state = model->decoder_gru->initial_state(batch);
+    auto previous = torch::zeros({batch, pose_size});
+    std::vector<torch::Tensor> poses, mus, logvars;
+    for (int64_t t = 0; t < frames; ++t) {
+      auto prior_input = torch::cat({previous, conditions.select(1, t)}, -1);
+      auto p = model->prior->step_embedded(model->prior->embed(prior_input), prior_state,
+                                           noise.defined() ? noise.select(1, t) : torch::Tensor());
+      mus.push_back(p.mu);
+      logvars.push_back(p.logvar);
+      auto z = given_latents.defined() ? given_latents.select(1, t) : p.z;
+      auto hidden = model->decoder_gru->step(model->decoder_embed(torch::cat({prior_input, z}, -1)), decoder_state);
+      auto pose = model->config.gcn_decoder ? model->gcn_head->forward(hidden) : model->lie_head->forward(hidden);
+      poses.push_back(pose);
+      previous = pose.reshape({batch, pose_size});
+    }
+    return std::vector<torch::Tensor>{torch::stack(poses, 1), torch::stack(mus, 1), torch::stack(logvars, 1)};
+  };
+  {
+    torch::NoGradGuard no_grad;
+    auto rng = at::detail::createCPUGenerator(2);
+    auto noise = draw_sample_noise(batch, frames, 30, rng);
+    auto expected = literal(torch::Tensor(), noise.frames)[0];
+    EXPECT_TRUE(torch::allclose(model->sample(in.labels, noise), expected, 1e-4, 1e-5));
+  }
+  // Training: forward_train draws z_f's noise (B, Z), then the posterior's (B, T, Z), from its generator.
+  auto rng = at::detail::createCPUGenerator(3), replay = at::detail::createCPUGenerator(3);
+  auto out = model->forward_train(in.poses, in.labels, /*feed_predictions=*/true, rng);
+  torch::randn({batch, 30}, replay);
+  auto posterior_noise = torch::randn({batch, frames, 30}, replay);
+  auto flat = in.poses.reshape({batch, frames, pose_size});
+  auto q = model->posterior->sequence(torch::cat({flat, conditions}, -1), posterior_noise);
+  auto expected = literal(q.z, torch::Tensor());
+  EXPECT_TRUE(torch::allclose(out.poses, expected[0], 1e-4, 1e-5));
+  // The prior's scores enter the loss through the KL.
+  auto literal_kld = gaussian_kl(q.mu, q.logvar, expected[1], expected[2]).mean(0).sum();
+  EXPECT_NEAR(out.kld.item<double>(), literal_kld.item<double>(), 1e-4 * literal_kld.item<double>());
+}
+
 TEST_P(EveryVariant, EveryParameterGetsAGradient) {
   torch::manual_seed(0);
   const ModelConfig config = model_preset(GetParam());

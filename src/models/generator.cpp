@@ -109,33 +109,17 @@ TrainingForward MotionGeneratorImpl::forward_train(const torch::Tensor& poses, c
   auto latents = config.initial_frame_vae ? torch::cat({start.initial.z.unsqueeze(1), q.z}, 1) : q.z;  // (B, T, Z)
 
   torch::Tensor prior_mu, prior_logvar, predicted;
-  const auto mixing = prepare_decoder();
   if (!feed_predictions) {
     // Every input is known up front: run each GRU over the whole sequence at once.
     auto previous = torch::cat({start.previous_pose.unsqueeze(1), flat.narrow(1, 0, frames - 1)}, 1);  // (B, T, P)
     auto prior_inputs = torch::cat({previous, conditions}, -1);
     Gaussian p = prior->sequence(prior_inputs.narrow(1, first_latent_frame, latent_frames), torch::Tensor());
     prior_mu = p.mu, prior_logvar = p.logvar;
-    predicted = decode(decoder_gru->sequence(decoder_embed(torch::cat({prior_inputs, latents}, -1))), mixing);
+    predicted = decode(decoder_gru->sequence(decoder_embed(torch::cat({prior_inputs, latents}, -1))), prepare_decoder());
   } else {
-    auto prior_state = prior->gru->initial_state(batch);
-    auto decoder_state = decoder_gru->initial_state(batch);
-    std::vector<torch::Tensor> mus, logvars, outputs;
-    torch::Tensor previous = start.previous_pose;  // (B, P)
-    for (int64_t t = 0; t < frames; ++t) {
-      auto prior_input = torch::cat({previous, conditions.select(1, t)}, -1);
-      if (t >= first_latent_frame) {
-        Gaussian p = prior->step(prior_input, prior_state, torch::Tensor());
-        mus.push_back(p.mu);
-        logvars.push_back(p.logvar);
-      }
-      auto hidden = decoder_gru->step(decoder_embed(torch::cat({prior_input, latents.select(1, t)}, -1)), decoder_state);
-      auto pose = decode(hidden, mixing);  // (B, J, 3)
-      outputs.push_back(pose);
-      previous = pose.reshape({batch, pose_size});
-    }
-    prior_mu = torch::stack(mus, 1), prior_logvar = torch::stack(logvars, 1);
-    predicted = torch::stack(outputs, 1);
+    Unrolled unrolled = unroll(start, conditions, latents, torch::Tensor());
+    prior_mu = unrolled.prior_mu, prior_logvar = unrolled.prior_logvar;
+    predicted = unrolled.poses;
   }
 
   TrainingForward result;
@@ -146,32 +130,63 @@ TrainingForward MotionGeneratorImpl::forward_train(const torch::Tensor& poses, c
   return result;
 }
 
-torch::Tensor MotionGeneratorImpl::sample(const torch::Tensor& labels, const SampleNoise& noise) {
-  const int64_t batch = labels.size(0);
-  const int frames = static_cast<int>(noise.frames.size(1));
-  const int pose_size = config.pose_size();
-  const auto device = labels.device();
-  auto conditions = frame_conditions(labels, config.num_classes, frames);
-  FirstFrame start = first_frame(torch::Tensor(), conditions.select(1, 0), noise.initial.to(device));
-  auto frame_noise = noise.frames.to(device);
+MotionGeneratorImpl::Unrolled MotionGeneratorImpl::unroll(const FirstFrame& start, const torch::Tensor& conditions,
+                                                          const torch::Tensor& latents,
+                                                          const torch::Tensor& frame_noise) {
+  const int64_t batch = conditions.size(0), frames = conditions.size(1);
+  const int64_t pose_size = config.pose_size(), condition_size = config.condition_size();
+  const int64_t latent = config.latent_size, hidden = config.hidden_size;
+  const int64_t first_latent_frame = config.initial_frame_vae ? 1 : 0;
+  const bool latents_given = latents.defined();
+  // Only the previous pose changes with what the model generates, so the rest of both input
+  // projections (condition, and the given latents) is one product over all frames, and the
+  // fed-back pose goes through both projections in one product per frame.
+  const auto& prior_weight = prior->embed->weight;     // (H, P + C)
+  const auto& decoder_weight = decoder_embed->weight;  // (H, P + C + Z)
+  const auto pose_weight = torch::cat({prior_weight.narrow(1, 0, pose_size), decoder_weight.narrow(1, 0, pose_size)});
+  const auto prior_rest = dense_linear(conditions, prior_weight.narrow(1, pose_size, condition_size),
+                                       prior->embed->bias);  // (B, T, H)
+  const auto decoder_rest =
+      latents_given ? dense_linear(torch::cat({conditions, latents}, -1),
+                                   decoder_weight.narrow(1, pose_size, condition_size + latent), decoder_embed->bias)
+                    : dense_linear(conditions, decoder_weight.narrow(1, pose_size, condition_size),
+                                   decoder_embed->bias);  // (B, T, H)
+  const auto latent_weight = decoder_weight.narrow(1, pose_size + condition_size, latent).contiguous();  // (H, Z)
+
   auto prior_state = prior->gru->initial_state(batch);
   auto decoder_state = decoder_gru->initial_state(batch);
-  std::vector<torch::Tensor> outputs;
   const auto mixing = prepare_decoder();
-  torch::Tensor previous = start.previous_pose;
-  for (int t = 0; t < frames; ++t) {
-    auto prior_input = torch::cat({previous, conditions.select(1, t)}, -1);
+  std::vector<torch::Tensor> mus, logvars, outputs;
+  torch::Tensor previous = start.previous_pose;  // (B, P)
+  for (int64_t t = 0; t < frames; ++t) {
+    const auto from_pose = dense_linear(previous, pose_weight, torch::Tensor());  // (B, 2H)
     torch::Tensor z;
-    if (t == 0 && config.initial_frame_vae) {
-      z = start.initial.z;
+    if (t >= first_latent_frame) {
+      Gaussian p = prior->step_embedded(from_pose.narrow(1, 0, hidden) + prior_rest.select(1, t), prior_state,
+                                        latents_given ? torch::Tensor() : frame_noise.select(1, t));
+      mus.push_back(p.mu);
+      logvars.push_back(p.logvar);
+      z = p.z;
     } else {
-      z = prior->step(prior_input, prior_state, frame_noise.select(1, t)).z;
+      z = start.initial.z;
     }
-    auto pose = decode(decoder_gru->step(decoder_embed(torch::cat({prior_input, z}, -1)), decoder_state), mixing);
+    auto decoder_input = from_pose.narrow(1, hidden, hidden) + decoder_rest.select(1, t);  // (B, H)
+    if (!latents_given) decoder_input = decoder_input + dense_linear(z, latent_weight, torch::Tensor());
+    auto pose = decode(decoder_gru->step(decoder_input, decoder_state), mixing);  // (B, J, 3)
     outputs.push_back(pose);
     previous = pose.reshape({batch, pose_size});
   }
-  return torch::stack(outputs, 1);  // (B, T, J, 3)
+  Unrolled result;
+  result.poses = torch::stack(outputs, 1);
+  if (!mus.empty()) result.prior_mu = torch::stack(mus, 1), result.prior_logvar = torch::stack(logvars, 1);
+  return result;
+}
+
+torch::Tensor MotionGeneratorImpl::sample(const torch::Tensor& labels, const SampleNoise& noise) {
+  const int frames = static_cast<int>(noise.frames.size(1));
+  auto conditions = frame_conditions(labels, config.num_classes, frames);
+  FirstFrame start = first_frame(torch::Tensor(), conditions.select(1, 0), noise.initial.to(labels.device()));
+  return unroll(start, conditions, torch::Tensor(), noise.frames.to(labels.device())).poses;  // (B, T, J, 3)
 }
 
 }  // namespace posegen

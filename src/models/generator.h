@@ -68,6 +68,16 @@ struct MotionGeneratorImpl : torch::nn::Module {
   };
   FirstFrame first_frame(const torch::Tensor& first_pose, const torch::Tensor& first_condition,
                          const torch::Tensor& initial_noise);
+  // The frame-by-frame pass shared by sampling and the fed-back training pass: each frame's prior
+  // sees [previous pose, c_t] and the decoder [previous pose, c_t, z_t]. Given `latents` (B, T, Z)
+  // (training: z_f then the posterior's) the decoder uses them and the prior only scores; otherwise
+  // z_t is drawn from the prior with `frame_noise` (B, T, Z), and z_f from `start` at frame 1.
+  struct Unrolled {
+    torch::Tensor poses;                   // (B, T, J, 3)
+    torch::Tensor prior_mu, prior_logvar;  // (B, T', Z), the frames with a per-frame latent
+  };
+  Unrolled unroll(const FirstFrame& start, const torch::Tensor& conditions, const torch::Tensor& latents,
+                  const torch::Tensor& frame_noise);
 };
 TORCH_MODULE(MotionGenerator);
 

@@ -76,9 +76,9 @@ Gaussian GaussianGRUImpl::sequence(const torch::Tensor& inputs, const torch::Ten
   return reparameterise(out[0], out[1], noise);
 }
 
-Gaussian GaussianGRUImpl::step(const torch::Tensor& input, std::vector<torch::Tensor>& state,
-                               const torch::Tensor& noise) {
-  auto out = heads(gru->step(embed(input), state)).chunk(2, -1);  // (B, Z) x 2
+Gaussian GaussianGRUImpl::step_embedded(const torch::Tensor& embedded, std::vector<torch::Tensor>& state,
+                                        const torch::Tensor& noise) {
+  auto out = heads(gru->step(embedded, state)).chunk(2, -1);  // (B, Z) x 2
   return reparameterise(out[0], out[1], noise);
 }
 

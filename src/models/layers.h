@@ -41,7 +41,9 @@ Gaussian reparameterise(torch::Tensor mu, torch::Tensor logvar, const torch::Ten
 struct GaussianGRUImpl : torch::nn::Module {
   GaussianGRUImpl(int input_size, int hidden_size, int latent_size, int layers, bool learnable_initial_hidden);
   Gaussian sequence(const torch::Tensor& inputs, const torch::Tensor& noise);  // (B, T, in), (B, T, Z)
-  Gaussian step(const torch::Tensor& input, std::vector<torch::Tensor>& state, const torch::Tensor& noise);
+  // One frame from an input already through `embed` (B, H): the generator computes the parts of
+  // embed's product that do not change from frame to frame once per sequence.
+  Gaussian step_embedded(const torch::Tensor& embedded, std::vector<torch::Tensor>& state, const torch::Tensor& noise);
 
   Linear embed{nullptr}, heads{nullptr};  // heads: H -> 2Z (mu, logvar)
   GRUStack gru{nullptr};

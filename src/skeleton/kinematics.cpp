@@ -21,6 +21,145 @@ torch::Tensor parent_index(const Skeleton& skeleton, const torch::Device& device
   return torch::tensor(skeleton.parents, torch::kLong).clamp_min(0).to(device);
 }
 
+// Each joint placed from its chain predecessor, in the skeleton's chain order: `parent` is that
+// predecessor, and `inherits` says whether the joint's world rotation composes the predecessor's
+// (every bone but a chain's first, as Action2Motion's FK does).
+struct ChainOrder {
+  std::vector<int64_t> joint, parent;
+  std::vector<bool> inherits;
+};
+
+ChainOrder chain_order(const Skeleton& skeleton) {
+  ChainOrder order;
+  for (const auto& chain : skeleton.chains)
+    for (size_t i = 1; i < chain.size(); ++i) {
+      order.joint.push_back(chain[i]);
+      order.parent.push_back(chain[i - 1]);
+      order.inherits.push_back(i > 1);
+    }
+  return order;
+}
+
+// The chain part of FK on the CPU, with its backward written out: per frame, world rotation
+// W_j = W_parent L_j (or L_j for a chain's first bone) and position x_j = x_parent + W_j o_j.
+// Through libtorch's autograd the same 3x3 products cost about 100 ms of a training step in
+// small ops; here they are one pass over the frames each way.
+//   root (N, 3), local rotations L (N, J, 3, 3), offsets o (N, J, 3) -> positions (N, J, 3)
+struct ChainFunction : torch::autograd::Function<ChainFunction> {
+  static torch::Tensor forward(torch::autograd::AutogradContext* ctx, const torch::Tensor& root_in,
+                               const torch::Tensor& local_in, const torch::Tensor& offsets_in,
+                               const ChainOrder& order) {
+    const auto root = root_in.contiguous(), local = local_in.contiguous(), offsets = offsets_in.contiguous();
+    const int64_t frames = local.size(0), joints = local.size(1), links = order.joint.size();
+    auto world = torch::zeros_like(local);
+    auto positions = torch::empty_like(offsets);
+    AT_DISPATCH_FLOATING_TYPES(local.scalar_type(), "forward_kinematics", [&] {
+      const scalar_t *l = local.data_ptr<scalar_t>(), *o = offsets.data_ptr<scalar_t>(), *r = root.data_ptr<scalar_t>();
+      scalar_t *w = world.data_ptr<scalar_t>(), *x = positions.data_ptr<scalar_t>();
+      at::parallel_for(0, frames, 16, [&](int64_t begin, int64_t end) {
+        for (int64_t n = begin; n < end; ++n) {
+          const scalar_t *ln = l + n * joints * 9, *on = o + n * joints * 3;
+          scalar_t *wn = w + n * joints * 9, *xn = x + n * joints * 3;
+          for (int c = 0; c < 3; ++c) xn[c] = r[n * 3 + c];
+          for (int64_t k = 0; k < links; ++k) {
+            const int64_t j = order.joint[k], p = order.parent[k];
+            scalar_t* wj = wn + j * 9;
+            if (order.inherits[k]) {
+              const scalar_t* wp = wn + p * 9;
+              for (int a = 0; a < 3; ++a)
+                for (int b = 0; b < 3; ++b)
+                  wj[a * 3 + b] = wp[a * 3] * ln[j * 9 + b] + wp[a * 3 + 1] * ln[j * 9 + 3 + b] +
+                                  wp[a * 3 + 2] * ln[j * 9 + 6 + b];
+            } else {
+              for (int e = 0; e < 9; ++e) wj[e] = ln[j * 9 + e];
+            }
+            for (int a = 0; a < 3; ++a)
+              xn[j * 3 + a] = xn[p * 3 + a] + wj[a * 3] * on[j * 3] + wj[a * 3 + 1] * on[j * 3 + 1] +
+                              wj[a * 3 + 2] * on[j * 3 + 2];
+          }
+        }
+      });
+    });
+    ctx->saved_data["local"] = local;
+    ctx->saved_data["offsets"] = offsets;
+    ctx->saved_data["world"] = world;
+    ctx->saved_data["joint"] = order.joint;
+    ctx->saved_data["parent"] = order.parent;
+    ctx->saved_data["inherits"] = std::vector<int64_t>(order.inherits.begin(), order.inherits.end());
+    return positions;
+  }
+
+  static torch::autograd::variable_list backward(torch::autograd::AutogradContext* ctx,
+                                                 torch::autograd::variable_list grads) {
+    const auto local = ctx->saved_data["local"].toTensor(), offsets = ctx->saved_data["offsets"].toTensor();
+    const auto world = ctx->saved_data["world"].toTensor();
+    const auto joint = ctx->saved_data["joint"].toIntVector(), parent = ctx->saved_data["parent"].toIntVector();
+    const auto inherits = ctx->saved_data["inherits"].toIntVector();
+    const int64_t frames = local.size(0), joints = local.size(1), links = joint.size();
+    // d positions accumulates each joint's descendants' share as the pass walks back up the chains.
+    auto d_positions = grads[0].contiguous().clone();
+    auto d_local = torch::zeros_like(local), d_offsets = torch::zeros_like(offsets);
+    auto d_root = torch::empty({frames, 3}, offsets.options());
+    AT_DISPATCH_FLOATING_TYPES(local.scalar_type(), "forward_kinematics_backward", [&] {
+      const scalar_t *l = local.data_ptr<scalar_t>(), *o = offsets.data_ptr<scalar_t>(), *w = world.data_ptr<scalar_t>();
+      scalar_t *dx = d_positions.data_ptr<scalar_t>(), *dl = d_local.data_ptr<scalar_t>();
+      scalar_t *dof = d_offsets.data_ptr<scalar_t>(), *dr = d_root.data_ptr<scalar_t>();
+      at::parallel_for(0, frames, 16, [&](int64_t begin, int64_t end) {
+        std::vector<scalar_t> d_world(joints * 9);
+        for (int64_t n = begin; n < end; ++n) {
+          const scalar_t *ln = l + n * joints * 9, *on = o + n * joints * 3, *wn = w + n * joints * 9;
+          scalar_t *dxn = dx + n * joints * 3, *dln = dl + n * joints * 9, *don = dof + n * joints * 3;
+          std::fill(d_world.begin(), d_world.end(), scalar_t(0));
+          for (int64_t k = links - 1; k >= 0; --k) {
+            const int64_t j = joint[k], p = parent[k];
+            const scalar_t* wj = wn + j * 9;
+            scalar_t* dwj = d_world.data() + j * 9;
+            const scalar_t* g = dxn + j * 3;  // d x_j, complete: every descendant came later in the order
+            for (int a = 0; a < 3; ++a) {
+              dxn[p * 3 + a] += g[a];
+              for (int b = 0; b < 3; ++b) dwj[a * 3 + b] += g[a] * on[j * 3 + b];  // d W_j += g o_j^T
+            }
+            for (int b = 0; b < 3; ++b) don[j * 3 + b] = wj[b] * g[0] + wj[3 + b] * g[1] + wj[6 + b] * g[2];  // W_j^T g
+            if (inherits[k]) {
+              const scalar_t* wp = wn + p * 9;
+              scalar_t* dwp = d_world.data() + p * 9;
+              for (int a = 0; a < 3; ++a)
+                for (int b = 0; b < 3; ++b) {
+                  // d L_j = W_p^T d W_j;  d W_p += d W_j L_j^T
+                  dln[j * 9 + a * 3 + b] = wp[a] * dwj[b] + wp[3 + a] * dwj[3 + b] + wp[6 + a] * dwj[6 + b];
+                  dwp[a * 3 + b] += dwj[a * 3] * ln[j * 9 + b * 3] + dwj[a * 3 + 1] * ln[j * 9 + b * 3 + 1] +
+                                    dwj[a * 3 + 2] * ln[j * 9 + b * 3 + 2];
+                }
+            } else {
+              for (int e = 0; e < 9; ++e) dln[j * 9 + e] = dwj[e];
+            }
+          }
+          for (int c = 0; c < 3; ++c) dr[n * 3 + c] = dxn[c];
+        }
+      });
+    });
+    return {d_root, d_local, d_offsets, torch::Tensor()};
+  }
+};
+
+// The same chain by libtorch ops, for other devices. One unbind per tensor rather than a select
+// per joint (each select's backward writes a full-size zero gradient), and 3x3 products as
+// broadcast sums (libtorch's batched matmul is slow on thousands of 3x3 matrices).
+torch::Tensor chain_by_ops(const torch::Tensor& root, const torch::Tensor& local, const torch::Tensor& offsets,
+                           const ChainOrder& order) {
+  const auto local_rotations = local.unbind(-3);  // J x (N, 3, 3)
+  const auto joint_offsets = offsets.unbind(-2);  // J x (N, 3)
+  std::vector<torch::Tensor> world(local.size(-3)), positions(local.size(-3));
+  positions[0] = root;
+  for (size_t k = 0; k < order.joint.size(); ++k) {
+    const int64_t j = order.joint[k], p = order.parent[k];
+    world[j] = order.inherits[k] ? (world[p].unsqueeze(-1) * local_rotations[j].unsqueeze(-3)).sum(-2)
+                                 : local_rotations[j];
+    positions[j] = positions[p] + (world[j] * joint_offsets[j].unsqueeze(-2)).sum(-1);
+  }
+  return torch::stack(positions, -2);
+}
+
 }  // namespace
 
 torch::Tensor camera_lateral_axis(const torch::Tensor& up) {
@@ -39,14 +178,18 @@ torch::Tensor exp_map(const torch::Tensor& axis_angle) {
   auto sin_over_theta = torch::where(small, 1.0 - theta_sq / 6.0, safe_theta.sin() / safe_theta);
   auto one_minus_cos_over_sq =
       torch::where(small, 0.5 - theta_sq / 24.0, (1.0 - safe_theta.cos()) / safe_sq);
-  auto x = axis_angle.select(-1, 0), y = axis_angle.select(-1, 1), z = axis_angle.select(-1, 2);
+  // unbind, not select: select's backward writes a full-size zero gradient per component.
+  const auto components = axis_angle.unbind(-1);
+  const auto &x = components[0], &y = components[1], &z = components[2];
   auto zero = torch::zeros_like(x);
   std::vector<int64_t> matrix_shape = axis_angle.sizes().vec();
   matrix_shape.back() = 3;
   matrix_shape.push_back(3);
   auto k = torch::stack({zero, -z, y, z, zero, -x, -y, x, zero}, -1).reshape(matrix_shape);
   auto identity = torch::eye(3, axis_angle.options()).expand(matrix_shape);
-  return identity + sin_over_theta * k + one_minus_cos_over_sq * torch::matmul(k, k);
+  // K^2 = a a^T - |a|^2 I for K the cross-product matrix of a.
+  auto k_squared = axis_angle.unsqueeze(-1) * axis_angle.unsqueeze(-2) - theta_sq * identity;
+  return identity + sin_over_theta * k + one_minus_cos_over_sq * k_squared;
 }
 
 torch::Tensor quaternion_from_matrix(const torch::Tensor& rotation) {
@@ -160,8 +303,11 @@ torch::Tensor inverse_kinematics(const Skeleton& skeleton, const torch::Tensor& 
   return torch::cat({root, axis_angles.index({Ellipsis, Slice(1, torch::indexing::None), Slice()})}, -2);
 }
 
-torch::Tensor forward_kinematics(const Skeleton& skeleton, const torch::Tensor& pose,
-                                 const torch::Tensor& lengths) {
+namespace {
+
+// FK with the chain part chosen by the caller: `by_ops` forces libtorch's ops (what non-CPU devices run).
+torch::Tensor forward_kinematics_impl(const Skeleton& skeleton, const torch::Tensor& pose, const torch::Tensor& lengths,
+                                      bool by_ops) {
   const int joint_count = skeleton.num_joints();
   TORCH_CHECK(pose.size(-2) == joint_count && pose.size(-1) == 3, "forward_kinematics expects pose (..., J, 3)");
   TORCH_CHECK(lengths.size(-1) == joint_count, "forward_kinematics expects bone lengths (..., J)");
@@ -169,25 +315,26 @@ torch::Tensor forward_kinematics(const Skeleton& skeleton, const torch::Tensor& 
   auto rest = rest_direction_tensor(skeleton, options);
   auto offsets = lengths.to(options).unsqueeze(-1) * rest;       // (..., J, 3), broadcast
   auto local = exp_map(pose);                                     // (..., J, 3, 3); row 0 unused
-  std::vector<int64_t> batch_shape = pose.sizes().vec();
-  batch_shape.resize(batch_shape.size() - 2);
-  std::vector<int64_t> offsets_shape = batch_shape;
-  offsets_shape.push_back(joint_count);
-  offsets_shape.push_back(3);
-  offsets = offsets.expand(offsets_shape);
+  std::vector<int64_t> offsets_shape = pose.sizes().vec();        // (..., J, 3)
+  const int64_t frames = pose.numel() / (joint_count * 3);
+  const auto root = pose.select(-2, 0).reshape({frames, 3});
+  const auto flat_local = local.reshape({frames, joint_count, 3, 3});
+  const auto flat_offsets = offsets.expand(offsets_shape).reshape({frames, joint_count, 3});
+  const ChainOrder order = chain_order(skeleton);
+  auto positions = pose.device().is_cpu() && !by_ops ? ChainFunction::apply(root, flat_local, flat_offsets, order)
+                                                     : chain_by_ops(root, flat_local, flat_offsets, order);
+  return positions.view(pose.sizes());
+}
 
-  std::vector<torch::Tensor> world(joint_count), positions(joint_count);
-  positions[0] = pose.select(-2, 0);
-  for (const auto& chain : skeleton.chains) {
-    for (size_t i = 1; i < chain.size(); ++i) {
-      const int joint = chain[i];
-      auto rotation = local.select(-3, joint);
-      world[joint] = i == 1 ? rotation : torch::matmul(world[chain[i - 1]], rotation);
-      positions[joint] =
-          positions[chain[i - 1]] + torch::matmul(world[joint], offsets.select(-2, joint).unsqueeze(-1)).squeeze(-1);
-    }
-  }
-  return torch::stack(positions, -2);
+}  // namespace
+
+torch::Tensor forward_kinematics(const Skeleton& skeleton, const torch::Tensor& pose, const torch::Tensor& lengths) {
+  return forward_kinematics_impl(skeleton, pose, lengths, /*by_ops=*/false);
+}
+
+torch::Tensor forward_kinematics_by_ops(const Skeleton& skeleton, const torch::Tensor& pose,
+                                        const torch::Tensor& lengths) {
+  return forward_kinematics_impl(skeleton, pose, lengths, /*by_ops=*/true);
 }
 
 }  // namespace posegen
