@@ -17,6 +17,9 @@ find_package(GIF REQUIRED)
 # models' inference GEMMs (src/models/dense.h).
 find_path(DNNL_INCLUDE_DIR dnnl.h REQUIRED)
 find_library(DNNL_LIBRARY dnnl REQUIRED)
+# Gloo's headers (Debian's libgloo-dev): libtorch's c10d ProcessGroupGloo includes them; the
+# library itself comes with libtorch. For `train --workers` (src/training/distributed.h).
+find_path(GLOO_INCLUDE_DIR gloo/algorithm.h REQUIRED)
 
 # The built-in skeletons are JSON files compiled into the binary, so the
 # JSON stays the single source of truth.
@@ -31,7 +34,7 @@ file(GLOB_RECURSE POSEGEN_LIB_SOURCES CONFIGURE_DEPENDS src/*.cpp)
 list(FILTER POSEGEN_LIB_SOURCES EXCLUDE REGEX ".*/src/cli/main\\.cpp$")
 add_library(posegen_core STATIC ${POSEGEN_LIB_SOURCES})
 target_include_directories(posegen_core PUBLIC src ${CMAKE_BINARY_DIR}/generated)
-target_include_directories(posegen_core PRIVATE ${DNNL_INCLUDE_DIR})
+target_include_directories(posegen_core PRIVATE ${DNNL_INCLUDE_DIR} ${GLOO_INCLUDE_DIR})
 target_link_libraries(posegen_core PUBLIC ${TORCH_LIBRARIES} nlohmann_json::nlohmann_json
                       PkgConfig::CAIRO GIF::GIF ${DNNL_LIBRARY})
 target_compile_options(posegen_core PRIVATE -Wall -Wextra)

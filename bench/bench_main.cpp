@@ -54,8 +54,9 @@ const MotionDataset& bench_dataset() {
   return dataset;
 }
 
-void BM_TrainIteration(benchmark::State& state, const std::string& preset) {
+void BM_TrainIteration(benchmark::State& state, const std::string& preset, const std::string& precision) {
   TrainConfig train;
+  train.precision = precision;
   GeneratorTrainingTask task(model_preset(preset), train, bench_dataset(), torch::kCPU);
   for (auto _ : state) {
     auto losses = task.compute_losses();
@@ -160,9 +161,11 @@ int main(int argc, char** argv) {
   set_thread_count(threads);
   compare_with_reference(threads, 8);
   for (const auto& preset : model_preset_names()) {
-    benchmark::RegisterBenchmark(("train_iteration/" + preset).c_str(), BM_TrainIteration, preset)
-        ->Unit(benchmark::kMillisecond)
-        ->Iterations(20);  // a fixed count: the same seeded mix of fed-back and teacher-forced batches every run
+    for (const std::string precision : {"fp32", "bf16"})
+      benchmark::RegisterBenchmark(("train_iteration/" + preset + "/" + precision).c_str(), BM_TrainIteration, preset,
+                                   precision)
+          ->Unit(benchmark::kMillisecond)
+          ->Iterations(20);  // a fixed count: the same seeded mix of fed-back and teacher-forced batches every run
     benchmark::RegisterBenchmark(("sample_1000x60/" + preset).c_str(), BM_Sample1000, preset)
         ->Unit(benchmark::kMillisecond)
         ->MinTime(2.0);

@@ -35,7 +35,7 @@ TEST_P(EveryVariant, ShapesOfTrainingAndSampling) {
   auto in = random_inputs(4, 10);
   auto rng = at::detail::createCPUGenerator(1);
   for (bool feed : {false, true}) {
-    auto out = model->forward_train(in.poses, in.labels, feed, rng);
+    auto out = model->forward_train(in.poses, in.labels, feed, draw_training_noise(model->config, 4, 10, rng));
     EXPECT_EQ(out.poses.sizes(), (std::vector<int64_t>{4, 10, 24, 3}));
     EXPECT_EQ(out.kld.dim(), 0);
     EXPECT_EQ(out.kld_f.dim(), 0);
@@ -91,11 +91,11 @@ TEST_P(EveryVariant, FrameByFramePassIsTheLiteralFormula) {
     auto expected = literal(torch::Tensor(), noise.frames)[0];
     EXPECT_TRUE(torch::allclose(model->sample(in.labels, noise), expected, 1e-4, 1e-5));
   }
-  // Training: forward_train draws z_f's noise (B, Z), then the posterior's (B, T, Z), from its generator.
-  auto rng = at::detail::createCPUGenerator(3), replay = at::detail::createCPUGenerator(3);
-  auto out = model->forward_train(in.poses, in.labels, /*feed_predictions=*/true, rng);
-  torch::randn({batch, 30}, replay);
-  auto posterior_noise = torch::randn({batch, frames, 30}, replay);
+  // Training: without the initial-frame VAE the posterior's noise covers every frame.
+  auto rng = at::detail::createCPUGenerator(3);
+  auto noise = draw_training_noise(model->config, batch, frames, rng);
+  auto out = model->forward_train(in.poses, in.labels, /*feed_predictions=*/true, noise);
+  auto posterior_noise = noise.frames;
   auto flat = in.poses.reshape({batch, frames, pose_size});
   auto q = model->posterior->sequence(torch::cat({flat, conditions}, -1), posterior_noise);
   auto expected = literal(q.z, torch::Tensor());
@@ -113,7 +113,7 @@ TEST_P(EveryVariant, EveryParameterGetsAGradient) {
   auto rng = at::detail::createCPUGenerator(2);
   for (bool feed : {false, true}) {
     model->zero_grad();
-    auto out = model->forward_train(in.poses, in.labels, feed, rng);
+    auto out = model->forward_train(in.poses, in.labels, feed, draw_training_noise(config, 4, 8, rng));
     auto lengths = bone_lengths(humanact12_skeleton(), in.joints);
     auto loss = reconstruction_loss(humanact12_skeleton(), out.poses, in.joints, lengths) + 0.001 * out.kld +
                 0.001 * out.kld_f;

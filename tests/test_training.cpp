@@ -2,6 +2,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 
 #include "data/npy.h"
 #include "models/sampling.h"
@@ -320,4 +321,95 @@ TEST(RealData, ThreeHundredIterationsHalveTheReconstructionLoss) {
     std::cout << preset << ": recon over the first 10 iterations " << first << ", over the last 10 " << last << "\n";
     EXPECT_LT(last, 0.5 * first) << preset;
   }
+}
+
+namespace {
+
+// Loss columns of a run's log.csv (the speed column dropped), one row per logged iteration.
+std::vector<std::vector<double>> logged_losses(const std::string& dir) {
+  std::ifstream in(dir + "/log.csv");
+  std::string line;
+  std::getline(in, line);  // header
+  std::vector<std::vector<double>> rows;
+  while (std::getline(in, line)) {
+    std::vector<double> row;
+    std::stringstream cells(line.substr(0, line.rfind(',')));
+    for (std::string cell; std::getline(cells, cell, ',');) row.push_back(std::stod(cell));
+    rows.push_back(row);
+  }
+  return rows;
+}
+
+std::string train_command(const std::string& data, const std::string& out, int iterations,
+                          const std::string& extra) {
+  return "--threads 1 train --preset a2m --data " + data + " --out " + out + " --iters " +
+         std::to_string(iterations) + " --batch-size 8 --log-every 1 --checkpoint-every 2 " + extra;
+}
+
+}  // namespace
+
+// Two local workers split each batch of 8 and average gradients over c10d Gloo: the same training
+// as one process on the whole batch, to float tolerance; and a two-worker run resumed halfway is
+// bit for bit the straight one.
+TEST(DataParallel, TwoLocalWorkersMatchOneProcessAndResumeBitForBit) {
+  const std::string data = test::humanact12_dir();
+  if (data.empty()) GTEST_SKIP() << "../shared not found (set POSEGEN_SHARED): skipping";
+  const std::string one = fresh_dir("dp_one"), two = fresh_dir("dp_two"), resumed = fresh_dir("dp_resumed");
+  ASSERT_EQ(test::run_posegen(train_command(data, one, 4, "")).exit_code, 0);
+  auto result = test::run_posegen(train_command(data, two, 4, "--workers 2"));
+  ASSERT_EQ(result.exit_code, 0) << result.output;
+  const auto single = logged_losses(one), parallel = logged_losses(two);
+  ASSERT_EQ(single.size(), 4u);
+  ASSERT_EQ(parallel.size(), 4u);
+  for (size_t i = 0; i < single.size(); ++i)
+    for (size_t j = 0; j < single[i].size(); ++j)
+      EXPECT_NEAR(parallel[i][j], single[i][j], 1e-5 * std::max(1.0, std::abs(single[i][j]))) << "row " << i << " column " << j;
+  const auto single_parameters = checkpoint_parameters(one), parallel_parameters = checkpoint_parameters(two);
+  ASSERT_EQ(single_parameters.size(), parallel_parameters.size());
+  for (size_t i = 0; i < single_parameters.size(); ++i)
+    EXPECT_TRUE(torch::allclose(parallel_parameters[i], single_parameters[i], 1e-4, 1e-6)) << "parameter " << i;
+
+  ASSERT_EQ(test::run_posegen(train_command(data, resumed, 2, "--workers 2")).exit_code, 0);
+  result = test::run_posegen(train_command(data, resumed, 4, "--workers 2 --resume"));
+  ASSERT_EQ(result.exit_code, 0) << result.output;
+  const auto resumed_parameters = checkpoint_parameters(resumed);
+  for (size_t i = 0; i < parallel_parameters.size(); ++i)
+    EXPECT_TRUE(torch::equal(resumed_parameters[i], parallel_parameters[i])) << "parameter " << i;
+  EXPECT_EQ(logged_losses(resumed), parallel);
+}
+
+// Killing a worker mid-run ends the run with one clear line and status 1, and the last
+// checkpoint resumes.
+TEST(DataParallel, AKilledWorkerEndsTheRunClearlyAndItsCheckpointResumes) {
+  const std::string data = test::humanact12_dir();
+  if (data.empty()) GTEST_SKIP() << "../shared not found (set POSEGEN_SHARED): skipping";
+  const std::string out = fresh_dir("dp_killed"), log = test::temp_path("dp_killed.log");
+  const std::string status_file = test::temp_path("dp_killed.status");
+  fs::remove(status_file);
+  const std::string command = "(" + std::string(POSEGEN_BINARY) + " " + train_command(data, out, 100000, "--workers 2") +
+                              " > " + log + " 2>&1; echo $? > " + status_file + ") &";
+  ASSERT_EQ(std::system(command.c_str()), 0);
+  const auto wait_for = [](const std::string& path) {
+    for (int i = 0; i < 1200 && !fs::exists(path); ++i) usleep(100000);
+    return fs::exists(path);
+  };
+  ASSERT_TRUE(wait_for(out + "/checkpoint.pt")) << "no checkpoint within 2 minutes";
+  // [-]: the pattern must not match the shell that runs pkill.
+  const std::string kill = "pkill -9 -f -- '--out " + out + " .*[-]-rank 1'";
+  ASSERT_EQ(std::system(kill.c_str()), 0) << "no worker with rank 1 to kill";
+  ASSERT_TRUE(wait_for(status_file)) << "the run did not end within 2 minutes of losing a worker";
+  usleep(200000);  // the status line's write
+  EXPECT_EQ(read_file(status_file), "1\n");
+  const std::string output = read_file(log);
+  std::vector<std::string> errors;
+  std::stringstream lines(output);
+  for (std::string line; std::getline(lines, line);)
+    if (line.find("error") != std::string::npos) errors.push_back(line);
+  ASSERT_EQ(errors.size(), 1u) << output;
+  EXPECT_EQ(errors[0].rfind("posegen: error: worker group: ", 0), 0u) << errors[0];
+
+  torch::serialize::InputArchive archive;
+  const int64_t saved = open_checkpoint(checkpoint_path(out), archive).iteration;
+  auto result = test::run_posegen(train_command(data, out, static_cast<int>(saved) + 2, "--workers 2 --resume"));
+  EXPECT_EQ(result.exit_code, 0) << result.output;
 }

@@ -1,6 +1,7 @@
 #include "cli/commands.h"
 
 #include <algorithm>
+#include <filesystem>
 #include <functional>
 #include <sstream>
 #include <iostream>
@@ -24,6 +25,23 @@ namespace {
 // The action of the subcommand that was parsed; set by its CLI11 callback and
 // run after parsing, so library errors are reported by main(), not by CLI11.
 std::function<void()> g_selected;
+
+// This process's own command line, for `train --workers N` to start its workers with.
+std::vector<std::string> g_command_line;
+
+// The command line less `--workers N`, this executable's absolute path first.
+std::vector<std::string> worker_command_line() {
+  std::vector<std::string> command{std::filesystem::read_symlink("/proc/self/exe").string()};
+  for (size_t i = 1; i < g_command_line.size(); ++i) {
+    const std::string& argument = g_command_line[i];
+    if (argument == "--workers") {
+      ++i;  // and its value
+    } else if (argument.rfind("--workers=", 0) != 0) {
+      command.push_back(argument);
+    }
+  }
+  return command;
+}
 
 void add_data_command(CLI::App& app) {
   auto* command = app.add_subcommand("data", "Summarise a HumanAct12 folder: clips, frames, classes, lengths, bones");
@@ -71,7 +89,18 @@ void add_train_command(CLI::App& app) {
       ->capture_default_str();
   command->add_option("--log-every", options->loop.log_every, "iterations between log rows")->capture_default_str();
   command->add_option("--batch-size", options->train.batch_size, "clips per batch")->capture_default_str();
-  command->callback([=] { g_selected = [=] { train_generator(*options); }; });
+  command->add_option("--precision", options->train.precision, "GEMM operands: fp32 or bf16 (fp32 accumulation)")
+      ->capture_default_str();
+  command->add_option("--workers", options->distributed.workers,
+                      "local worker processes, one thread each, splitting each batch (data-parallel, c10d Gloo)")
+      ->capture_default_str();
+  command->add_option("--rank", options->distributed.rank, "join a group by hand: this worker's rank (0 writes)");
+  command->add_option("--world-size", options->distributed.world_size, "join a group by hand: number of workers");
+  command->add_option("--master", options->distributed.master, "join a group by hand: rank 0's HOST:PORT");
+  command->callback([=] {
+    options->worker_command = worker_command_line();
+    g_selected = [=] { train_generator(*options); };
+  });
 }
 
 void add_package_command(CLI::App& app) {
@@ -269,7 +298,8 @@ void add_train_recognizer_command(CLI::App& app) {
 
 }  // namespace
 
-void register_commands(CLI::App& app) {
+void register_commands(CLI::App& app, int argc, char** argv) {
+  g_command_line.assign(argv, argv + argc);
   add_data_command(app);
   add_convert_command(app);
   add_train_command(app);

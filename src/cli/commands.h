@@ -5,7 +5,8 @@
 
 namespace posegen::cli {
 
-void register_commands(CLI::App& app);
+// argc/argv: the process's command line, which `train --workers` reuses to start its workers.
+void register_commands(CLI::App& app, int argc, char** argv);
 // Runs the subcommand that parsing selected.
 void run_selected(CLI::App& app);
 

@@ -14,7 +14,7 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   int threads = 0;
   app.add_option("--threads", threads, "compute threads (0 = all cores)")->capture_default_str();
-  posegen::cli::register_commands(app);
+  posegen::cli::register_commands(app, argc, argv);
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

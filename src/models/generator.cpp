@@ -1,15 +1,6 @@
 #include "models/generator.h"
 
 namespace posegen {
-namespace {
-
-torch::Tensor normal(at::IntArrayRef shape, at::Generator& generator, const torch::Device& device) {
-  // Drawn on the CPU from our own generator so results are the same on any device.
-  return torch::randn(shape, generator, torch::kFloat32).to(device);
-}
-
-}  // namespace
-
 torch::Tensor frame_conditions(const torch::Tensor& labels, int num_classes, int frames) {
   const int64_t batch = labels.size(0);
   auto options = torch::TensorOptions().dtype(torch::kFloat32).device(labels.device());
@@ -36,6 +27,19 @@ SampleNoise draw_sample_noise(int64_t batch, int frames, int latent_size, at::Ge
   noise.initial = torch::randn({batch, latent_size}, generator, torch::kFloat32);
   noise.frames = torch::randn({batch, frames, latent_size}, generator, torch::kFloat32);
   return noise;
+}
+
+TrainingNoise draw_training_noise(const ModelConfig& config, int64_t batch, int frames, at::Generator& generator) {
+  // Drawn on the CPU from our own generator so results are the same on any device.
+  TrainingNoise noise;
+  noise.initial = torch::randn({batch, config.latent_size}, generator, torch::kFloat32);
+  noise.frames = torch::randn({batch, frames - (config.initial_frame_vae ? 1 : 0), config.latent_size}, generator,
+                              torch::kFloat32);
+  return noise;
+}
+
+TrainingNoise TrainingNoise::rows(int64_t start, int64_t count) const {
+  return {initial.narrow(0, start, count), frames.narrow(0, start, count)};
 }
 
 MotionGeneratorImpl::MotionGeneratorImpl(const ModelConfig& config_, const Skeleton& skeleton_)
@@ -89,9 +93,9 @@ MotionGeneratorImpl::FirstFrame MotionGeneratorImpl::first_frame(const torch::Te
 }
 
 TrainingForward MotionGeneratorImpl::forward_train(const torch::Tensor& poses, const torch::Tensor& labels,
-                                                   bool feed_predictions, at::Generator& generator) {
+                                                   bool feed_predictions, const TrainingNoise& noise) {
   const int64_t batch = poses.size(0), frames = poses.size(1);
-  const int pose_size = config.pose_size(), latent = config.latent_size;
+  const int pose_size = config.pose_size();
   const auto device = poses.device();
   auto flat = poses.reshape({batch, frames, pose_size});                        // (B, T, P)
   auto conditions = frame_conditions(labels, config.num_classes, frames);       // (B, T, C)
@@ -100,8 +104,8 @@ TrainingForward MotionGeneratorImpl::forward_train(const torch::Tensor& poses, c
   const int64_t first_latent_frame = config.initial_frame_vae ? 1 : 0;
   const int64_t latent_frames = frames - first_latent_frame;
 
-  auto initial_noise = normal({batch, latent}, generator, device);
-  auto frame_noise = normal({batch, latent_frames, latent}, generator, device);
+  auto initial_noise = noise.initial.to(device);  // (B, Z)
+  auto frame_noise = noise.frames.to(device);     // (B, T', Z)
   FirstFrame start = first_frame(flat.select(1, 0), conditions.select(1, 0), initial_noise);
 
   auto posterior_inputs = torch::cat({flat, conditions}, -1).narrow(1, first_latent_frame, latent_frames);

@@ -35,6 +35,16 @@ struct SampleNoise {
 };
 SampleNoise draw_sample_noise(int64_t batch, int frames, int latent_size, at::Generator& generator);
 
+// The reparameterisation noise of one training batch, drawn for the whole batch in a fixed order
+// (z_f's, then the per-frame posterior's), so that workers each taking rows of one batch use the
+// numbers a single process would.
+struct TrainingNoise {
+  torch::Tensor initial;  // (B, Z), drawn for every config (unused without the initial-frame VAE)
+  torch::Tensor frames;   // (B, T', Z), T' = frames with a per-frame latent
+  TrainingNoise rows(int64_t start, int64_t count) const;
+};
+TrainingNoise draw_training_noise(const ModelConfig& config, int64_t batch, int frames, at::Generator& generator);
+
 struct MotionGeneratorImpl : torch::nn::Module {
   MotionGeneratorImpl(const ModelConfig& config, const Skeleton& skeleton);
 
@@ -42,7 +52,7 @@ struct MotionGeneratorImpl : torch::nn::Module {
   // With feed_predictions the prior and decoder see the model's own previous
   // prediction, otherwise the ground truth; the posterior always sees the truth.
   TrainingForward forward_train(const torch::Tensor& poses, const torch::Tensor& labels, bool feed_predictions,
-                                at::Generator& generator);
+                                const TrainingNoise& noise);
 
   // Samples poses (B, T, J, 3) for labels (B,) from the learned prior.
   torch::Tensor sample(const torch::Tensor& labels, const SampleNoise& noise);

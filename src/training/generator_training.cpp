@@ -9,8 +9,10 @@
 
 namespace posegen {
 
-NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE(TrainConfig, batch_size, frames, learning_rate, beta1, beta2, weight_decay,
-                                   lambda_kld, lambda_kld_f, feed_predictions_probability, seed)
+// With defaults: checkpoints from before `precision` existed trained in fp32 and still load.
+NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(TrainConfig, batch_size, frames, learning_rate, beta1, beta2,
+                                                weight_decay, lambda_kld, lambda_kld_f, feed_predictions_probability,
+                                                seed, precision)
 
 nlohmann::json to_json(const TrainConfig& config) { return nlohmann::json(config); }
 
@@ -35,6 +37,7 @@ GeneratorTrainingTask::GeneratorTrainingTask(const ModelConfig& model_config, co
       dataset_(dataset),
       device_(device),
       sampler_(dataset, train_config.frames, train_config.seed),
+      precision_(gemm_precision_from_name(train_config.precision, "--precision")),
       noise_(at::detail::createCPUGenerator(train_config.seed + 1)) {
   if (model_config_.num_classes != dataset.num_classes())
     fail("--data", "model has " + std::to_string(model_config_.num_classes) + " classes, data set has " +
@@ -50,23 +53,57 @@ GeneratorTrainingTask::GeneratorTrainingTask(const ModelConfig& model_config, co
   mean_bone_lengths_ = dataset.mean_bone_lengths().to(torch::kFloat32);
 }
 
+void GeneratorTrainingTask::join(DataParallel* parallel) {
+  if (parallel && train_config_.batch_size % parallel->world_size() != 0)
+    fail("--batch-size " + std::to_string(train_config_.batch_size),
+         "does not split evenly over " + std::to_string(parallel->world_size()) + " workers");
+  parallel_ = parallel;
+}
+
 std::map<std::string, torch::Tensor> GeneratorTrainingTask::compute_losses() {
+  GemmPrecisionScope precision(precision_);
+  // Every worker draws the same global batch and noise, then takes its own rows.
   Batch batch = sampler_.next(train_config_.batch_size);
   const bool feed_predictions =
       std::bernoulli_distribution(train_config_.feed_predictions_probability)(sampler_.engine());
+  auto noise = draw_training_noise(model_config_, train_config_.batch_size, train_config_.frames, noise_);
+  const int64_t rows = parallel_ ? train_config_.batch_size / parallel_->world_size() : train_config_.batch_size;
+  const int64_t first_row = parallel_ ? parallel_->rank() * rows : 0;
   const Skeleton& skeleton = dataset_.skeleton;
-  auto joints = batch.joints.to(device_);                    // (B, T, J, 3)
+  auto joints = batch.joints.narrow(0, first_row, rows).to(device_);  // (B, T, J, 3)
+  auto labels = batch.labels.narrow(0, first_row, rows).to(device_);
   auto poses = inverse_kinematics(skeleton, joints);        // the model's representation
   auto lengths = bone_lengths(skeleton, joints);             // (B, T, J): the target clip's
-  auto forward = model_->forward_train(poses, batch.labels.to(device_), feed_predictions, noise_);
+  auto forward = model_->forward_train(poses, labels, feed_predictions, noise.rows(first_row, rows));
   auto recon = reconstruction_loss(skeleton, forward.poses, joints, lengths);
   auto total = recon + train_config_.lambda_kld * forward.kld + train_config_.lambda_kld_f * forward.kld_f;
   return {{"total", total}, {"recon", recon}, {"kld", forward.kld}, {"kld_f", forward.kld_f}};
 }
 
+std::map<std::string, double> GeneratorTrainingTask::loss_values(const std::map<std::string, torch::Tensor>& losses) {
+  if (!parallel_) return TrainingTask::loss_values(losses);
+  // Each loss is a mean over this worker's equal share of rows, so the group's mean is the
+  // global batch's loss.
+  std::vector<torch::Tensor> scalars;
+  for (const auto& [name, value] : losses) scalars.push_back(value.detach().to(torch::kCPU, torch::kFloat64).reshape({1}));
+  auto stacked = torch::cat(scalars);
+  parallel_->average({stacked});
+  std::map<std::string, double> values;
+  int64_t index = 0;
+  for (const auto& [name, value] : losses) values[name] = stacked[index++].item<double>();
+  return values;
+}
+
 void GeneratorTrainingTask::apply(const torch::Tensor& total) {
+  GemmPrecisionScope precision(precision_);  // backward reads the precision its forward saved; kept alike
   optimizer_->zero_grad();
   total.backward();
+  if (parallel_) {
+    std::vector<torch::Tensor> gradients;
+    for (const auto& parameter : model_->parameters())
+      if (parameter.grad().defined()) gradients.push_back(parameter.mutable_grad());
+    parallel_->average(gradients);
+  }
   optimizer_->step();
 }
 
@@ -163,7 +200,40 @@ void train_generator(const TrainOptions& options) {
   const torch::Device device = parse_device(options.device);
   const MotionDataset dataset = load_humanact12(options.data_dir, LabelLevel::coarse);
   GeneratorTrainingTask task(model_config, options.train, dataset, device);
-  run_training(task, options.loop);
+  const DistributedConfig& group = options.distributed;
+  std::unique_ptr<DataParallel> parallel;
+  std::vector<pid_t> workers;
+  if (group.workers > 1) {
+    if (group.world_size > 1 || !group.master.empty())
+      fail("--workers", "starts its own local group; --rank, --world-size and --master join one by hand");
+    if (options.worker_command.empty()) fail("--workers", "needs the command that starts a worker");
+    parallel = std::make_unique<DataParallel>(0, group.workers, "127.0.0.1", 0, [&](uint16_t port) {
+      for (int rank = 1; rank < group.workers; ++rank) {
+        auto command = options.worker_command;
+        for (const std::string& argument : {std::string("--rank"), std::to_string(rank), std::string("--world-size"),
+                                            std::to_string(group.workers), std::string("--master"),
+                                            "127.0.0.1:" + std::to_string(port)})
+          command.push_back(argument);
+        workers.push_back(start_worker(command));
+      }
+    });
+  } else if (group.world_size > 1) {
+    const auto [host, port] = parse_master(group.master, "--master");
+    parallel = std::make_unique<DataParallel>(group.rank, group.world_size, host, port);
+  } else if (group.workers < 1) {
+    fail("--workers " + std::to_string(group.workers), "must be at least 1");
+  }
+  if (parallel) {
+    set_thread_count(1);  // a worker per core
+    task.join(parallel.get());
+  }
+  try {
+    run_training(task, options.loop);
+  } catch (...) {
+    stop_workers(workers);
+    throw;
+  }
+  wait_for_workers(workers);
 }
 
 }  // namespace posegen

@@ -11,7 +11,9 @@
 
 #include "data/humanact12.h"
 #include "models/config.h"
+#include "models/dense.h"
 #include "models/generator.h"
+#include "training/distributed.h"
 #include "training/train_loop.h"
 
 namespace posegen {
@@ -26,6 +28,8 @@ struct TrainConfig {
   double lambda_kld_f = 0.001;  // weight of the initial-frame KL
   double feed_predictions_probability = 0.6;  // per batch: feed the model's own previous pose
   uint64_t seed = 0;
+  // GEMM operands: "fp32", or "bf16" (fp32 weights, Adam state, losses, FK and KL; models/dense).
+  std::string precision = "fp32";
 };
 nlohmann::json to_json(const TrainConfig& config);
 TrainConfig train_config_from_json(const nlohmann::json& json, const std::string& source);
@@ -47,7 +51,12 @@ class GeneratorTrainingTask : public TrainingTask {
   void check_compatible(const nlohmann::json& saved, const std::string& source) const override;
   void save_state(torch::serialize::OutputArchive& archive) override;
   void load_state(torch::serialize::InputArchive& archive, const std::string& source) override;
+  std::map<std::string, double> loss_values(const std::map<std::string, torch::Tensor>& losses) override;
+  bool writes_outputs() const override { return !parallel_ || parallel_->rank() == 0; }
 
+  // Trains as one worker of `parallel` (not owned): this worker's rows of each global batch,
+  // gradients and logged losses averaged over the group. The global batch must split evenly.
+  void join(DataParallel* parallel);
   MotionGenerator& model() { return model_; }
 
  private:
@@ -58,6 +67,8 @@ class GeneratorTrainingTask : public TrainingTask {
   MotionGenerator model_{nullptr};
   std::unique_ptr<torch::optim::Adam> optimizer_;
   ClipSampler sampler_;
+  GemmPrecision precision_;
+  DataParallel* parallel_ = nullptr;
   at::Generator noise_;
   torch::Tensor mean_bone_lengths_;
 };
@@ -91,8 +102,12 @@ struct TrainOptions {
   std::string device = "cpu";
   LoopConfig loop;
   TrainConfig train;
+  DistributedConfig distributed;
+  // With --workers N: the command line that starts worker r, less its rank flags (program path first).
+  std::vector<std::string> worker_command;
 };
-// `posegen train`: builds the preset, loads HumanAct12, runs (or resumes) the loop.
+// `posegen train`: builds the preset, loads HumanAct12, runs (or resumes) the loop; with
+// --workers or --world-size, as one worker of a data-parallel group.
 void train_generator(const TrainOptions& options);
 
 }  // namespace posegen

@@ -172,8 +172,15 @@ void save_checkpoint(TrainingTask& task, const LoopConfig& config, int64_t itera
 
 }  // namespace
 
+std::map<std::string, double> TrainingTask::loss_values(const std::map<std::string, torch::Tensor>& losses) {
+  std::map<std::string, double> values;
+  for (const auto& [name, value] : losses) values[name] = value.item<double>();
+  return values;
+}
+
 void run_training(TrainingTask& task, const LoopConfig& config) {
-  fs::create_directories(config.out_dir);
+  const bool writer = task.writes_outputs();
+  if (writer) fs::create_directories(config.out_dir);
   const std::string checkpoint = checkpoint_path(config.out_dir);
   LogTable log;
   log.columns.push_back("iteration");
@@ -205,8 +212,8 @@ void run_training(TrainingTask& task, const LoopConfig& config) {
   int64_t last_logged = iteration;
   while (iteration < config.iterations) {
     auto losses = task.compute_losses();
-    for (const auto& [name, value] : losses) {
-      const double number = value.item<double>();
+    const auto values = task.loss_values(losses);
+    for (const auto& [name, number] : values) {
       if (!std::isfinite(number))
         fail(config.out_dir, "loss '" + name + "' is " + (std::isnan(number) ? "NaN" : "Inf") + " at iteration " +
                                  std::to_string(iteration + 1) + "; stopped, last good checkpoint kept at " + checkpoint);
@@ -221,10 +228,10 @@ void run_training(TrainingTask& task, const LoopConfig& config) {
       last_time = now;
       last_logged = iteration;
       std::vector<double> row = {static_cast<double>(iteration)};
-      for (const auto& name : task.loss_names()) row.push_back(losses.at(name).item<double>());
+      for (const auto& name : task.loss_names()) row.push_back(values.at(name));
       row.push_back(rate);
       log.rows.push_back(row);
-      if (!config.quiet) {
+      if (!config.quiet && writer) {
         const double overall = (iteration - start_iteration) /
                                 std::max(std::chrono::duration<double>(now - start_time).count(), 1e-9);
         std::ostringstream line;
@@ -232,7 +239,7 @@ void run_training(TrainingTask& task, const LoopConfig& config) {
         const int filled = static_cast<int>(width * iteration / config.iterations);
         line << "[" << std::string(filled, '=') << std::string(width - filled, ' ') << "] " << iteration << "/"
              << config.iterations << std::fixed << std::setprecision(4);
-        for (const auto& name : task.loss_names()) line << " " << name << " " << losses.at(name).item<double>();
+        for (const auto& name : task.loss_names()) line << " " << name << " " << values.at(name);
         line << std::setprecision(2) << " | " << overall << " it/s | ETA "
              << format_duration((config.iterations - iteration) / std::max(overall, 1e-9));
         if (interactive) {
@@ -242,10 +249,10 @@ void run_training(TrainingTask& task, const LoopConfig& config) {
         }
       }
     }
-    if (iteration % config.checkpoint_every == 0 || iteration == config.iterations)
+    if (writer && (iteration % config.checkpoint_every == 0 || iteration == config.iterations))
       save_checkpoint(task, config, iteration, log);
   }
-  if (interactive && !config.quiet) std::cerr << "\n";
+  if (interactive && !config.quiet && writer) std::cerr << "\n";
 }
 
 }  // namespace posegen

@@ -26,6 +26,11 @@ class TrainingTask {
   virtual void check_compatible(const nlohmann::json& saved, const std::string& source) const = 0;
   virtual void save_state(torch::serialize::OutputArchive& archive) = 0;
   virtual void load_state(torch::serialize::InputArchive& archive, const std::string& source) = 0;
+  // The numbers logged and checked for finiteness (a data-parallel task returns the group's mean,
+  // so every worker takes the same decisions).
+  virtual std::map<std::string, double> loss_values(const std::map<std::string, torch::Tensor>& losses);
+  // Whether this process writes the checkpoint, log and plot (one worker of a group does).
+  virtual bool writes_outputs() const { return true; }
 };
 
 struct LoopConfig {

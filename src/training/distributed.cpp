@@ -1,0 +1,128 @@
+#include "training/distributed.h"
+
+#include <signal.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdlib>
+
+#include <torch/csrc/distributed/c10d/ProcessGroupGloo.hpp>
+#include <torch/csrc/distributed/c10d/TCPStore.hpp>
+
+#include "util/error.h"
+
+extern char** environ;
+
+namespace posegen {
+namespace {
+
+// A step takes well under a second; a peer silent for this long has gone.
+constexpr std::chrono::seconds kCollectiveTimeout{300};
+
+std::string first_line(const std::string& text) { return text.substr(0, text.find('\n')); }
+
+}  // namespace
+
+std::pair<std::string, uint16_t> parse_master(const std::string& address, const std::string& source) {
+  const size_t colon = address.rfind(':');
+  if (colon == std::string::npos || colon == 0) fail(source, "expected HOST:PORT, got '" + address + "'");
+  const std::string port_text = address.substr(colon + 1);
+  char* end = nullptr;
+  const long port = std::strtol(port_text.c_str(), &end, 10);
+  if (port_text.empty() || *end != '\0' || port < 0 || port > 65535)
+    fail(source, "port '" + port_text + "' is not a number in 0-65535");
+  return {address.substr(0, colon), static_cast<uint16_t>(port)};
+}
+
+DataParallel::DataParallel(int rank, int world_size, const std::string& host, uint16_t port,
+                           const std::function<void(uint16_t)>& before_rendezvous)
+    : rank_(rank), world_size_(world_size) {
+  if (world_size < 1 || rank < 0 || rank >= world_size)
+    fail("--rank " + std::to_string(rank), "must be in 0.." + std::to_string(world_size - 1));
+  try {
+    c10d::TCPStoreOptions options;
+    options.port = port;
+    options.isServer = rank == 0;
+    options.numWorkers = world_size;
+    options.waitWorkers = false;  // rank 0 starts the local workers first
+    options.timeout = std::chrono::duration_cast<std::chrono::milliseconds>(kCollectiveTimeout);
+    auto store = c10::make_intrusive<c10d::TCPStore>(host, options);
+    if (rank == 0 && before_rendezvous) before_rendezvous(store->getPort());
+    store_ = store;
+    auto group_options = c10d::ProcessGroupGloo::Options::create(
+        std::chrono::duration_cast<std::chrono::milliseconds>(kCollectiveTimeout));
+    // Loopback for a local group; otherwise the interface GLOO_SOCKET_IFNAME names, or the
+    // address this machine's hostname resolves to (Gloo's default).
+    const char* interface = std::getenv("GLOO_SOCKET_IFNAME");
+    if (interface && *interface) {
+      group_options->devices.push_back(c10d::ProcessGroupGloo::createDeviceForInterface(interface));
+    } else if (host == "127.0.0.1" || host == "localhost") {
+      group_options->devices.push_back(c10d::ProcessGroupGloo::createDeviceForHostname("127.0.0.1"));
+    } else {
+      group_options->devices.push_back(c10d::ProcessGroupGloo::createDefaultDevice());
+    }
+    group_options->threads = 1;
+    group_ = c10::make_intrusive<c10d::ProcessGroupGloo>(store_, rank, world_size, group_options);
+  } catch (const Error&) {
+    throw;
+  } catch (const std::exception& e) {
+    fail("worker group at " + host + ":" + std::to_string(port), "could not form (" + first_line(e.what()) + ")");
+  }
+}
+
+DataParallel::~DataParallel() = default;
+
+void DataParallel::run(const std::function<void()>& collective, const std::string& what) {
+  try {
+    collective();
+  } catch (const std::exception& e) {
+    fail("worker group", what + " failed, a worker has probably stopped (" + first_line(e.what()) +
+                             "); the run's last checkpoint is intact and --resume continues it");
+  }
+}
+
+void DataParallel::average(const std::vector<torch::Tensor>& tensors) {
+  if (world_size_ == 1 || tensors.empty()) return;
+  std::vector<torch::Tensor> flat_parts;
+  for (const auto& tensor : tensors) flat_parts.push_back(tensor.reshape({-1}));
+  std::vector<torch::Tensor> buffer{torch::cat(flat_parts)};
+  run([&] { group_->allreduce(buffer)->wait(); }, "averaging");
+  buffer[0].div_(world_size_);
+  int64_t offset = 0;
+  for (const auto& tensor : tensors) {
+    tensor.copy_(buffer[0].narrow(0, offset, tensor.numel()).view_as(tensor));
+    offset += tensor.numel();
+  }
+}
+
+pid_t start_worker(const std::vector<std::string>& command) {
+  std::vector<char*> argv;
+  for (const auto& argument : command) argv.push_back(const_cast<char*>(argument.c_str()));
+  argv.push_back(nullptr);
+  pid_t pid = 0;
+  const int status = posix_spawn(&pid, command.at(0).c_str(), nullptr, nullptr, argv.data(), environ);
+  if (status != 0) fail("--workers", "could not start a worker process (error " + std::to_string(status) + ")");
+  return pid;
+}
+
+void wait_for_workers(const std::vector<pid_t>& workers) {
+  std::string failure;
+  for (size_t i = 0; i < workers.size(); ++i) {
+    int status = 0;
+    if (waitpid(workers[i], &status, 0) < 0) continue;
+    const std::string name = "worker " + std::to_string(i + 1);
+    if (WIFSIGNALED(status) && failure.empty()) failure = name + " was killed by signal " + std::to_string(WTERMSIG(status));
+    if (WIFEXITED(status) && WEXITSTATUS(status) != 0 && failure.empty())
+      failure = name + " exited with status " + std::to_string(WEXITSTATUS(status));
+  }
+  if (!failure.empty()) fail("--workers", failure);
+}
+
+void stop_workers(const std::vector<pid_t>& workers) {
+  for (pid_t pid : workers) kill(pid, SIGTERM);
+  for (pid_t pid : workers) waitpid(pid, nullptr, 0);
+}
+
+}  // namespace posegen

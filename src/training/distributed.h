@@ -1,0 +1,63 @@
+// Owns data-parallel training across processes on libtorch's own distributed engine (c10d):
+// the Gloo process group with its TCPStore rendezvous, averaging gradients and logged losses
+// over the group, and starting the local worker processes of `train --workers N`.
+//
+// Every worker draws the same global batch from the same seeded sampler and takes its own rows,
+// so W workers compute the gradient of the batch one process would, in W parts.
+#pragma once
+#include <sys/types.h>
+
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <torch/torch.h>
+
+namespace c10d {
+class Store;
+class ProcessGroupGloo;
+}  // namespace c10d
+
+namespace posegen {
+
+struct DistributedConfig {
+  int workers = 1;         // --workers: local processes to start, this one being rank 0
+  int rank = 0;            // --rank: this process's place in a group joined by hand
+  int world_size = 1;      // --world-size
+  std::string master;      // --master HOST:PORT: rank 0's rendezvous store
+};
+
+class DataParallel {
+ public:
+  // Joins a group of `world_size` at `host`:`port`. Rank 0 serves the store there (port 0:
+  // any free port) and calls `before_rendezvous(port)` once it listens, before waiting for the
+  // others; that is where a local launch starts them.
+  DataParallel(int rank, int world_size, const std::string& host, uint16_t port,
+               const std::function<void(uint16_t)>& before_rendezvous = {});
+  ~DataParallel();
+  int rank() const { return rank_; }
+  int world_size() const { return world_size_; }
+  // In place: the mean over the group of each tensor (as one flattened all-reduce).
+  void average(const std::vector<torch::Tensor>& tensors);
+
+ private:
+  void run(const std::function<void()>& collective, const std::string& what);
+  int rank_, world_size_;
+  c10::intrusive_ptr<c10d::Store> store_;
+  c10::intrusive_ptr<c10d::ProcessGroupGloo> group_;
+};
+
+// HOST:PORT -> (host, port); fails naming `source` otherwise.
+std::pair<std::string, uint16_t> parse_master(const std::string& address, const std::string& source);
+
+// Starts `command` (argv; its first entry is the program's path) as a child process sharing this
+// one's stdout and stderr; returns its pid.
+pid_t start_worker(const std::vector<std::string>& command);
+// Waits for the children; fails naming the first that exited with a non-zero status or a signal.
+void wait_for_workers(const std::vector<pid_t>& workers);
+// Ends the children (SIGTERM) without waiting for a clean exit: used when rank 0 fails.
+void stop_workers(const std::vector<pid_t>& workers);
+
+}  // namespace posegen
