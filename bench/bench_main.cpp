@@ -1,13 +1,14 @@
-// posegen benchmarks: one training iteration (batch 128, 60 frames) and sampling
-// 1000 sequences of 60 frames, for each variant; peak memory is reported as a
+// posegen benchmarks: one training iteration (batch 128, 60 frames) in fp32 and bf16, and
+// sampling 3000 sequences of 60 frames, for each variant; peak memory is reported as a
 // counter (max RSS of the process so far, in MiB); and, for the roofline, the
 // machine's matrix-multiply rate at the step's shapes, through libtorch (OpenBLAS's AVX2 kernels
 // here) and through posegen's inference GEMM (oneDNN's AVX-512 sgemm); and, with ../shared, one
 // full evaluation row (20 x 3000, matched, with fid_gcn) of the bundled model.
 //
 //   build/bench/posegen_bench [--benchmark_filter=...]   (threads: POSEGEN_THREADS, default all)
-// It first prints the a2m step against the PyTorch-eager reference, side by side
-// (both keeping freed memory, see retain_freed_memory()).
+// It first prints the a2m step (fp32 and bf16) against the PyTorch-eager reference, side by
+// side (both keeping freed memory, see retain_freed_memory()). scripts/benchmark-table.sh runs
+// it at 1 and 2 threads, adds two worker processes, and writes the README's table.
 #include <benchmark/benchmark.h>
 #include <sys/resource.h>
 
@@ -65,15 +66,15 @@ void BM_TrainIteration(benchmark::State& state, const std::string& preset, const
   state.counters["peak_rss_MiB"] = peak_rss_mib();
 }
 
-void BM_Sample1000(benchmark::State& state, const std::string& preset) {
+void BM_Sample3000(benchmark::State& state, const std::string& preset) {
   torch::manual_seed(0);
   MotionGenerator model(model_preset(preset), humanact12_skeleton());
   model->eval();
   torch::NoGradGuard no_grad;
-  auto labels = torch::arange(1000, torch::kLong) % 12;
+  auto labels = torch::arange(3000, torch::kLong) % 12;
   auto rng = at::detail::createCPUGenerator(0);
   for (auto _ : state) {
-    auto noise = draw_sample_noise(1000, 60, 30, rng);
+    auto noise = draw_sample_noise(3000, 60, 30, rng);
     benchmark::DoNotOptimize(model->sample(labels, noise));
   }
   state.counters["peak_rss_MiB"] = peak_rss_mib();
@@ -123,16 +124,6 @@ void BM_EvaluateRow(benchmark::State& state) {
 // (bench/reference_a2m.py, Debian's python3-torch) at the same thread count,
 // in this one invocation, and prints both and their ratio.
 void compare_with_reference(int threads, int iterations) {
-  TrainConfig train;
-  GeneratorTrainingTask task(model_preset("a2m"), train, bench_dataset(), torch::kCPU);
-  auto step = [&] {
-    auto losses = task.compute_losses();
-    task.apply(losses.at("total"));
-  };
-  step();
-  const auto start = std::chrono::steady_clock::now();
-  for (int i = 0; i < iterations; ++i) step();
-  const double cpp = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() / iterations;
   // The reference runs with the same malloc settings as retain_freed_memory(), so the ratio
   // compares the implementations, not the allocators.
   const std::string command = "MALLOC_MMAP_MAX_=0 MALLOC_TRIM_THRESHOLD_=2147483647 /usr/bin/python3 " + std::string(POSEGEN_SOURCE_DIR) + "/bench/reference_a2m.py --threads " +
@@ -144,11 +135,25 @@ void compare_with_reference(int threads, int iterations) {
       if (const char* found = std::strstr(line, "seconds_per_iteration=")) reference = std::atof(found + 22);
     pclose(pipe);
   }
-  std::printf("a2m training step (batch 128, 60 frames, %d thread%s): C++ %.4f s", threads, threads == 1 ? "" : "s", cpp);
-  if (reference > 0) {
-    std::printf(", PyTorch eager reference %.4f s, speed-up %.2fx\n", reference, reference / cpp);
-  } else {
-    std::printf(", PyTorch reference unavailable (needs /usr/bin/python3 with torch)\n");
+  for (const std::string precision : {"fp32", "bf16"}) {
+    TrainConfig train;
+    train.precision = precision;
+    GeneratorTrainingTask task(model_preset("a2m"), train, bench_dataset(), torch::kCPU);
+    auto step = [&] {
+      auto losses = task.compute_losses();
+      task.apply(losses.at("total"));
+    };
+    step();
+    const auto start = std::chrono::steady_clock::now();
+    for (int i = 0; i < iterations; ++i) step();
+    const double cpp = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() / iterations;
+    std::printf("a2m training step (batch 128, 60 frames, %d thread%s, %s): C++ %.4f s", threads,
+                threads == 1 ? "" : "s", precision.c_str(), cpp);
+    if (reference > 0) {
+      std::printf(", PyTorch eager reference %.4f s, speed-up %.2fx\n", reference, reference / cpp);
+    } else {
+      std::printf(", PyTorch reference unavailable (needs /usr/bin/python3 with torch)\n");
+    }
   }
 }
 
@@ -166,9 +171,9 @@ int main(int argc, char** argv) {
                                    precision)
           ->Unit(benchmark::kMillisecond)
           ->Iterations(20);  // a fixed count: the same seeded mix of fed-back and teacher-forced batches every run
-    benchmark::RegisterBenchmark(("sample_1000x60/" + preset).c_str(), BM_Sample1000, preset)
+    benchmark::RegisterBenchmark(("sample_3000x60/" + preset).c_str(), BM_Sample3000, preset)
         ->Unit(benchmark::kMillisecond)
-        ->MinTime(2.0);
+        ->Iterations(3);
   }
   // A GRU cell's gates for one frame of the batch; the same over all 60 frames at
   // once (the teacher-forced path); and a large square product (the BLAS's best case).

@@ -9,6 +9,7 @@
 #include "data/humanact12.h"
 #include "data/npy.h"
 #include "output/bvh.h"
+#include "output/plot.h"
 #include "output/render.h"
 #include "skeleton/kinematics.h"
 #include "test_helpers.h"
@@ -344,4 +345,26 @@ TEST(CommandLine, RenderAndExportRejectBadInputs) {
   EXPECT_EQ(json["frames"].size(), 99u);
   EXPECT_EQ(json["frames"][0].size(), 24u);
   EXPECT_EQ(read_npy(test::temp_path("ok.npy")).sizes(), (std::vector<int64_t>{99, 24, 3}));
+}
+
+// plot-logs overlays the loss columns of several logs and refuses what is not a training log.
+TEST(PlotLogs, OverlaysRunsAndRefusesBadLogs) {
+  const std::string first = test::temp_path("plot_a.csv"), second = test::temp_path("plot_b.csv");
+  write_text_atomically(first, "iteration,total,recon,iterations_per_second\n1,3,2,5\n2,2,1.5,5\n3,1,1,5\n");
+  write_text_atomically(second, "iteration,total,recon,iterations_per_second\n1,3.1,2.1,4\n2,2.2,1.4,4\n3,1.2,0.9,4\n");
+  const std::string png = test::temp_path("plot.png");
+  std::filesystem::remove(png);
+  EXPECT_EQ(plot_training_logs({first, second}, {"fp32", "bf16"}, png), "wrote " + png + " (2 panels, 2 runs)");
+  EXPECT_EQ(read_file(png).substr(1, 3), "PNG");
+  auto result = test::run_posegen("plot-logs " + first + " " + second + " --labels one --out " + png);
+  EXPECT_EQ(result.exit_code, 1);
+  EXPECT_NE(result.output.find("--labels: 1 labels for 2 logs"), std::string::npos) << result.output;
+  const std::string ragged = test::temp_path("plot_ragged.csv");
+  write_text_atomically(ragged, "iteration,total,recon,iterations_per_second\n1,3,2\n");
+  result = test::run_posegen("plot-logs " + ragged + " --out " + png);
+  EXPECT_EQ(result.exit_code, 1);
+  EXPECT_NE(result.output.find(ragged + ": row 2 has 3 of 4 columns"), std::string::npos) << result.output;
+  const std::string missing = test::temp_path("plot_missing.csv");
+  write_text_atomically(missing, "iteration,total,iterations_per_second\n1,3,2\n");
+  EXPECT_THROW(plot_training_logs({first, missing}, {}, png), Error);
 }

@@ -12,6 +12,7 @@
 #include "evaluation/ablation.h"
 #include "evaluation/evaluate.h"
 #include "models/sampling.h"
+#include "output/plot.h"
 #include "output/render.h"
 #include "output/report.h"
 #include "skeleton/skeleton.h"
@@ -101,6 +102,16 @@ void add_train_command(CLI::App& app) {
     options->worker_command = worker_command_line();
     g_selected = [=] { train_generator(*options); };
   });
+}
+
+void add_plot_logs_command(CLI::App& app) {
+  auto* command = app.add_subcommand("plot-logs", "Overlay the loss curves of several training runs' log.csv");
+  auto logs = std::make_shared<std::vector<std::string>>(), labels = std::make_shared<std::vector<std::string>>();
+  auto out = std::make_shared<std::string>();
+  command->add_option("logs", *logs, "log.csv files")->required();
+  command->add_option("--labels", *labels, "a legend entry per log (default: the paths)");
+  command->add_option("--out", *out, "PNG to write")->required();
+  command->callback([=] { g_selected = [=] { std::cout << plot_training_logs(*logs, *labels, *out) << "\n"; }; });
 }
 
 void add_package_command(CLI::App& app) {
@@ -304,6 +315,7 @@ void register_commands(CLI::App& app, int argc, char** argv) {
   add_convert_command(app);
   add_train_command(app);
   add_package_command(app);
+  add_plot_logs_command(app);
   add_generate_command(app);
   add_evaluate_command(app);
   add_ablation_command(app);

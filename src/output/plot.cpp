@@ -5,7 +5,9 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <fstream>
 #include <ostream>
+#include <sstream>
 
 #include "util/error.h"
 #include "util/files.h"
@@ -25,19 +27,28 @@ void write_png_atomically(const std::string& path, cairo_surface_t* surface) {
 
 void plot_loss_curves(const std::string& path, const std::vector<double>& iterations,
                       const std::vector<std::string>& names, const std::vector<std::vector<double>>& series) {
+  std::vector<std::vector<Curve>> panels;
+  for (const auto& values : series) panels.push_back({Curve{"", iterations, values}});
+  plot_curve_panels(path, names, panels);
+}
+
+void plot_curve_panels(const std::string& path, const std::vector<std::string>& names,
+                       const std::vector<std::vector<Curve>>& panels) {
   const int panel_width = 420, panel_height = 260, margin = 48;
-  const int panels = static_cast<int>(names.size());
-  const int columns = std::min(panels, 2), rows = (panels + columns - 1) / std::max(columns, 1);
+  const int panel_count = static_cast<int>(names.size());
+  const int columns = std::min(panel_count, 2), rows = (panel_count + columns - 1) / std::max(columns, 1);
+  // Distinguishable on white, in this order: blue, orange, green, red, purple, brown.
+  const double palette[][3] = {{0.12, 0.35, 0.75}, {0.95, 0.50, 0.05}, {0.15, 0.60, 0.20},
+                               {0.80, 0.15, 0.15}, {0.55, 0.35, 0.75}, {0.55, 0.35, 0.25}};
   cairo_surface_t* surface =
       cairo_image_surface_create(CAIRO_FORMAT_RGB24, std::max(columns, 1) * panel_width, std::max(rows, 1) * panel_height);
   cairo_t* cr = cairo_create(surface);
   cairo_set_source_rgb(cr, 1, 1, 1);
   cairo_paint(cr);
   cairo_select_font_face(cr, "sans-serif", CAIRO_FONT_SLANT_NORMAL, CAIRO_FONT_WEIGHT_NORMAL);
-  for (int p = 0; p < panels; ++p) {
+  for (int p = 0; p < panel_count; ++p) {
     const double x0 = (p % columns) * panel_width + margin, y0 = (p / columns) * panel_height + 28;
     const double width = panel_width - margin - 16, height = panel_height - 28 - 36;
-    const auto& values = series[p];
     cairo_set_source_rgb(cr, 0, 0, 0);
     cairo_set_font_size(cr, 13);
     cairo_move_to(cr, x0, y0 - 10);
@@ -45,10 +56,16 @@ void plot_loss_curves(const std::string& path, const std::vector<double>& iterat
     cairo_set_line_width(cr, 1);
     cairo_rectangle(cr, x0, y0, width, height);
     cairo_stroke(cr);
-    if (values.size() < 2) continue;
-    const double x_min = iterations.front(), x_max = std::max(iterations.back(), x_min + 1);
-    double y_min = *std::min_element(values.begin(), values.end());
-    double y_max = *std::max_element(values.begin(), values.end());
+    const auto& curves = panels[p];
+    double x_min = INFINITY, x_max = -INFINITY, y_min = INFINITY, y_max = -INFINITY;
+    for (const auto& curve : curves) {
+      if (curve.x.size() < 2) continue;
+      x_min = std::min(x_min, curve.x.front()), x_max = std::max(x_max, curve.x.back());
+      y_min = std::min(y_min, *std::min_element(curve.y.begin(), curve.y.end()));
+      y_max = std::max(y_max, *std::max_element(curve.y.begin(), curve.y.end()));
+    }
+    if (!std::isfinite(x_min)) continue;
+    x_max = std::max(x_max, x_min + 1);
     if (y_max - y_min < 1e-12) y_max = y_min + 1;
     char label[64];
     cairo_set_font_size(cr, 10);
@@ -61,14 +78,22 @@ void plot_loss_curves(const std::string& path, const std::vector<double>& iterat
     std::snprintf(label, sizeof label, "iteration %.0f", x_max);
     cairo_move_to(cr, x0 + width - 90, y0 + height + 14);
     cairo_show_text(cr, label);
-    cairo_set_source_rgb(cr, 0.12, 0.35, 0.75);
-    cairo_set_line_width(cr, 1.5);
-    for (size_t i = 0; i < values.size(); ++i) {
-      const double x = x0 + (iterations[i] - x_min) / (x_max - x_min) * width;
-      const double y = y0 + height - (values[i] - y_min) / (y_max - y_min) * height;
-      i == 0 ? cairo_move_to(cr, x, y) : cairo_line_to(cr, x, y);
+    for (size_t c = 0; c < curves.size(); ++c) {
+      const auto& curve = curves[c];
+      const double* colour = palette[c % 6];
+      cairo_set_source_rgb(cr, colour[0], colour[1], colour[2]);
+      cairo_set_line_width(cr, 1.5);
+      for (size_t i = 0; i < curve.x.size() && i < curve.y.size(); ++i) {
+        const double x = x0 + (curve.x[i] - x_min) / (x_max - x_min) * width;
+        const double y = y0 + height - (curve.y[i] - y_min) / (y_max - y_min) * height;
+        i == 0 ? cairo_move_to(cr, x, y) : cairo_line_to(cr, x, y);
+      }
+      cairo_stroke(cr);
+      if (curves.size() > 1) {  // legend, top right
+        cairo_move_to(cr, x0 + width - 110, y0 + 14 + 13 * c);
+        cairo_show_text(cr, curve.label.c_str());
+      }
     }
-    cairo_stroke(cr);
   }
   cairo_destroy(cr);
   cairo_surface_flush(surface);
@@ -79,6 +104,70 @@ void plot_loss_curves(const std::string& path, const std::vector<double>& iterat
     throw;
   }
   cairo_surface_destroy(surface);
+}
+
+namespace {
+
+// A training log.csv: its header and numeric rows.
+struct LogColumns {
+  std::vector<std::string> names;
+  std::vector<std::vector<double>> columns;
+};
+
+LogColumns read_log(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) fail(path, "cannot be read");
+  LogColumns log;
+  std::string line;
+  if (!std::getline(in, line)) fail(path, "is empty, not a training log");
+  std::stringstream header(line);
+  for (std::string name; std::getline(header, name, ',');) log.names.push_back(name);
+  if (log.names.empty() || log.names.front() != "iteration") fail(path, "is not a training log (no iteration column)");
+  log.columns.resize(log.names.size());
+  int row = 1;
+  while (std::getline(in, line)) {
+    ++row;
+    std::stringstream cells(line);
+    size_t column = 0;
+    for (std::string cell; std::getline(cells, cell, ','); ++column) {
+      char* end = nullptr;
+      const double value = std::strtod(cell.c_str(), &end);
+      if (column >= log.names.size() || end == cell.c_str() || *end != '\0')
+        fail(path, "row " + std::to_string(row) + " is not " + std::to_string(log.names.size()) + " numbers");
+      log.columns[column].push_back(value);
+    }
+    if (column != log.names.size())
+      fail(path, "row " + std::to_string(row) + " has " + std::to_string(column) + " of " +
+                     std::to_string(log.names.size()) + " columns");
+  }
+  return log;
+}
+
+}  // namespace
+
+std::string plot_training_logs(const std::vector<std::string>& logs, const std::vector<std::string>& labels,
+                               const std::string& out) {
+  if (logs.empty()) fail("plot-logs", "no logs given");
+  if (!labels.empty() && labels.size() != logs.size())
+    fail("--labels", std::to_string(labels.size()) + " labels for " + std::to_string(logs.size()) + " logs");
+  std::vector<LogColumns> tables;
+  for (const auto& log : logs) tables.push_back(read_log(log));
+  // The loss columns: every column of the first log but the iteration and the speed.
+  std::vector<std::string> names;
+  for (const auto& name : tables.front().names)
+    if (name != "iteration" && name != "iterations_per_second") names.push_back(name);
+  std::vector<std::vector<Curve>> panels(names.size());
+  for (size_t l = 0; l < tables.size(); ++l) {
+    const auto& table = tables[l];
+    for (size_t p = 0; p < names.size(); ++p) {
+      const auto found = std::find(table.names.begin(), table.names.end(), names[p]);
+      if (found == table.names.end()) fail(logs[l], "has no '" + names[p] + "' column");
+      panels[p].push_back(Curve{labels.empty() ? logs[l] : labels[l], table.columns[0],
+                                table.columns[found - table.names.begin()]});
+    }
+  }
+  plot_curve_panels(out, names, panels);
+  return "wrote " + out + " (" + std::to_string(names.size()) + " panels, " + std::to_string(logs.size()) + " runs)";
 }
 
 }  // namespace posegen
