@@ -413,3 +413,24 @@ TEST(DataParallel, AKilledWorkerEndsTheRunClearlyAndItsCheckpointResumes) {
   auto result = test::run_posegen(train_command(data, out, static_cast<int>(saved) + 2, "--workers 2 --resume"));
   EXPECT_EQ(result.exit_code, 0) << result.output;
 }
+
+// Training crops the poses of each clip's IK, computed once, instead of running IK on every
+// batch: that is the same because IK is per frame and the crop's re-offset only moves the root
+// row, which the trainer takes from the cropped joints.
+TEST(TrainingData, CropOfTheClipsIKIsTheIKOfTheCrop) {
+  const MotionDataset dataset = synthetic_dataset(6);
+  const Skeleton& skeleton = dataset.skeleton;
+  for (const auto& clip : dataset.clips) {
+    const auto clip_poses = inverse_kinematics(skeleton, clip.joints);
+    for (int64_t start : {int64_t{0}, clip.joints.size(0) / 3}) {
+      for (int length : {20, 80}) {  // 80: longer than every clip, so padded
+        if (length > clip.joints.size(0)) start = 0;
+        const auto crop = crop_clip(clip.joints, length, start);
+        auto from_clip = crop_frames(clip_poses, length, start).clone();
+        from_clip.select(1, 0).copy_(crop.select(1, 0));
+        EXPECT_LT((from_clip - inverse_kinematics(skeleton, crop)).abs().max().item<double>(), 1e-9)
+            << "start " << start << " length " << length;
+      }
+    }
+  }
+}

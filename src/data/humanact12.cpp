@@ -138,15 +138,16 @@ MotionDataset load_humanact12(const std::string& directory, LabelLevel level) {
   return dataset;
 }
 
+torch::Tensor crop_frames(const torch::Tensor& sequence, int length, int64_t start) {
+  const int64_t frames = sequence.size(0);
+  if (frames >= length) return sequence.narrow(0, start, length);
+  std::vector<int64_t> padding_shape = sequence.sizes().vec();
+  padding_shape[0] = length - frames;
+  return torch::cat({sequence, sequence.narrow(0, frames - 1, 1).expand(padding_shape)}, 0);
+}
+
 torch::Tensor crop_clip(const torch::Tensor& joints, int length, int64_t start) {
-  const int64_t frames = joints.size(0);
-  torch::Tensor crop;
-  if (frames >= length) {
-    crop = joints.narrow(0, start, length);
-  } else {
-    auto padding = joints.narrow(0, frames - 1, 1).expand({length - frames, joints.size(1), 3});
-    crop = torch::cat({joints, padding}, 0);
-  }
+  auto crop = crop_frames(joints, length, start);
   return crop - crop.index({0, 0}).view({1, 1, 3});
 }
 
@@ -167,6 +168,7 @@ Batch ClipSampler::next(int batch_size) {
     crops.push_back(crop_clip(clip.joints, length_, start));
     labels.push_back(clip.label(dataset_.level));
     batch.clip_indices.push_back(static_cast<int>(index));
+    batch.starts.push_back(start);
   }
   batch.joints = torch::stack(crops).to(torch::kFloat32);
   batch.labels = torch::tensor(labels, torch::kLong);

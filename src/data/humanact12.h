@@ -58,11 +58,14 @@ MotionDataset load_humanact12(const std::string& directory, LabelLevel level = L
 // first root is at the origin; a clip shorter than `length` is padded with its
 // last pose. (T, J, 3) -> (length, J, 3).
 torch::Tensor crop_clip(const torch::Tensor& joints, int length, int64_t start);
+// The same window of any per-frame sequence, without the re-offset: (T, ...) -> (length, ...).
+torch::Tensor crop_frames(const torch::Tensor& sequence, int length, int64_t start);
 
 struct Batch {
   torch::Tensor joints;  // (B, T, J, 3) float32
   torch::Tensor labels;  // (B,) int64
   std::vector<int> clip_indices;
+  std::vector<int64_t> starts;  // each crop's first frame in its clip
 };
 
 // Draws clips uniformly with replacement and a uniform crop start in each, from

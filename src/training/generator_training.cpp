@@ -51,6 +51,8 @@ GeneratorTrainingTask::GeneratorTrainingTask(const ModelConfig& model_config, co
                                 .betas({train_config.beta1, train_config.beta2})
                                 .weight_decay(train_config.weight_decay));
   mean_bone_lengths_ = dataset.mean_bone_lengths().to(torch::kFloat32);
+  for (const Clip& clip : dataset.clips)
+    clip_poses_.push_back(inverse_kinematics(dataset.skeleton, clip.joints).to(torch::kFloat32));
 }
 
 void GeneratorTrainingTask::join(DataParallel* parallel) {
@@ -72,7 +74,11 @@ std::map<std::string, torch::Tensor> GeneratorTrainingTask::compute_losses() {
   const Skeleton& skeleton = dataset_.skeleton;
   auto joints = batch.joints.narrow(0, first_row, rows).to(device_);  // (B, T, J, 3)
   auto labels = batch.labels.narrow(0, first_row, rows).to(device_);
-  auto poses = inverse_kinematics(skeleton, joints);        // the model's representation
+  std::vector<torch::Tensor> pose_crops;
+  for (int64_t b = first_row; b < first_row + rows; ++b)
+    pose_crops.push_back(crop_frames(clip_poses_[batch.clip_indices[b]], train_config_.frames, batch.starts[b]));
+  auto poses = torch::stack(pose_crops).to(device_);  // (B, T, J, 3), the model's representation
+  poses.select(2, 0).copy_(joints.select(2, 0));      // the root row: the crop's re-offset root
   auto lengths = bone_lengths(skeleton, joints);             // (B, T, J): the target clip's
   auto forward = model_->forward_train(poses, labels, feed_predictions, noise.rows(first_row, rows));
   auto recon = reconstruction_loss(skeleton, forward.poses, joints, lengths);

@@ -69,6 +69,9 @@ class GeneratorTrainingTask : public TrainingTask {
   ClipSampler sampler_;
   GemmPrecision precision_;
   DataParallel* parallel_ = nullptr;
+  // IK of every clip, computed once: IK is per frame, so a crop's poses are the crop of its
+  // clip's (root row aside, which the crop re-offsets). (T_clip, J, 3) float32 each.
+  std::vector<torch::Tensor> clip_poses_;
   at::Generator noise_;
   torch::Tensor mean_bone_lengths_;
 };
