@@ -67,6 +67,34 @@ TEST(RealData, SummaryMatchesThePublishedCounts) {
   const std::string summary = dataset_summary(dataset);
   EXPECT_NE(summary.find("clips: 1191"), std::string::npos);
   EXPECT_NE(summary.find("frames: 90099"), std::string::npos);
+  EXPECT_NO_THROW(check_published_humanact12(dataset, "HumanAct12"));
+  // A folder missing clips, as a partial download would be, is told apart in one line.
+  MotionDataset partial = dataset;
+  partial.clips.resize(1000);
+  try {
+    check_published_humanact12(partial, "download/");
+    ADD_FAILURE() << "a partial folder passed the check";
+  } catch (const Error& e) {
+    EXPECT_EQ(std::string(e.what()), "download/: 1000 clips (the published HumanAct12 has 1191)");
+  }
+  auto result = test::run_posegen("data --data " + shared + "/data/HumanAct12");
+  EXPECT_EQ(result.exit_code, 0);
+  EXPECT_NE(result.output.find("matches the published HumanAct12"), std::string::npos) << result.output;
+}
+
+// Every clip lands in a bin of `posegen data`'s length histogram, however long.
+TEST(DatasetSummary, LengthHistogramCountsEveryClip) {
+  MotionDataset dataset;
+  dataset.skeleton = humanact12_skeleton();
+  for (int frames : {10, 450, 600, 2000}) {
+    Clip clip;
+    clip.joints = torch::rand({frames, 24, 3}, torch::kFloat64);
+    dataset.clips.push_back(clip);
+  }
+  const std::string summary = dataset_summary(dataset);
+  EXPECT_NE(summary.find("[500, inf)     2"), std::string::npos) << summary;
+  EXPECT_NE(summary.find("[300, 500)     1"), std::string::npos) << summary;
+  EXPECT_THROW(check_published_humanact12(dataset, "four clips"), Error);
 }
 
 TEST(RealData, InverseThenForwardKinematicsReproducesEveryClip) {

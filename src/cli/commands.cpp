@@ -52,7 +52,10 @@ void add_data_command(CLI::App& app) {
   command->add_flag("--fine", *fine, "use the 34 fine classes instead of the 12 coarse ones");
   command->callback([=] {
     g_selected = [=] {
-      std::cout << dataset_summary(load_humanact12(*directory, *fine ? LabelLevel::fine : LabelLevel::coarse));
+      const MotionDataset dataset = load_humanact12(*directory, *fine ? LabelLevel::fine : LabelLevel::coarse);
+      std::cout << dataset_summary(dataset) << std::flush;
+      check_published_humanact12(dataset, *directory);
+      std::cout << "matches the published HumanAct12: 1191 clips, 90099 frames, its 12 coarse class counts\n";
     };
   });
 }

@@ -208,12 +208,17 @@ std::string dataset_summary(const MotionDataset& dataset) {
   out << "clip length: min " << lengths.front() << ", median " << lengths[lengths.size() / 2] << ", max "
       << lengths.back() << " frames\n";
   out << "length histogram (frames):\n";
+  // The last bin is open, so every clip is counted whatever its length.
   const std::vector<int64_t> edges = {0, 20, 40, 60, 80, 100, 150, 200, 300, 500};
-  for (size_t e = 0; e + 1 < edges.size(); ++e) {
-    const auto count = std::count_if(lengths.begin(), lengths.end(),
-                                     [&](int64_t l) { return l >= edges[e] && l < edges[e + 1]; });
-    out << "  [" << std::setw(3) << edges[e] << ", " << std::setw(3) << edges[e + 1] << ") " << std::setw(5) << count
-        << " " << std::string(static_cast<size_t>((count * 60 + lengths.size() - 1) / lengths.size()), '#') << "\n";
+  for (size_t e = 0; e < edges.size(); ++e) {
+    const bool last = e + 1 == edges.size();
+    const auto count = std::count_if(lengths.begin(), lengths.end(), [&](int64_t l) {
+      return l >= edges[e] && (last || l < edges[e + 1]);
+    });
+    std::ostringstream bin;
+    bin << "[" << std::setw(3) << edges[e] << ", " << (last ? std::string("inf") : std::to_string(edges[e + 1])) << ")";
+    out << "  " << std::left << std::setw(11) << bin.str() << std::right << std::setw(5) << count << " "
+        << std::string(static_cast<size_t>((count * 60 + lengths.size() - 1) / lengths.size()), '#') << "\n";
   }
 
   auto all_lengths = torch::cat([&] {
@@ -231,6 +236,23 @@ std::string dataset_summary(const MotionDataset& dataset) {
         << column.max().item<double>() << "\n";
   }
   return out.str();
+}
+
+void check_published_humanact12(const MotionDataset& dataset, const std::string& source) {
+  // Action2Motion's release: 1191 clips, 90,099 frames, and these clips per coarse class.
+  const std::vector<int> published_counts = {215, 47, 50, 94, 88, 218, 54, 77, 56, 61, 140, 91};
+  const std::string published = " (the published HumanAct12 has ";
+  if (dataset.clips.size() != 1191)
+    fail(source, std::to_string(dataset.clips.size()) + " clips" + published + "1191)");
+  if (dataset.num_frames() != 90099)
+    fail(source, std::to_string(dataset.num_frames()) + " frames" + published + "90099)");
+  std::vector<int> counts(published_counts.size(), 0);
+  for (const auto& clip : dataset.clips) ++counts.at(clip.label(LabelLevel::coarse));
+  const auto& names = coarse_action_names();
+  for (size_t c = 0; c < counts.size(); ++c)
+    if (counts[c] != published_counts[c])
+      fail(source, std::to_string(counts[c]) + " clips of '" + names[c] + "'" + published +
+                       std::to_string(published_counts[c]) + ")");
 }
 
 }  // namespace posegen

@@ -87,5 +87,8 @@ class ClipSampler {
 // The text `posegen data` prints: counts, per-class counts, length histogram,
 // bone-length statistics.
 std::string dataset_summary(const MotionDataset& dataset);
+// Fails naming `source` at the first way a downloaded folder differs from the published
+// HumanAct12: its clip count (1191), frame count (90,099) or clips per coarse class.
+void check_published_humanact12(const MotionDataset& dataset, const std::string& source);
 
 }  // namespace posegen
