@@ -1,12 +1,18 @@
-#!/bin/bash
-# 2000 iterations of a2m and proposed in fp32 and bf16, two at a time, one thread each.
-cd /work/main
-B=build/posegen
-D=../shared/data/HumanAct12
+#!/usr/bin/env bash
+# The precision comparison of issue #18: 2000 iterations of a2m and proposed in fp32 and bf16
+# (seed 0, batch 128), two at a time with one thread each, into RUNS (default runs/precision).
+# Resumes runs that have a checkpoint. Evaluate with scripts/precision-evaluate.sh.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+runs=${1:-runs/precision}
+data=${POSEGEN_SHARED:-../shared}/data/HumanAct12
+mkdir -p "$runs"
 for preset in a2m proposed; do
-  for p in fp32 bf16; do
-    $B --threads 1 train --preset $preset --data $D --out runs/precision/$preset-$p --iters 2000 --precision $p --checkpoint-every 500 --log-every 50 $( [ -f runs/precision/$preset-$p/checkpoint.pt ] && echo --resume ) > runs/precision/$preset-$p.log 2>&1 &
+  for precision in fp32 bf16; do
+    out=$runs/$preset-$precision
+    resume=(); [ -f "$out/checkpoint.pt" ] && resume=(--resume)
+    build/posegen --threads 1 train --preset $preset --data "$data" --out "$out" --iters 2000 \
+      --precision $precision --checkpoint-every 500 --log-every 50 "${resume[@]}" > "$out.log" 2>&1 &
   done
   wait
 done
-echo done > runs/precision/DONE
