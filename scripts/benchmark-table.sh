@@ -9,8 +9,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 out=${1:-/dev/stdout}
 data=${POSEGEN_SHARED:-../shared}/data/HumanAct12
-work=$(mktemp -d)
-trap 'rm -rf "$work"' EXIT
+work=$(mktemp -d)  # kept, with the raw benchmark output, if the table cannot be made
 
 for threads in 1 2; do
   POSEGEN_THREADS=$threads build/bench/posegen_bench --benchmark_filter='train_iteration|sample_3000' \
@@ -32,7 +31,7 @@ def bench(threads):
 one, two = bench(1), bench(2)
 def reference(threads):
     text = open(f"{work}/bench{threads}.txt").read()
-    found = re.findall(r"\((\d) threads?, (fp32|bf16)\): C\+\+ ([0-9.]+) s(?:, PyTorch eager reference ([0-9.]+) s)?", text)
+    found = re.findall(r"(\d) threads?, (fp32|bf16)\): C\+\+ ([0-9.]+) s(?:, PyTorch eager reference ([0-9.]+) s)?", text)
     return {precision: (float(cpp), float(ref) if ref else None) for _, precision, cpp, ref in found}
 def workers(preset, precision):
     rows = list(csv.DictReader(open(f"{work}/{preset}-{precision}/log.csv")))
@@ -61,3 +60,4 @@ print("| sampling 3000 x 60, 2 threads (s) | " + " | ".join(f"`{p}`" for p in ("
 print("| --- | --- | --- | --- | --- |")
 print("| fp32, oneDNN | " + " | ".join(f"{two['sample_3000x60/' + p]:.2f}" for p in ("a2m", "init", "gcn", "proposed")) + " |")
 PY
+rm -rf "$work"
