@@ -51,6 +51,7 @@ struct MotionGeneratorImpl : torch::nn::Module {
   // Teacher-forced pass over ground-truth poses (B, T, J, 3) with labels (B,).
   // With feed_predictions the prior and decoder see the model's own previous
   // prediction, otherwise the ground truth; the posterior always sees the truth.
+  // `noise` is the posterior's reparameterisation noise (draw_training_noise) for these rows.
   TrainingForward forward_train(const torch::Tensor& poses, const torch::Tensor& labels, bool feed_predictions,
                                 const TrainingNoise& noise);
 
