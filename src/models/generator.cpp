@@ -155,7 +155,9 @@ MotionGeneratorImpl::Unrolled MotionGeneratorImpl::unroll(const FirstFrame& star
                                    decoder_weight.narrow(1, pose_size, condition_size + latent), decoder_embed->bias)
                     : dense_linear(conditions, decoder_weight.narrow(1, pose_size, condition_size),
                                    decoder_embed->bias);  // (B, T, H)
-  const auto latent_weight = decoder_weight.narrow(1, pose_size + condition_size, latent).contiguous();  // (H, Z)
+  // Sampling only: z_t comes from the prior frame by frame, so its part of the product cannot be precomputed.
+  const auto latent_weight =
+      latents_given ? torch::Tensor() : decoder_weight.narrow(1, pose_size + condition_size, latent).contiguous();  // (H, Z)
 
   auto prior_state = prior->gru->initial_state(batch);
   auto decoder_state = decoder_gru->initial_state(batch);

@@ -101,7 +101,7 @@ std::map<std::string, double> GeneratorTrainingTask::loss_values(const std::map<
 }
 
 void GeneratorTrainingTask::apply(const torch::Tensor& total) {
-  GemmPrecisionScope precision(precision_);  // backward reads the precision its forward saved; kept alike
+  // No precision scope: each backward node uses the operand precision its forward saved.
   optimizer_->zero_grad();
   total.backward();
   if (parallel_) {
