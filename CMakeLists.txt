@@ -32,7 +32,10 @@ set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS
 
 file(GLOB_RECURSE POSEGEN_LIB_SOURCES CONFIGURE_DEPENDS src/*.cpp)
 list(FILTER POSEGEN_LIB_SOURCES EXCLUDE REGEX ".*/src/cli/main\\.cpp$")
+list(FILTER POSEGEN_LIB_SOURCES EXCLUDE REGEX ".*/src/python/.*")
 add_library(posegen_core STATIC ${POSEGEN_LIB_SOURCES})
+# Position-independent, so that the Python module (a shared object) can link the same library.
+set_target_properties(posegen_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
 target_include_directories(posegen_core PUBLIC src ${CMAKE_BINARY_DIR}/generated)
 target_include_directories(posegen_core PRIVATE ${DNNL_INCLUDE_DIR} ${GLOO_INCLUDE_DIR})
 target_link_libraries(posegen_core PUBLIC ${TORCH_LIBRARIES} nlohmann_json::nlohmann_json
@@ -43,6 +46,25 @@ target_compile_definitions(posegen_core PUBLIC
 
 add_executable(posegen src/cli/main.cpp)
 target_link_libraries(posegen PRIVATE posegen_core CLI11::CLI11)
+
+# The `posegen` Python module (src/python/module.cpp) from Debian's pybind11-dev, built for
+# Debian's python3 (the one with python3-numpy and python3-torch), not whichever python3 is first
+# on PATH. It lands in build/python; scripts/setup.sh puts that on Debian python3's path.
+option(POSEGEN_PYTHON "Build the posegen Python module" ON)
+if(POSEGEN_PYTHON)
+  if(NOT DEFINED PYTHON_EXECUTABLE AND EXISTS /usr/bin/python3)
+    set(PYTHON_EXECUTABLE /usr/bin/python3)
+  endif()
+  find_package(pybind11 CONFIG)
+  if(pybind11_FOUND)
+    pybind11_add_module(posegen_python src/python/module.cpp)
+    set_target_properties(posegen_python PROPERTIES OUTPUT_NAME posegen
+                          LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/python)
+    target_link_libraries(posegen_python PRIVATE posegen_core)
+  else()
+    message(WARNING "pybind11 not found (apt-get install pybind11-dev): the Python module is not built")
+  endif()
+endif()
 
 option(POSEGEN_TESTS "Build the tests" ON)
 if(POSEGEN_TESTS)

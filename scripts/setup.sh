@@ -6,7 +6,7 @@ cd "$(dirname "$0")/.."
 
 packages=(build-essential cmake pkg-config libtorch-dev libopenblas0-openmp libcli11-dev
           nlohmann-json3-dev libdnnl-dev libgloo-dev libgtest-dev libbenchmark-dev libcairo2-dev libgif-dev
-          python3-torch python3-numpy chromium)
+          pybind11-dev python3-torch python3-numpy chromium)
 # Node.js and npm build the report's three.js bundle and run the browser tests.
 command -v node > /dev/null && command -v npm > /dev/null || packages+=(nodejs npm)
 missing=()
@@ -27,3 +27,11 @@ fi
 cmake -S . -B build -DCMAKE_BUILD_TYPE=Release > build-configure.log 2>&1 || { cat build-configure.log; exit 1; }
 rm -f build-configure.log
 cmake --build build -j"$(nproc)"
+
+# `import posegen` for Debian's python3 from any folder: a .pth file naming build/python.
+python_site=$(/usr/bin/python3 -c 'import site; print(site.getsitepackages()[0])')
+if mkdir -p "$python_site" 2>/dev/null && echo "$PWD/build/python" > "$python_site/posegen.pth" 2>/dev/null; then
+  echo "python3: import posegen finds $PWD/build/python (via $python_site/posegen.pth)"
+else
+  echo "python3: cannot write $python_site/posegen.pth; use PYTHONPATH=$PWD/build/python" >&2
+fi

@@ -12,3 +12,13 @@ gtest_discover_tests(posegen_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 900)
 add_test(NAME browser.report COMMAND bash ${CMAKE_SOURCE_DIR}/scripts/browser-test.sh)
 set_tests_properties(browser.report PROPERTIES
   ENVIRONMENT "POSEGEN_BINARY=$<TARGET_FILE:posegen>" SKIP_RETURN_CODE 77 TIMEOUT 180)
+
+# The Python module against the CLI (tests/python/test_module.py), with Debian's python3.
+if(TARGET posegen_python)
+  foreach(suite module evaluator)
+    add_test(NAME python.${suite} COMMAND ${PYTHON_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/python/test_module.py ${suite})
+    set_tests_properties(python.${suite} PROPERTIES
+      ENVIRONMENT "PYTHONPATH=$<TARGET_FILE_DIR:posegen_python>;POSEGEN_BINARY=$<TARGET_FILE:posegen>"
+      SKIP_RETURN_CODE 77 TIMEOUT 600)
+  endforeach()
+endif()

@@ -8,7 +8,11 @@
 namespace posegen {
 
 MotionArray read_motion_array(const std::string& path, const Skeleton& skeleton) {
-  auto array = read_npy(path);
+  return motion_array_from_tensor(read_npy(path), path, skeleton);
+}
+
+MotionArray motion_array_from_tensor(const torch::Tensor& array, const std::string& name, const Skeleton& skeleton) {
+  const std::string& path = name;
   if (!array.is_floating_point()) fail(path, "expected a float array, got integers");
   const int64_t joints = skeleton.num_joints(), flat_size = skeleton.pose_size();
   MotionArray motion;
@@ -27,7 +31,8 @@ MotionArray read_motion_array(const std::string& path, const Skeleton& skeleton)
     motion.flat = false;
   } else {
     fail(path, "expected shape (N, T, " + std::to_string(flat_size) + "), (T, " + std::to_string(flat_size) +
-                   ") or (T, " + std::to_string(joints) + ", 3), got " + shape_string(shape));
+                   "), (N, T, " + std::to_string(joints) + ", 3) or (T, " + std::to_string(joints) + ", 3), got " +
+                   shape_string(shape));
   }
   if (motion.values.size(1) < 1) fail(path, "has no frames");
   motion.values = motion.values.to(torch::kFloat64);

@@ -18,6 +18,9 @@ struct MotionArray {
   bool batched = true;    // had a leading N
 };
 MotionArray read_motion_array(const std::string& path, const Skeleton& skeleton);
+// The same checks on an array already in memory (the Python module's); `name` stands for the
+// file in messages.
+MotionArray motion_array_from_tensor(const torch::Tensor& array, const std::string& name, const Skeleton& skeleton);
 // Writes (N, T, J, 3) back in the given layout, as float32.
 void write_motion_array(const std::string& path, const torch::Tensor& values, bool flat, bool batched);
 

@@ -249,8 +249,9 @@ EvaluationResult evaluate(const EvaluationOptions& options) {
     result.source = "model " + options.model_dir;
   } else if (!options.motions.empty()) {
     if (options.labels.empty()) fail("--motions " + options.motions, "needs --labels");
-    given.joints = read_motion_array(options.motions, dataset.skeleton).values.to(torch::kFloat32);
-    given.labels = read_npy(options.labels);
+    const torch::Tensor joints = options.motions_array.defined() ? options.motions_array : read_npy(options.motions);
+    given.joints = motion_array_from_tensor(joints, options.motions, dataset.skeleton).values.to(torch::kFloat32);
+    given.labels = options.labels_array.defined() ? options.labels_array : read_npy(options.labels);
     if (given.labels.scalar_type() != torch::kInt64 && given.labels.scalar_type() != torch::kInt32)
       fail(options.labels, "labels must be integers");
     given.labels = given.labels.to(torch::kLong).flatten();

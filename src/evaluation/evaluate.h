@@ -33,6 +33,9 @@ struct EvaluationOptions {
   // Exactly one source: a model, a motions file, or real-vs-real.
   std::string model_dir;
   std::string motions, labels;
+  // Or the motions and labels in memory (the Python module): then `motions` and `labels` only name
+  // them in messages. Joints in any shape a motions file may have, labels (N,) integers.
+  torch::Tensor motions_array, labels_array;
   bool real = false;
 
   EvaluationProtocol protocol = EvaluationProtocol::matched;

@@ -54,13 +54,21 @@ std::string default_labels_path(const std::string& output) {
   return stem + "_labels.npy";
 }
 
+TrainedGenerator load_generator_or_default(const std::string& model_dir, const std::string& device) {
+  const std::string dir = model_dir.empty() ? default_model_dir() : model_dir;
+  if (model_dir.empty() && !std::filesystem::exists(checkpoint_path(dir)))
+    fail(dir, "no --model given and the default model (POSEGEN_MODEL, else models/default) is missing");
+  return load_generator(dir, parse_device(device));
+}
+
 SampledMotions sample_action_motions(const GenerateOptions& options) {
+  TrainedGenerator generator = load_generator_or_default(options.model_dir, options.device);
+  return sample_action_motions(generator, options);
+}
+
+SampledMotions sample_action_motions(TrainedGenerator& generator, const GenerateOptions& options) {
   if (options.count < 1) fail("--count", "must be at least 1");
   if (options.frames < 2) fail("--frames", "must be at least 2");
-  const std::string model_dir = options.model_dir.empty() ? default_model_dir() : options.model_dir;
-  if (options.model_dir.empty() && !std::filesystem::exists(checkpoint_path(model_dir)))
-    fail(model_dir, "no --model given and the default model (POSEGEN_MODEL, else models/default) is missing");
-  TrainedGenerator generator = load_generator(model_dir, parse_device(options.device));
   const int label = action_index(options.action, LabelLevel::coarse);
   if (label >= generator.model_config.num_classes)
     fail("--action " + options.action, "model has only " + std::to_string(generator.model_config.num_classes) + " classes");

@@ -43,7 +43,11 @@ struct SampledMotions {
   torch::Tensor labels;  // (N,) int64
   std::string action;    // the action's name
 };
-// What `generate` samples, without writing it (render uses it too).
+// The generator in `model_dir`, or the bundled one when it is empty.
+TrainedGenerator load_generator_or_default(const std::string& model_dir, const std::string& device);
+// What `generate` samples, without writing it (render uses it too); options.model_dir and
+// options.device are not used by the first form, which samples a generator already loaded.
+SampledMotions sample_action_motions(TrainedGenerator& generator, const GenerateOptions& options);
 SampledMotions sample_action_motions(const GenerateOptions& options);
 // Returns a one-line description of what was written.
 std::string generate_motions(const GenerateOptions& options);

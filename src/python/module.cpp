@@ -1,0 +1,322 @@
+// The `posegen` Python module: the library's generator, evaluator and kinematics on numpy arrays.
+// Like the CLI it is thin: it converts arguments and calls the same library functions, so a Python
+// caller gets the CLI's numbers bit for bit. Every posegen::Error becomes posegen.Error (a
+// ValueError) carrying the same one-line message; the GIL is released while libtorch computes.
+#include <cstring>
+#include <filesystem>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+#include <torch/torch.h>
+
+#include "data/humanact12.h"
+#include "data/motion_file.h"
+#include "data/npy.h"
+#include "evaluation/classifier.h"
+#include "evaluation/evaluate.h"
+#include "models/sampling.h"
+#include "skeleton/kinematics.h"
+#include "skeleton/skeleton.h"
+#include "training/generator_training.h"
+#include "util/error.h"
+#include "util/files.h"
+#include "util/threads.h"
+
+namespace py = pybind11;
+using posegen::fail;
+
+namespace {
+
+// An array-like (numpy array, list) as a numpy array, or an error naming the argument.
+py::array as_array(const py::handle& object, const std::string& name) {
+  py::array array = py::array::ensure(object);
+  if (!array) fail(name, "expected a numpy array, got " + std::string(py::str(py::type::of(object).attr("__name__"))));
+  return array;
+}
+
+torch::Tensor tensor_from_array(const py::array& array, torch::ScalarType type) {
+  const py::array contiguous = py::array::ensure(array, py::array::c_style);
+  const std::vector<int64_t> shape(array.shape(), array.shape() + array.ndim());
+  // from_blob borrows numpy's buffer; clone() owns a copy before the GIL is released.
+  return torch::from_blob(const_cast<void*>(contiguous.data()), shape, type).clone();
+}
+
+// Joints, poses or bone lengths: float32 or float64 only (an integer array is a caller's mistake,
+// not something to cast silently), and finite.
+torch::Tensor float_tensor(const py::handle& object, const std::string& name) {
+  const py::array array = as_array(object, name);
+  torch::ScalarType type;
+  if (array.dtype().is(py::dtype::of<float>())) {
+    type = torch::kFloat32;
+  } else if (array.dtype().is(py::dtype::of<double>())) {
+    type = torch::kFloat64;
+  } else {
+    fail(name, "dtype " + std::string(py::str(array.dtype())) + ", expected float32 or float64");
+  }
+  torch::Tensor tensor = tensor_from_array(array, type);
+  if (!torch::isfinite(tensor).all().item<bool>()) fail(name, "contains NaN or Inf");
+  return tensor;
+}
+
+// Labels: any integer dtype, as int64.
+torch::Tensor label_tensor(const py::handle& object, const std::string& name) {
+  const py::array array = as_array(object, name);
+  const char kind = array.dtype().kind();
+  if (kind != 'i' && kind != 'u') fail(name, "dtype " + std::string(py::str(array.dtype())) + ", expected integers");
+  return tensor_from_array(py::array::ensure(array.attr("astype")("int64")), torch::kInt64);
+}
+
+py::array array_from_tensor(torch::Tensor tensor) {
+  tensor = tensor.to(torch::kCPU).contiguous();
+  const std::vector<py::ssize_t> shape(tensor.sizes().begin(), tensor.sizes().end());
+  auto copy = [&](auto typed) {
+    using T = decltype(typed);
+    py::array_t<T> out(shape);
+    std::memcpy(out.mutable_data(), tensor.data_ptr<T>(), tensor.numel() * sizeof(T));
+    return py::array(out);
+  };
+  switch (tensor.scalar_type()) {
+    case torch::kFloat32: return copy(float{});
+    case torch::kFloat64: return copy(double{});
+    case torch::kInt64: return copy(int64_t{});
+    default: fail("posegen", "internal: no numpy conversion for " + std::string(c10::toString(tensor.scalar_type())));
+  }
+}
+
+py::object dict_from_json(const nlohmann::json& json) {
+  return py::module_::import("json").attr("loads")(json.dump());
+}
+
+// A coarse HumanAct12 action by name ("run") or class index (4, "4").
+std::string action_argument(const py::handle& action) {
+  if (py::isinstance<py::str>(action)) return action.cast<std::string>();
+  if (py::isinstance<py::int_>(action) && !py::isinstance<py::bool_>(action)) return std::to_string(action.cast<long>());
+  fail("action", "expected a name or a class index, got " + std::string(py::str(py::type::of(action).attr("__name__"))));
+}
+
+// A trained generator, loaded once and sampled many times.
+class Model {
+ public:
+  Model(const std::optional<std::string>& path, const std::string& device)
+      : directory_(path.value_or(posegen::default_model_dir())),
+        generator_(posegen::load_generator_or_default(path.value_or(""), device)) {}
+
+  std::vector<std::string> actions() const {
+    const auto& names = posegen::coarse_action_names();
+    return {names.begin(), names.begin() + std::min<size_t>(names.size(), generator_.model_config.num_classes)};
+  }
+  const std::string& directory() const { return directory_; }
+  const posegen::TrainedGenerator& generator() const { return generator_; }
+
+  py::array generate(const py::handle& action, int count, int frames, uint64_t seed,
+                     const std::optional<std::string>& bones_from) {
+    posegen::GenerateOptions options;
+    options.action = action_argument(action);
+    options.count = count;
+    options.frames = frames;
+    options.seed = seed;
+    options.bones_from = bones_from.value_or("");
+    return sample(options);
+  }
+
+  py::array interpolate(const py::handle& action, uint64_t seed_a, uint64_t seed_b, int steps, int frames) {
+    posegen::GenerateOptions options;
+    options.action = action_argument(action);
+    options.frames = frames;
+    options.interpolate = {seed_a, seed_b};
+    options.steps = steps;
+    return sample(options);
+  }
+
+ private:
+  py::array sample(const posegen::GenerateOptions& options) {
+    torch::Tensor joints;
+    {
+      py::gil_scoped_release release;
+      // float32, as `posegen generate` writes it, so the two agree bit for bit.
+      joints = posegen::sample_action_motions(generator_, options).joints.to(torch::kFloat32);  // (N, T, J, 3)
+    }
+    return array_from_tensor(joints);
+  }
+
+  std::string directory_;
+  posegen::TrainedGenerator generator_;
+};
+
+// The standard evaluator: the real data, the Action2Motion classifier and optionally the GCN
+// recognizer, with the protocols of `posegen evaluate`.
+class Evaluator {
+ public:
+  Evaluator(const std::string& data, const std::string& classifier, const std::optional<std::string>& recognizer,
+            const std::string& device) {
+    if (!std::filesystem::is_directory(data)) fail(data, "not a directory (the HumanAct12 folder)");
+    posegen::load_action_classifier(classifier);  // a bad classifier fails here, not at the first evaluate
+    options_.data_dir = data;
+    options_.classifier = classifier;
+    options_.recognizer_dir = recognizer.value_or("");
+    options_.device = device;
+  }
+
+  py::object evaluate(const py::handle& motions, const py::handle& labels, const std::string& protocol,
+                      int replications, int samples, uint64_t seed, bool recenter, const std::string& h0) {
+    posegen::EvaluationOptions options = with_protocol(protocol, replications, samples, seed, h0);
+    options.motions = "motions";
+    options.labels = "labels";
+    options.motions_array = float_tensor(motions, "motions");
+    options.labels_array = label_tensor(labels, "labels");
+    options.recenter_motions = recenter;
+    return run(options);
+  }
+
+  py::object evaluate_model(const std::optional<std::string>& model, const std::string& protocol, int replications,
+                            int samples, uint64_t seed, const std::string& h0) {
+    posegen::EvaluationOptions options = with_protocol(protocol, replications, samples, seed, h0);
+    options.model_dir = model.value_or(posegen::default_model_dir());
+    return run(options);
+  }
+
+  py::object evaluate_real(const std::string& protocol, int replications, int samples, uint64_t seed,
+                           const std::string& h0) {
+    posegen::EvaluationOptions options = with_protocol(protocol, replications, samples, seed, h0);
+    options.real = true;
+    return run(options);
+  }
+
+ private:
+  posegen::EvaluationOptions with_protocol(const std::string& protocol, int replications, int samples, uint64_t seed,
+                                           const std::string& h0) const {
+    posegen::EvaluationOptions options = options_;
+    options.protocol = posegen::parse_protocol(protocol);
+    options.replications = replications;
+    options.samples = samples;
+    options.seed = seed;
+    options.initial_hidden = posegen::parse_initial_hidden(h0);
+    return options;
+  }
+
+  static py::object run(const posegen::EvaluationOptions& options) {
+    nlohmann::json json;
+    {
+      py::gil_scoped_release release;
+      json = posegen::to_json(posegen::evaluate(options));
+    }
+    return dict_from_json(json);
+  }
+
+  posegen::EvaluationOptions options_;
+};
+
+// (..., J, 3) with J the skeleton's joint count, or an error naming the argument.
+void check_joint_shape(const torch::Tensor& tensor, const posegen::Skeleton& skeleton, const std::string& name) {
+  const int joints = skeleton.num_joints();
+  if (tensor.dim() < 2 || tensor.size(-2) != joints || tensor.size(-1) != 3)
+    fail(name, "expected shape (..., " + std::to_string(joints) + ", 3) for the " + skeleton.name + " skeleton, got " +
+                   posegen::shape_string(tensor.sizes()));
+}
+
+py::array forward_kinematics(const py::handle& pose_object, const py::handle& lengths_object,
+                             const std::string& skeleton_name) {
+  const posegen::Skeleton skeleton = posegen::skeleton_by_name(skeleton_name);
+  torch::Tensor pose = float_tensor(pose_object, "pose");
+  check_joint_shape(pose, skeleton, "pose");
+  torch::Tensor lengths = float_tensor(lengths_object, "bone_lengths").to(pose.scalar_type());
+  if (lengths.dim() < 1 || lengths.size(-1) != skeleton.num_joints())
+    fail("bone_lengths", "expected shape (..., " + std::to_string(skeleton.num_joints()) + "), got " +
+                             posegen::shape_string(lengths.sizes()));
+  torch::Tensor joints;
+  {
+    py::gil_scoped_release release;
+    torch::NoGradGuard no_grad;
+    try {
+      joints = posegen::forward_kinematics(skeleton, pose, lengths);
+    } catch (const c10::Error&) {
+      fail("bone_lengths", "shape " + posegen::shape_string(lengths.sizes()) + " does not broadcast to the pose's " +
+                               posegen::shape_string(pose.sizes().slice(0, pose.dim() - 1)));
+    }
+  }
+  return array_from_tensor(joints);
+}
+
+py::array inverse_kinematics(const py::handle& joints_object, const std::string& skeleton_name) {
+  const posegen::Skeleton skeleton = posegen::skeleton_by_name(skeleton_name);
+  torch::Tensor joints = float_tensor(joints_object, "joints");
+  check_joint_shape(joints, skeleton, "joints");
+  torch::Tensor pose;
+  {
+    py::gil_scoped_release release;
+    torch::NoGradGuard no_grad;
+    pose = posegen::inverse_kinematics(skeleton, joints);
+  }
+  return array_from_tensor(pose);
+}
+
+py::array bone_lengths(const py::handle& joints_object, const std::string& skeleton_name) {
+  const posegen::Skeleton skeleton = posegen::skeleton_by_name(skeleton_name);
+  torch::Tensor joints = float_tensor(joints_object, "joints");
+  check_joint_shape(joints, skeleton, "joints");
+  return array_from_tensor(posegen::bone_lengths(skeleton, joints));
+}
+
+}  // namespace
+
+PYBIND11_MODULE(posegen, m) {
+  m.doc() = "posegen: action-conditioned 3D human motion generation and the standard HumanAct12 evaluator";
+  py::register_exception<posegen::Error>(m, "Error", PyExc_ValueError);
+  py::register_exception_translator([](std::exception_ptr error) {
+    try {
+      if (error) std::rethrow_exception(error);
+    } catch (const c10::Error& e) {
+      PyErr_SetString(PyExc_RuntimeError, e.what_without_backtrace());
+    }
+  });
+  // As the CLI's default --threads 0: all cores (Debian's libtorch starts with one).
+  posegen::set_thread_count(0);
+  m.def("set_threads", &posegen::set_thread_count, py::arg("threads"),
+        "Compute threads for every later call (0 = all cores), as the CLI's --threads.");
+  m.def("actions", &posegen::coarse_action_names, "HumanAct12's 12 coarse actions, in class order.");
+
+  py::class_<Model>(m, "Model", "A trained posegen generator (a run or package directory).")
+      .def(py::init<const std::optional<std::string>&, const std::string&>(), py::arg("path") = py::none(),
+           py::arg("device") = "cpu", "path=None loads the bundled default model (POSEGEN_MODEL, else models/default).")
+      .def_property_readonly("actions", &Model::actions, "The action names this model generates, in class order.")
+      .def_property_readonly("path", &Model::directory)
+      .def_property_readonly("variant", [](const Model& model) { return model.generator().model_config.variant; })
+      .def_property_readonly("iterations", [](const Model& model) { return model.generator().iteration; })
+      .def_property_readonly("skeleton", [](const Model& model) { return model.generator().skeleton.name; })
+      .def_property_readonly("config", [](const Model& model) { return dict_from_json(posegen::to_json(model.generator().model_config)); })
+      .def("generate", &Model::generate, py::arg("action"), py::arg("count") = 1, py::arg("frames") = 60,
+           py::arg("seed") = 0, py::arg("bones_from") = py::none(),
+           "Joints (count, frames, J, 3) float32 in metres, frame 0's root at the origin; the same numbers as "
+           "`posegen generate` with the same seed. bones_from: a clip (.npy) whose frame 0 gives the bone lengths.")
+      .def("interpolate", &Model::interpolate, py::arg("action"), py::arg("seed_a"), py::arg("seed_b"),
+           py::arg("steps") = 8, py::arg("frames") = 60,
+           "Joints (steps, frames, J, 3): z_f moved linearly from seed_a's to seed_b's (init and proposed models).");
+
+  py::class_<Evaluator>(m, "Evaluator", "The standard HumanAct12 evaluator of `posegen evaluate`.")
+      .def(py::init<const std::string&, const std::string&, const std::optional<std::string>&, const std::string&>(),
+           py::arg("data"), py::arg("classifier"), py::arg("recognizer") = py::none(), py::arg("device") = "cpu",
+           "data: the HumanAct12 folder; classifier: Action2Motion's action_recognition_model_humanact12.tar; "
+           "recognizer: a GCN recognizer directory, adding fid_gcn.")
+      .def("evaluate", &Evaluator::evaluate, py::arg("motions"), py::arg("labels"), py::arg("protocol") = "matched",
+           py::arg("replications") = 20, py::arg("samples") = 3000, py::arg("seed") = 0, py::arg("recenter") = false,
+           py::arg("h0") = "randn",
+           "Scores joints (N, T, J, 3) or (N, T, 3J) in metres with labels (N,): the dict `posegen evaluate "
+           "--motions --json` writes. Motions are scored as given unless recenter=True.")
+      .def("evaluate_model", &Evaluator::evaluate_model, py::arg("model") = py::none(), py::arg("protocol") = "matched",
+           py::arg("replications") = 20, py::arg("samples") = 3000, py::arg("seed") = 0, py::arg("h0") = "randn",
+           "Scores a trained model (None: the bundled default) as `posegen evaluate --model`.")
+      .def("evaluate_real", &Evaluator::evaluate_real, py::arg("protocol") = "matched", py::arg("replications") = 20,
+           py::arg("samples") = 3000, py::arg("seed") = 0, py::arg("h0") = "randn",
+           "Real motions against real motions, as `posegen evaluate --real`.");
+
+  m.def("fk", &forward_kinematics, py::arg("pose"), py::arg("bone_lengths"), py::arg("skeleton") = "humanact12",
+        "Pose (..., J, 3) (root position, then one axis-angle per joint) and bone lengths (..., J) -> joints (..., J, 3).");
+  m.def("ik", &inverse_kinematics, py::arg("joints"), py::arg("skeleton") = "humanact12",
+        "Joints (..., J, 3) -> pose (..., J, 3) by Action2Motion's swing rotations.");
+  m.def("bone_lengths", &bone_lengths, py::arg("joints"), py::arg("skeleton") = "humanact12",
+        "Joints (..., J, 3) -> bone lengths (..., J); entry 0 (the root) is 0.");
+}

@@ -1,0 +1,255 @@
+"""Tests of the posegen Python module against the posegen CLI (issue #21).
+
+Run by CTest with Debian's python3 and PYTHONPATH=build/python:
+  test_module.py module      generation, kinematics and bad input; needs only the repository
+  test_module.py evaluator   the evaluator against `posegen evaluate --json`; needs ../shared
+                             (or $POSEGEN_SHARED) and exits 77, CTest's skip, when it is absent.
+POSEGEN_BINARY names the CLI to compare with.
+"""
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+import unittest
+
+import numpy as np
+
+import posegen
+
+REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+BINARY = os.environ.get("POSEGEN_BINARY", os.path.join(REPO, "build", "posegen"))
+
+
+def shared_dir():
+    variable = os.environ.get("POSEGEN_SHARED")
+    if variable:
+        return variable if os.path.isdir(variable) else None
+    beside = os.path.join(REPO, "..", "shared")
+    return os.path.realpath(beside) if os.path.isdir(beside) else None
+
+
+def readme_examples():
+    """The ```python blocks of the README's "Python module" section, in order."""
+    with open(os.path.join(REPO, "README.md")) as f:
+        section = f.read().split("## Python module\n", 1)[1].split("\n## ", 1)[0]
+    return [block.split("\n```", 1)[0] for block in section.split("```python\n")[1:]]
+
+
+def run_example(code):
+    """Runs README code as a user would: Debian's python3 in the checkout, posegen from PYTHONPATH."""
+    environment = dict(os.environ, PYTHONPATH=os.path.dirname(os.path.abspath(posegen.__file__)))
+    done = subprocess.run([sys.executable, "-c", code], cwd=REPO, env=environment, capture_output=True, text=True)
+    if done.returncode != 0:
+        raise AssertionError("the README example failed:\n" + done.stderr)
+    return done.stdout
+
+
+def cli(*arguments):
+    return subprocess.run([BINARY, *arguments], check=True, capture_output=True, text=True).stdout
+
+
+class ModuleTest(unittest.TestCase):
+    @classmethod
+    def setUpClass(cls):
+        cls.model = posegen.Model()
+        cls.scratch = tempfile.TemporaryDirectory()
+
+    @classmethod
+    def tearDownClass(cls):
+        cls.scratch.cleanup()
+
+    def test_the_issue_one_liner_and_the_readme_example(self):
+        self.assertEqual(self.model.generate("run", 4).shape, (4, 60, 24, 3))
+        examples = readme_examples()
+        self.assertEqual(len(examples), 2)
+        printed = run_example(examples[0]).split()
+        self.assertEqual(printed[0], self.model.variant)
+        self.assertLess(float(printed[-1]), 1e-5)  # IK then FK gives the motions back
+
+    def test_model_describes_itself(self):
+        self.assertEqual(self.model.actions, posegen.actions())
+        self.assertEqual(len(self.model.actions), 12)
+        self.assertIn(self.model.variant, ("a2m", "init", "gcn", "proposed"))
+        self.assertGreater(self.model.iterations, 0)
+        self.assertEqual(self.model.config["variant"], self.model.variant)
+
+    def test_generate_matches_the_cli_bit_for_bit(self):
+        out = os.path.join(self.scratch.name, "run.npy")
+        cli("generate", "--action", "run", "--count", "5", "--frames", "40", "--seed", "11", "--out", out)
+        from_cli = np.load(out)  # (N, T, 72) float32
+        from_python = self.model.generate("run", 5, frames=40, seed=11)
+        self.assertEqual(from_python.dtype, np.float32)
+        self.assertEqual(from_python.shape, (5, 40, 24, 3))
+        self.assertTrue(np.array_equal(from_python.reshape(5, 40, 72), from_cli))
+        np.testing.assert_array_equal(np.load(out.replace(".npy", "_labels.npy")), np.full(5, posegen.actions().index("run")))
+
+    def test_action_by_index_and_seeds(self):
+        by_name = self.model.generate("run", 2, seed=3)
+        by_index = self.model.generate(posegen.actions().index("run"), 2, seed=3)
+        self.assertTrue(np.array_equal(by_name, by_index))
+        self.assertFalse(np.array_equal(by_name, self.model.generate("run", 2, seed=4)))
+
+    def test_interpolate_matches_the_cli(self):
+        if self.model.variant not in ("init", "proposed"):
+            with self.assertRaisesRegex(posegen.Error, "no initial-frame latent"):
+                self.model.interpolate("walk", 1, 2)
+            return
+        out = os.path.join(self.scratch.name, "interpolated.npy")
+        cli("generate", "--action", "walk", "--interpolate", "1", "2", "--steps", "5", "--out", out)
+        from_python = self.model.interpolate("walk", 1, 2, steps=5)
+        self.assertTrue(np.array_equal(from_python.reshape(5, 60, 72), np.load(out)))
+
+    def test_ik_then_fk_reproduces_generated_joints(self):
+        joints = self.model.generate("jump", 3, seed=2).astype(np.float64)
+        lengths = posegen.bone_lengths(joints[:, :1])  # (N, 1, J): each motion's first frame
+        pose = posegen.ik(joints)
+        self.assertEqual(pose.shape, joints.shape)
+        self.assertEqual(pose.dtype, np.float64)
+        np.testing.assert_allclose(posegen.fk(pose, lengths), joints, atol=1e-6)
+        # float32 in, float32 out
+        self.assertEqual(posegen.fk(pose.astype(np.float32), lengths.astype(np.float32)).dtype, np.float32)
+
+    def test_bad_input_raises_the_clis_one_line_messages(self):
+        with self.assertRaisesRegex(posegen.Error, "^/nonexistent/model"):
+            posegen.Model("/nonexistent/model")
+        with self.assertRaisesRegex(posegen.Error, "fly"):
+            self.model.generate("fly")
+        with self.assertRaisesRegex(posegen.Error, "--count: must be at least 1"):
+            self.model.generate("run", 0)
+        with self.assertRaisesRegex(posegen.Error, "^action: expected a name or a class index"):
+            self.model.generate(1.5)
+        with self.assertRaises(ValueError):  # posegen.Error is a ValueError
+            self.model.generate("walk", frames=1)
+        pose = np.zeros((2, 24, 3))
+        with self.assertRaisesRegex(posegen.Error, r"^pose: expected shape \(\.\.\., 24, 3\)"):
+            posegen.fk(np.zeros((2, 23, 3)), np.ones(24))
+        with self.assertRaisesRegex(posegen.Error, "^pose: dtype int64, expected float32 or float64"):
+            posegen.fk(pose.astype(np.int64), np.ones(24))
+        nan_pose = pose.copy()
+        nan_pose[1, 3, 2] = np.nan
+        with self.assertRaisesRegex(posegen.Error, "^pose: contains NaN or Inf"):
+            posegen.fk(nan_pose, np.ones(24))
+        with self.assertRaisesRegex(posegen.Error, r"^bone_lengths: expected shape \(\.\.\., 24\)"):
+            posegen.fk(pose, np.ones(5))
+        with self.assertRaisesRegex(posegen.Error, "^bone_lengths: shape"):
+            posegen.fk(pose, np.ones((3, 24)))
+        with self.assertRaisesRegex(posegen.Error, "^joints: dtype object, expected float32 or float64"):
+            posegen.ik({"not": "an array"})
+        with self.assertRaisesRegex(posegen.Error, "ntu99"):
+            posegen.ik(pose, skeleton="ntu99")
+        with self.assertRaisesRegex(posegen.Error, "^/nonexistent/data: not a directory"):
+            posegen.Evaluator("/nonexistent/data", "/nonexistent/classifier.tar")
+
+    def test_generate_releases_the_gil(self):
+        # While a long generate call runs in a thread, this thread must keep running: with the GIL
+        # held it would stall for the whole call.
+        posegen.set_threads(1)
+        try:
+            worker = threading.Thread(target=lambda: self.model.generate("walk", 1500, seed=1))
+            started = time.monotonic()
+            worker.start()
+            last, longest_stall = started, 0.0
+            while worker.is_alive():
+                now = time.monotonic()
+                longest_stall = max(longest_stall, now - last)
+                last = now
+            duration = time.monotonic() - started
+        finally:
+            posegen.set_threads(0)
+        self.assertGreater(duration, 0.2, "the call was too short to tell")
+        self.assertLess(longest_stall, duration / 2)
+
+
+class EvaluatorTest(unittest.TestCase):
+    @classmethod
+    def setUpClass(cls):
+        shared = shared_dir()
+        cls.data = os.path.join(shared, "data", "HumanAct12")
+        cls.classifier = os.path.join(shared, "models", "action2motion", "action_recognition_model_humanact12.tar")
+        cls.recognizer = os.path.join(REPO, "models", "recognizer", "humanact12_coarse_all_subjects")
+        cls.evaluator = posegen.Evaluator(cls.data, cls.classifier, recognizer=cls.recognizer)
+        cls.scratch = tempfile.TemporaryDirectory()
+        # 48 motions over all 12 classes, from the bundled model.
+        model = posegen.Model()
+        cls.labels = np.repeat(np.arange(12), 4)
+        cls.motions = np.concatenate([model.generate(int(label), 4, seed=int(label)) for label in range(12)])
+
+    @classmethod
+    def tearDownClass(cls):
+        cls.scratch.cleanup()
+
+    def cli_json(self, *arguments):
+        out = os.path.join(self.scratch.name, "evaluation.json")
+        cli("evaluate", "--data", self.data, "--classifier", self.classifier, "--recognizer", self.recognizer,
+            "--json", out, *arguments)
+        with open(out) as f:
+            return json.load(f)
+
+    def assert_same_evaluation(self, from_python, from_cli):
+        for key in from_cli:
+            if key not in ("seconds", "source"):
+                self.assertEqual(from_python[key], from_cli[key], key)
+        self.assertEqual(set(from_python), set(from_cli))
+
+    def test_evaluate_matches_the_cli_json(self):
+        motions_path = os.path.join(self.scratch.name, "motions.npy")
+        labels_path = os.path.join(self.scratch.name, "labels.npy")
+        np.save(motions_path, self.motions.reshape(len(self.motions), 60, 72))
+        np.save(labels_path, self.labels)
+        for protocol in ("matched", "a2m-uniform"):
+            with self.subTest(protocol=protocol):
+                from_cli = self.cli_json("--motions", motions_path, "--labels", labels_path, "--protocol", protocol,
+                                         "--replications", "2", "--samples", "48", "--seed", "5")
+                from_python = self.evaluator.evaluate(self.motions, self.labels, protocol=protocol, replications=2,
+                                                      samples=48, seed=5)
+                self.assertIn("fid_gcn", from_python["metrics"])
+                self.assert_same_evaluation(from_python, from_cli)
+                self.assertEqual(from_python["source"], "motions motions")
+
+    def test_evaluate_model_matches_the_cli_json(self):
+        from_cli = self.cli_json("--model", os.path.join(REPO, "models", "default"), "--replications", "2",
+                                 "--samples", "40")
+        self.assert_same_evaluation(self.evaluator.evaluate_model(replications=2, samples=40), from_cli)
+
+    def test_the_readme_example(self):
+        # The README assumes ../shared; $POSEGEN_SHARED may put it elsewhere.
+        printed = run_example(readme_examples()[1].replace("../shared", shared_dir()))
+        for metric in ("fid", "accuracy", "diversity", "multimodality"):
+            self.assertIn("'%s'" % metric, printed)
+
+    def test_ik_then_fk_reproduces_a_real_clip(self):
+        name = sorted(os.listdir(self.data))[0]
+        joints = np.load(os.path.join(self.data, name))  # (T, 24, 3) float64
+        pose = posegen.ik(joints)
+        np.testing.assert_allclose(posegen.fk(pose, posegen.bone_lengths(joints)), joints, atol=1e-9)
+
+    def test_bad_motions_raise(self):
+        nan_motions = self.motions.copy()
+        nan_motions[3, 5, 7, 1] = np.nan
+        with self.assertRaisesRegex(posegen.Error, "^motions: contains NaN or Inf"):
+            self.evaluator.evaluate(nan_motions, self.labels)
+        with self.assertRaisesRegex(posegen.Error, "^labels: 47 labels for 48 motions"):
+            self.evaluator.evaluate(self.motions, self.labels[:-1])
+        with self.assertRaisesRegex(posegen.Error, "^labels: dtype float64, expected integers"):
+            self.evaluator.evaluate(self.motions, self.labels.astype(np.float64))
+        with self.assertRaisesRegex(posegen.Error, "^labels: labels must lie in 0..11"):
+            self.evaluator.evaluate(self.motions, self.labels + 1)
+        with self.assertRaisesRegex(posegen.Error, r"^motions: expected shape .* got \(48, 60, 23, 3\)"):
+            self.evaluator.evaluate(self.motions[:, :, :23], self.labels)
+        with self.assertRaisesRegex(posegen.Error, "^--protocol"):
+            self.evaluator.evaluate(self.motions, self.labels, protocol="uniform")
+        with self.assertRaisesRegex(posegen.Error, "^/nonexistent.tar"):
+            posegen.Evaluator(self.data, "/nonexistent.tar")
+
+
+if __name__ == "__main__":
+    which = sys.argv.pop(1) if len(sys.argv) > 1 else "module"
+    if which == "evaluator" and shared_dir() is None:
+        print("../shared not found (set POSEGEN_SHARED): skipping the evaluator tests")
+        sys.exit(77)
+    suite = unittest.defaultTestLoader.loadTestsFromTestCase(ModuleTest if which == "module" else EvaluatorTest)
+    result = unittest.TextTestRunner(verbosity=2).run(suite)
+    sys.exit(0 if result.wasSuccessful() else 1)
