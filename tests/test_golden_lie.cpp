@@ -40,3 +40,37 @@ TEST(Action2MotionLie, GeneratedJointsSurviveLieAndBack) {
   auto back = forward_kinematics(skeleton, lie, bone_lengths(skeleton, joints));
   EXPECT_LT((back - joints).abs().max().item<double>(), 1e-4);
 }
+
+TEST(Action2MotionLie, BonesPerFrameRebuildsAClipWhoseBonesChangeLength) {
+  POSEGEN_REQUIRE_SHARED(shared);
+  // Action2Motion's generated joints have no fixed skeleton (a bone changes length by up to 6 cm
+  // over a motion; HumanAct12's own SMPL fits hold theirs to 2e-6 m), so one frame's lengths cannot
+  // rebuild such a clip and every frame's own lengths must, to float32 storage precision.
+  const Skeleton& skeleton = humanact12_skeleton();
+  const auto samples = read_motion_array(shared + "/data/action2motion-samples/joints_motion_joints500000.npy", skeleton);
+  const auto original = samples.values[0];  // (T, J, 3)
+  const std::string clip = test::temp_path("a2m_clip.npy"), lie = test::temp_path("a2m_clip_lie.npy"),
+                    rebuilt = test::temp_path("a2m_clip_rebuilt.npy");
+  write_npy(clip, original.to(torch::kFloat32));
+  ASSERT_EQ(test::run_posegen("convert " + clip + " --to lie --out " + lie).exit_code, 0);
+  auto result = test::run_posegen("convert " + lie + " --to joints --bones-per-frame " + clip + " --out " + rebuilt);
+  ASSERT_EQ(result.exit_code, 0) << result.output;
+  const auto rebuilt_joints = read_motion_array(rebuilt, skeleton).values[0];
+  const double per_frame_error = (rebuilt_joints - original).abs().max().item<double>();
+  EXPECT_LT(per_frame_error, 1e-5);
+  result = test::run_posegen("convert " + lie + " --to joints --bones-from " + clip + " --out " + rebuilt);
+  ASSERT_EQ(result.exit_code, 0) << result.output;
+  const double one_frame_error = (read_motion_array(rebuilt, skeleton).values[0] - original).abs().max().item<double>();
+  EXPECT_GT(one_frame_error, 1e-2);
+
+  const std::string other = shared + "/data/HumanAct12/P01G01R01F0001T0064A0101.npy";  // 64 frames, not 60
+  result = test::run_posegen("convert " + lie + " --to joints --bones-per-frame " + other + " --out " + rebuilt);
+  EXPECT_EQ(result.exit_code, 1);
+  EXPECT_NE(result.output.find(other + ": has 64 frames; --bones-per-frame needs one clip of the input's 60"),
+            std::string::npos)
+      << result.output;
+  result = test::run_posegen("convert " + lie + " --to joints --bones-per-frame " + clip + " --bones-from " + clip +
+                             " --out " + rebuilt);
+  EXPECT_EQ(result.exit_code, 1);
+  EXPECT_NE(result.output.find("give one of"), std::string::npos) << result.output;
+}

@@ -70,6 +70,8 @@ void add_convert_command(CLI::App& app) {
   command->add_option("--bones-from", options->bones_from_clip, "joints clip whose bone lengths FK uses");
   command->add_option("--bones-frame", options->bones_frame, "frame of --bones-from to measure")->capture_default_str();
   command->add_option("--bones-mean", options->bones_mean_data, "HumanAct12 folder whose mean bone lengths FK uses");
+  command->add_option("--bones-per-frame", options->bones_per_frame_clip,
+                      "joints clip of as many frames whose every frame's bone lengths FK uses (exact rebuild)");
   command->add_option("--skeleton", *skeleton, "built-in skeleton name or skeleton JSON file")->capture_default_str();
   command->callback([=] {
     g_selected = [=] { std::cout << convert_motion_file(*options, skeleton_by_name(*skeleton)) << "\n"; };

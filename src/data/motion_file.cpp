@@ -61,12 +61,24 @@ std::string convert_motion_file(const ConvertOptions& options, const Skeleton& s
     result = inverse_kinematics(skeleton, motion.values);
   } else if (options.to == "joints") {
     torch::Tensor lengths;
-    if (!options.bones_from_clip.empty()) {
+    const int sources = !options.bones_from_clip.empty() + !options.bones_mean_data.empty() +
+                        !options.bones_per_frame_clip.empty();
+    if (sources > 1) fail(options.input, "give one of --bones-from, --bones-mean and --bones-per-frame");
+    if (!options.bones_per_frame_clip.empty()) {
+      const auto clip = read_motion_array(options.bones_per_frame_clip, skeleton).values;  // (1, T, J, 3)
+      if (clip.size(0) != 1 || clip.size(1) != motion.values.size(1))
+        fail(options.bones_per_frame_clip, "has " + std::to_string(clip.size(1)) + " frames" +
+                                               (clip.size(0) != 1 ? " in " + std::to_string(clip.size(0)) + " clips" : "") +
+                                               "; --bones-per-frame needs one clip of the input's " +
+                                               std::to_string(motion.values.size(1)) + " frames");
+      lengths = bone_lengths(skeleton, clip);  // (1, T, J): broadcast over the input's motions
+    } else if (!options.bones_from_clip.empty()) {
       lengths = bone_lengths_from_clip(options.bones_from_clip, skeleton, options.bones_frame);
     } else if (!options.bones_mean_data.empty()) {
       lengths = load_humanact12(options.bones_mean_data).mean_bone_lengths();
     } else {
-      fail(options.input, "converting to joints needs bone lengths: give --bones-from CLIP.npy or --bones-mean DIR");
+      fail(options.input, "converting to joints needs bone lengths: give --bones-from CLIP.npy, --bones-per-frame CLIP.npy "
+                          "or --bones-mean DIR");
     }
     result = forward_kinematics(skeleton, motion.values, lengths);
   } else if (options.to == "ntu25") {

@@ -33,6 +33,8 @@ struct ConvertOptions {
   std::string bones_from_clip;  // for lie -> joints: a reference clip ...
   int bones_frame = 0;          // ... and which of its frames
   std::string bones_mean_data;  // ... or the mean over a HumanAct12 folder
+  std::string bones_per_frame_clip;  // ... or every frame's own lengths from a clip of as many frames:
+                                     // rebuilds a clip whose bones change length exactly
 };
 // Returns a one-line description of what was written.
 std::string convert_motion_file(const ConvertOptions& options, const Skeleton& skeleton);
