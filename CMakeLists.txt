@@ -30,6 +30,18 @@ configure_file(src/skeleton/builtin_skeletons.h.in
 set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS
              ${CMAKE_SOURCE_DIR}/skeletons/humanact12.json ${CMAKE_SOURCE_DIR}/skeletons/ntu25.json)
 
+# The training presets are JSON files too (configs/NAME.json), compiled in the same way, so that
+# `posegen train --preset NAME` needs no source tree and --config FILE reads the same format.
+file(GLOB POSEGEN_PRESET_FILES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/configs/*.json)
+set(POSEGEN_PRESET_ENTRIES "")
+foreach(preset_file ${POSEGEN_PRESET_FILES})
+  get_filename_component(preset_name ${preset_file} NAME_WE)
+  file(READ ${preset_file} preset_json)
+  string(APPEND POSEGEN_PRESET_ENTRIES "    {\"${preset_name}\", R\"posegen_json(${preset_json})posegen_json\"},\n")
+  set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${preset_file})
+endforeach()
+configure_file(src/models/builtin_presets.h.in ${CMAKE_BINARY_DIR}/generated/builtin_presets.h @ONLY)
+
 file(GLOB_RECURSE POSEGEN_LIB_SOURCES CONFIGURE_DEPENDS src/*.cpp)
 list(FILTER POSEGEN_LIB_SOURCES EXCLUDE REGEX ".*/src/cli/main\\.cpp$")
 list(FILTER POSEGEN_LIB_SOURCES EXCLUDE REGEX ".*/src/python/.*")

@@ -10,6 +10,7 @@
 #include <sstream>
 #include <string>
 
+#include "util/error.h"
 #include "util/files.h"
 
 namespace posegen::test {
@@ -41,6 +42,17 @@ inline std::string scratch_dir() {
 }
 
 inline std::string temp_path(const std::string& name) { return scratch_dir() + name; }
+
+// Expects `statement` to throw posegen::Error with `expected` in its message.
+#define EXPECT_ERROR_CONTAINING(statement, expected)                                              \
+  do {                                                                                            \
+    try {                                                                                         \
+      statement;                                                                                  \
+      ADD_FAILURE() << "no posegen::Error from " #statement;                                      \
+    } catch (const ::posegen::Error& error) {                                                     \
+      EXPECT_NE(std::string(error.what()).find(expected), std::string::npos) << error.what();     \
+    }                                                                                             \
+  } while (0)
 
 // Runs the posegen binary with `arguments` through the shell.
 inline CommandResult run_posegen(const std::string& arguments) {

@@ -2,9 +2,12 @@
 
 #include "models/generator.h"
 #include "models/layers.h"
+#include "models/recognizer.h"
 #include "skeleton/kinematics.h"
 #include "training/generator_training.h"
 #include "util/error.h"
+#include "util/files.h"
+#include "test_helpers.h"
 
 using namespace posegen;
 
@@ -249,15 +252,84 @@ TEST(Config, PresetsAndTrainingConfigRoundTripThroughJson) {
   const TrainConfig back = train_config_from_json(to_json(train), "x");
   EXPECT_EQ(back.learning_rate, 1e-3);
   EXPECT_EQ(back.seed, 42u);
-  auto broken = to_json(model_preset("gcn"));
-  broken.erase("gcn_scales");
-  EXPECT_THROW(model_config_from_json(broken, "broken.json"), Error);
+  // Issue #20's config idiom: a missing key keeps its default, an unknown one is an error naming it.
+  auto partial = to_json(model_preset("gcn"));
+  partial.erase("gcn_scales");
+  EXPECT_EQ(model_config_from_json(partial, "partial.json").gcn_scales, ModelConfig{}.gcn_scales);
+  auto typo = to_json(model_preset("gcn"));
+  typo["gcn_scale"] = 3;
+  EXPECT_ERROR_CONTAINING(model_config_from_json(typo, "typo.json"), "typo.json: unknown model config key 'gcn_scale'");
   EXPECT_THROW(model_preset("transformer"), Error);
   // The presets differ exactly in the paper's two changes.
   EXPECT_FALSE(model_preset("a2m").initial_frame_vae || model_preset("a2m").gcn_decoder);
   EXPECT_TRUE(model_preset("init").initial_frame_vae && !model_preset("init").gcn_decoder);
   EXPECT_TRUE(!model_preset("gcn").initial_frame_vae && model_preset("gcn").gcn_decoder);
   EXPECT_TRUE(model_preset("proposed").initial_frame_vae && model_preset("proposed").gcn_decoder);
+}
+
+TEST(Config, PresetFilesAreTheFourVariantsOnTheDefaults) {
+  // configs/*.json set exactly the flags of the paper's two changes (and the name); every other
+  // field is the struct's default, as the presets were before they became files.
+  EXPECT_EQ(model_preset_names(), (std::vector<std::string>{"a2m", "gcn", "init", "proposed"}));
+  for (const auto& name : model_preset_names()) {
+    ModelConfig expected;
+    expected.variant = name;
+    expected.initial_frame_vae = expected.learnable_initial_hidden = name == "init" || name == "proposed";
+    expected.gcn_decoder = name == "gcn" || name == "proposed";
+    EXPECT_EQ(to_json(model_preset(name)), to_json(expected)) << name;
+    const GeneratorConfigs resolved = resolve_generator_configs(name, "", {});
+    EXPECT_EQ(to_json(resolved.training), to_json(TrainConfig{})) << name;
+  }
+}
+
+TEST(Config, OneIdiomForEveryKey) {
+  // Integers fit floating fields; the other way round, strings for numbers, negative seeds and
+  // wrong element types are errors naming the key.
+  EXPECT_EQ(train_config_from_json({{"learning_rate", 1}}, "a.json").learning_rate, 1.0);
+  EXPECT_ERROR_CONTAINING(train_config_from_json({{"batch_size", 12.5}}, "a.json"),
+                    "a.json: training config key 'batch_size' must be like 128, got 12.5");
+  EXPECT_ERROR_CONTAINING(train_config_from_json({{"frames", "60"}}, "a.json"), "a.json: training config key 'frames'");
+  EXPECT_ERROR_CONTAINING(train_config_from_json({{"seed", -1}}, "a.json"), "a.json: training config key 'seed'");
+  EXPECT_ERROR_CONTAINING(train_config_from_json({{"lamda_kld", 0.01}}, "a.json"),
+                    "a.json: unknown training config key 'lamda_kld'");
+  EXPECT_ERROR_CONTAINING(recognizer_config_from_json({{"channels", {"a"}}}, "r.json"), "r.json: bad recognizer config");
+  EXPECT_ERROR_CONTAINING(train_config_from_json(nlohmann::json::array(), "a.json"), "a.json: training config must be a JSON object");
+}
+
+TEST(Config, SetOverridesApplyInOrder) {
+  const GeneratorConfigs configs = resolve_generator_configs(
+      "proposed", "", {"training.frames=100", "training.lambda_kld=0.01", "model.hidden_size=64",
+                       "training.precision=bf16", "training.frames=90", "model.gcn_decoder=false"});
+  EXPECT_EQ(configs.training.frames, 90);
+  EXPECT_EQ(configs.training.lambda_kld, 0.01);
+  EXPECT_EQ(configs.training.precision, "bf16");
+  EXPECT_EQ(configs.model.hidden_size, 64);
+  EXPECT_FALSE(configs.model.gcn_decoder);
+  EXPECT_TRUE(configs.model.initial_frame_vae);
+  EXPECT_ERROR_CONTAINING(resolve_generator_configs("a2m", "", {"model.hiden_size=64"}),
+                    "--set model.hiden_size=64: unknown model config key 'hiden_size'");
+  EXPECT_ERROR_CONTAINING(resolve_generator_configs("a2m", "", {"optimizer.lr=1"}),
+                    "--set optimizer.lr=1: unknown config section 'optimizer'");
+  EXPECT_ERROR_CONTAINING(resolve_generator_configs("a2m", "", {"frames=100"}), "--set frames=100: expected model.KEY=VALUE");
+  EXPECT_ERROR_CONTAINING(resolve_generator_configs("a2m", "", {"training.frames=sixty"}),
+                    "preset a2m with --set: training config key 'frames' must be like 60, got \"sixty\"");
+  EXPECT_ERROR_CONTAINING(resolve_generator_configs("", "", {}), "give exactly one of --preset and --config");
+}
+
+TEST(Config, ConfigFilesAreReadStrictly) {
+  const std::string good = test::temp_path("config_good.json"), bad = test::temp_path("config_bad.json"),
+                    broken = test::temp_path("config_broken.json");
+  write_text_atomically(good, R"({"description": "x", "model": {"gcn_decoder": true}, "training": {"frames": 100}})");
+  write_text_atomically(bad, R"({"model": {}, "optimiser": {}})");
+  write_text_atomically(broken, R"({"model": {)");
+  const GeneratorConfigs configs = resolve_generator_configs("", good, {"training.batch_size=16"});
+  EXPECT_TRUE(configs.model.gcn_decoder);
+  EXPECT_EQ(configs.model.variant, "a2m");  // the default name: a config file names its variant itself
+  EXPECT_EQ(configs.training.frames, 100);
+  EXPECT_EQ(configs.training.batch_size, 16);
+  EXPECT_ERROR_CONTAINING(resolve_generator_configs("", bad, {}), bad + ": unknown config section 'optimiser'");
+  EXPECT_ERROR_CONTAINING(resolve_generator_configs("", broken, {}), broken + ": not valid JSON");
+  EXPECT_ERROR_CONTAINING(resolve_generator_configs("a2m", good, {}), "give exactly one of --preset and --config");
 }
 
 // The oneDNN products compute what libtorch's ops compute, up to fp32 rounding, without autograd...

@@ -301,6 +301,50 @@ TEST(CommandLine, TrainGenerateAndBadInputs) {
   EXPECT_NE(missing.output.find("/nonexistent/run"), std::string::npos) << missing.output;
 }
 
+TEST(CommandLine, PrintConfigConfigFileAndSet) {
+  // Action2Motion's recipe for other datasets (100-frame crops, lambda_kld 0.01) without recompiling.
+  auto printed = test::run_posegen("train --preset proposed --set training.frames=100 --set training.lambda_kld=0.01 "
+                                   "--batch-size 16 --print-config");
+  ASSERT_EQ(printed.exit_code, 0) << printed.output;
+  const auto resolved = nlohmann::json::parse(printed.output);
+  EXPECT_EQ(resolved["training"]["frames"], 100);
+  EXPECT_EQ(resolved["training"]["lambda_kld"], 0.01);
+  EXPECT_EQ(resolved["training"]["batch_size"], 16);
+  EXPECT_EQ(resolved["model"], to_json(model_preset("proposed")));
+  // What --print-config prints is a config file that resolves to the same.
+  const std::string config = test::temp_path("printed_config.json");
+  write_text_atomically(config, printed.output);
+  auto again = test::run_posegen("train --config " + config + " --print-config");
+  ASSERT_EQ(again.exit_code, 0) << again.output;
+  EXPECT_EQ(nlohmann::json::parse(again.output), resolved);
+
+  auto typo = test::run_posegen("train --preset a2m --set model.hiden_size=64 --print-config");
+  EXPECT_EQ(typo.exit_code, 1);
+  EXPECT_NE(typo.output.find("--set model.hiden_size=64: unknown model config key 'hiden_size'"), std::string::npos)
+      << typo.output;
+  EXPECT_EQ(std::count(typo.output.begin(), typo.output.end(), '\n'), 1) << typo.output;
+  auto neither = test::run_posegen("train --data x --out y");
+  EXPECT_EQ(neither.exit_code, 1);
+  EXPECT_NE(neither.output.find("give exactly one of --preset and --config"), std::string::npos) << neither.output;
+
+  POSEGEN_REQUIRE_SHARED(shared);
+  // The resolved config trains and is saved with the checkpoint; resuming with another is refused.
+  const std::string run = fresh_dir("config_run");
+  auto trained = test::run_posegen("train --config " + config + " --set model.hidden_size=32 --set training.frames=40 --data " +
+                                   test::humanact12_dir() + " --out " + run + " --iters 2 --batch-size 4 --log-every 1");
+  ASSERT_EQ(trained.exit_code, 0) << trained.output;
+  const auto saved = nlohmann::json::parse(read_file(run + "/config.json"))["config"];
+  EXPECT_EQ(saved["model"]["hidden_size"], 32);
+  EXPECT_EQ(saved["training"]["frames"], 40);
+  EXPECT_EQ(saved["training"]["lambda_kld"], 0.01);
+  EXPECT_EQ(saved["training"]["batch_size"], 4);
+  EXPECT_EQ(load_generator(run, torch::kCPU).model_config.hidden_size, 32);
+  auto other = test::run_posegen("train --config " + config + " --data " + test::humanact12_dir() + " --out " + run +
+                                 " --iters 3 --resume");
+  EXPECT_EQ(other.exit_code, 1);
+  EXPECT_NE(other.output.find("model config differs"), std::string::npos) << other.output;
+}
+
 TEST(RealData, ThreeHundredIterationsHalveTheReconstructionLoss) {
   POSEGEN_REQUIRE_SHARED(shared);
   MotionDataset dataset = load_humanact12(test::humanact12_dir());

@@ -4,6 +4,7 @@
 #include <filesystem>
 #include <functional>
 #include <sstream>
+#include <tuple>
 #include <iostream>
 #include <memory>
 
@@ -81,22 +82,29 @@ void add_convert_command(CLI::App& app) {
 void add_train_command(CLI::App& app) {
   auto* command = app.add_subcommand("train", "Train a generator variant on HumanAct12");
   auto options = std::make_shared<TrainOptions>();
-  command->add_option("--preset", options->preset, "variant: a2m, init, gcn or proposed")
-      ->required()
+  // Shorthands for the training config's most used keys, applied after every --set.
+  auto seed = std::make_shared<std::string>(), batch_size = std::make_shared<std::string>(),
+       precision = std::make_shared<std::string>();
+  auto print_config = std::make_shared<bool>(false);
+  command->add_option("--preset", options->preset, "built-in config (configs/NAME.json): a2m, init, gcn or proposed")
       ->check(CLI::IsMember(model_preset_names()));
-  command->add_option("--data", options->data_dir, "HumanAct12 folder")->required();
-  command->add_option("--out", options->loop.out_dir, "run directory (checkpoint.pt, config.json, log.csv, loss.png)")
-      ->required();
+  command->add_option("--config", options->config_file, "config file: {\"model\": {...}, \"training\": {...}}")
+      ->check(CLI::ExistingFile);
+  command->add_option("--set", options->overrides, "override a config key: model.KEY=VALUE or training.KEY=VALUE")
+      ->expected(1)
+      ->take_all();
+  command->add_flag("--print-config", *print_config, "print the resolved config as JSON (a --config file) and exit");
+  command->add_option("--data", options->data_dir, "HumanAct12 folder");
+  command->add_option("--out", options->loop.out_dir, "run directory (checkpoint.pt, config.json, log.csv, loss.png)");
   command->add_option("--iters", options->loop.iterations, "total iterations")->capture_default_str();
-  command->add_option("--seed", options->train.seed, "seed for initialisation, batches and noise")->capture_default_str();
+  command->add_option("--seed", *seed, "training.seed: initialisation, batches and noise (default 0)");
   command->add_flag("--resume", options->loop.resume, "continue from the run directory's checkpoint");
   command->add_option("--device", options->device, "cpu or cuda")->capture_default_str();
   command->add_option("--checkpoint-every", options->loop.checkpoint_every, "iterations between checkpoints")
       ->capture_default_str();
   command->add_option("--log-every", options->loop.log_every, "iterations between log rows")->capture_default_str();
-  command->add_option("--batch-size", options->train.batch_size, "clips per batch")->capture_default_str();
-  command->add_option("--precision", options->train.precision, "GEMM operands: fp32 or bf16 (fp32 accumulation)")
-      ->capture_default_str();
+  command->add_option("--batch-size", *batch_size, "training.batch_size: clips per batch (default 128)");
+  command->add_option("--precision", *precision, "training.precision: GEMM operands, fp32 (default) or bf16");
   command->add_option("--workers", options->distributed.workers,
                       "local worker processes, one thread each, splitting each batch (data-parallel, c10d Gloo)")
       ->capture_default_str();
@@ -104,7 +112,18 @@ void add_train_command(CLI::App& app) {
   command->add_option("--world-size", options->distributed.world_size, "join a group by hand: number of workers");
   command->add_option("--master", options->distributed.master, "join a group by hand: rank 0's HOST:PORT");
   command->callback([=] {
+    for (const auto& [flag, key, value] : {std::tuple{"--seed", "seed", seed}, std::tuple{"--batch-size", "batch_size", batch_size},
+                                           std::tuple{"--precision", "precision", precision}})
+      if (command->count(flag) > 0) options->overrides.push_back(std::string("training.") + key + "=" + *value);
     options->worker_command = worker_command_line();
+    if (*print_config) {
+      g_selected = [=] {
+        const GeneratorConfigs configs = resolve_generator_configs(options->preset, options->config_file, options->overrides);
+        std::cout << nlohmann::json{{"model", to_json(configs.model)}, {"training", to_json(configs.training)}}.dump(2)
+                  << "\n";
+      };
+      return;
+    }
     g_selected = [=] { train_generator(*options); };
   });
 }

@@ -1,25 +1,30 @@
 #include "models/config.h"
 
+#include "builtin_presets.h"
+#include "util/config_json.h"
 #include "util/error.h"
 
 namespace posegen {
 
 const std::vector<std::string>& model_preset_names() {
-  static const std::vector<std::string> names = {"a2m", "init", "gcn", "proposed"};
+  static const std::vector<std::string> names = [] {
+    std::vector<std::string> found;
+    for (const auto& preset : builtin::kPresets) found.push_back(preset.name);
+    return found;
+  }();
   return names;
 }
 
+nlohmann::json preset_json(const std::string& name) {
+  for (const auto& preset : builtin::kPresets)
+    if (name == preset.name) return nlohmann::json::parse(preset.json);
+  std::string known;
+  for (const auto& preset : model_preset_names()) known += (known.empty() ? "" : ", ") + preset;
+  fail("--preset " + name, "unknown preset (use " + known + ", or --config FILE)");
+}
+
 ModelConfig model_preset(const std::string& name) {
-  ModelConfig config;
-  config.variant = name;
-  if (name == "a2m") return config;
-  if (name == "init" || name == "proposed") {
-    config.initial_frame_vae = true;
-    config.learnable_initial_hidden = true;
-  }
-  if (name == "gcn" || name == "proposed") config.gcn_decoder = true;
-  if (name == "init" || name == "gcn" || name == "proposed") return config;
-  fail("--preset " + name, "unknown preset (use a2m, init, gcn or proposed)");
+  return model_config_from_json(preset_json(name).value("model", nlohmann::json::object()), "preset " + name);
 }
 
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE(ModelConfig, variant, skeleton, num_joints, num_classes, initial_frame_vae,
@@ -30,11 +35,7 @@ NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE(ModelConfig, variant, skeleton, num_joints, n
 nlohmann::json to_json(const ModelConfig& config) { return nlohmann::json(config); }
 
 ModelConfig model_config_from_json(const nlohmann::json& json, const std::string& source) {
-  try {
-    return json.get<ModelConfig>();
-  } catch (const nlohmann::json::exception& e) {
-    fail(source, std::string("bad model config: ") + e.what());
-  }
+  return read_config<ModelConfig>(json, source, "model");
 }
 
 }  // namespace posegen

@@ -34,12 +34,15 @@ struct ModelConfig {
   int condition_size() const { return num_classes + 1; }  // one-hot + relative time
 };
 
-// The four variants of the paper's ablation: "a2m", "init", "gcn", "proposed".
-ModelConfig model_preset(const std::string& name);
+// The built-in presets, configs/NAME.json compiled in: the paper's four variants "a2m", "init",
+// "gcn", "proposed". A preset is {"description", "model": {...}, "training": {...}}, each section
+// read onto the struct's defaults (util/config_json.h); model_preset gives its model section.
 const std::vector<std::string>& model_preset_names();
+nlohmann::json preset_json(const std::string& name);
+ModelConfig model_preset(const std::string& name);
 
 nlohmann::json to_json(const ModelConfig& config);
-// Throws posegen::Error naming `source` on a missing or mistyped field.
+// Throws posegen::Error naming `source` on an unknown or mistyped key; a missing one keeps its default.
 ModelConfig model_config_from_json(const nlohmann::json& json, const std::string& source);
 
 }  // namespace posegen

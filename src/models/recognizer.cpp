@@ -1,27 +1,23 @@
 #include "models/recognizer.h"
 
 #include "skeleton/kinematics.h"
+#include "util/config_json.h"
 #include "util/error.h"
 
 namespace posegen {
 
-NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(RecognizerConfig, num_classes, channels, strides, scales,
-                                                feature_size, velocity_stream, normalize_view, view_up,
-                                                canonical_bones)
+NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE(RecognizerConfig, num_classes, channels, strides, scales, feature_size,
+                                   velocity_stream, normalize_view, view_up, canonical_bones)
 
 nlohmann::json to_json(const RecognizerConfig& config) { return nlohmann::json(config); }
 
 RecognizerConfig recognizer_config_from_json(const nlohmann::json& json, const std::string& source) {
-  try {
-    RecognizerConfig config = json.get<RecognizerConfig>();
-    if (config.channels.empty() || config.channels.size() != config.strides.size())
-      fail(source, "recognizer config needs one stride per block");
-    if (config.normalize_view && config.view_up.size() != 3)
-      fail(source, "recognizer config normalizes the view but has no 3-vector view_up");
-    return config;
-  } catch (const nlohmann::json::exception& e) {
-    fail(source, std::string("bad recognizer config: ") + e.what());
-  }
+  RecognizerConfig config = read_config<RecognizerConfig>(json, source, "recognizer");
+  if (config.channels.empty() || config.channels.size() != config.strides.size())
+    fail(source, "recognizer config needs one stride per block");
+  if (config.normalize_view && config.view_up.size() != 3)
+    fail(source, "recognizer config normalizes the view but has no 3-vector view_up");
+  return config;
 }
 
 MultiScaleTemporalConvImpl::MultiScaleTemporalConvImpl(int in_channels, int out_channels, int stride) {

@@ -3,25 +3,56 @@
 #include <filesystem>
 
 #include "skeleton/kinematics.h"
+#include "util/config_json.h"
 #include "util/error.h"
 #include "util/files.h"
 #include "util/threads.h"
 
 namespace posegen {
 
-// With defaults: checkpoints from before `precision` existed trained in fp32 and still load.
-NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE_WITH_DEFAULT(TrainConfig, batch_size, frames, learning_rate, beta1, beta2,
-                                                weight_decay, lambda_kld, lambda_kld_f, feed_predictions_probability,
-                                                seed, precision)
+// Read with util/config_json.h: checkpoints from before `precision` existed trained in fp32 and still load.
+NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE(TrainConfig, batch_size, frames, learning_rate, beta1, beta2, weight_decay,
+                                   lambda_kld, lambda_kld_f, feed_predictions_probability, seed, precision)
 
 nlohmann::json to_json(const TrainConfig& config) { return nlohmann::json(config); }
 
 TrainConfig train_config_from_json(const nlohmann::json& json, const std::string& source) {
-  try {
-    return json.get<TrainConfig>();
-  } catch (const nlohmann::json::exception& e) {
-    fail(source, std::string("bad training config: ") + e.what());
+  return read_config<TrainConfig>(json, source, "training");
+}
+
+GeneratorConfigs resolve_generator_configs(const std::string& preset, const std::string& config_file,
+                                           const std::vector<std::string>& overrides) {
+  if (preset.empty() == config_file.empty()) fail("posegen train", "give exactly one of --preset and --config");
+  const std::string source = preset.empty() ? config_file : "preset " + preset;
+  nlohmann::json json;
+  if (!preset.empty()) {
+    json = preset_json(preset);
+  } else {
+    try {
+      json = nlohmann::json::parse(read_file(config_file));
+    } catch (const nlohmann::json::exception& e) {
+      fail(config_file, std::string("not valid JSON: ") + e.what());
+    }
   }
+  if (!json.is_object()) fail(source, "a config is a JSON object with \"model\" and \"training\" sections");
+  for (const auto& [key, value] : json.items())
+    if (key != "description" && key != "model" && key != "training")
+      fail(source, "unknown config section '" + key + "' (use description, model and training)");
+  for (const char* section : {"model", "training"}) json[section] = json.value(section, nlohmann::json::object());
+  const nlohmann::json known = {{"model", to_json(ModelConfig{})}, {"training", to_json(TrainConfig{})}};
+  for (const std::string& item : overrides) {
+    const auto equals = item.find('='), dot = item.find('.');
+    if (equals == std::string::npos || dot == std::string::npos || dot > equals)
+      fail("--set " + item, "expected model.KEY=VALUE or training.KEY=VALUE");
+    const std::string section = item.substr(0, dot), key = item.substr(dot + 1, equals - dot - 1),
+                      text = item.substr(equals + 1);
+    if (!known.contains(section)) fail("--set " + item, "unknown config section '" + section + "' (use model or training)");
+    if (!known[section].contains(key)) fail("--set " + item, "unknown " + section + " config key '" + key + "'");
+    // A value is JSON (128, 0.01, true, [1, 2]) or else a bare string (bf16).
+    json[section][key] = nlohmann::json::accept(text) ? nlohmann::json::parse(text) : nlohmann::json(text);
+  }
+  const std::string resolved_source = overrides.empty() ? source : source + " with --set";
+  return {model_config_from_json(json["model"], resolved_source), train_config_from_json(json["training"], resolved_source)};
 }
 
 torch::Tensor reconstruction_loss(const Skeleton& skeleton, const torch::Tensor& predicted_poses,
@@ -202,10 +233,12 @@ std::string package_generator(const std::string& run_dir, const std::string& out
 }
 
 void train_generator(const TrainOptions& options) {
-  const ModelConfig model_config = model_preset(options.preset);
+  const GeneratorConfigs configs = resolve_generator_configs(options.preset, options.config_file, options.overrides);
+  if (options.data_dir.empty()) fail("posegen train", "--data is required (the HumanAct12 folder)");
+  if (options.loop.out_dir.empty()) fail("posegen train", "--out is required (the run directory)");
   const torch::Device device = parse_device(options.device);
   const MotionDataset dataset = load_humanact12(options.data_dir, LabelLevel::coarse);
-  GeneratorTrainingTask task(model_config, options.train, dataset, device);
+  GeneratorTrainingTask task(configs.model, configs.training, dataset, device);
   const DistributedConfig& group = options.distributed;
   std::unique_ptr<DataParallel> parallel;
   std::vector<pid_t> workers;

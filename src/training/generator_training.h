@@ -34,6 +34,16 @@ struct TrainConfig {
 nlohmann::json to_json(const TrainConfig& config);
 TrainConfig train_config_from_json(const nlohmann::json& json, const std::string& source);
 
+struct GeneratorConfigs {
+  ModelConfig model;
+  TrainConfig training;
+};
+// What `posegen train` trains: a built-in preset (configs/NAME.json) or a config FILE of the same
+// form, then each "model.KEY=VALUE" / "training.KEY=VALUE" override in order (VALUE is JSON or a
+// bare string). Exactly one of preset and config_file; an unknown section or key is an error naming it.
+GeneratorConfigs resolve_generator_configs(const std::string& preset, const std::string& config_file,
+                                           const std::vector<std::string>& overrides);
+
 // The reconstruction loss: sum over frames of the per-frame MSE between
 // FK(predicted poses) and the target joints, FK batched over all frames.
 torch::Tensor reconstruction_loss(const Skeleton& skeleton, const torch::Tensor& predicted_poses,
@@ -100,11 +110,12 @@ std::string package_generator(const std::string& run_dir, const std::string& out
 namespace posegen {
 
 struct TrainOptions {
-  std::string preset = "a2m";
+  std::string preset;       // a built-in preset, or ...
+  std::string config_file;  // ... a config file
+  std::vector<std::string> overrides;  // --set model.KEY=VALUE | training.KEY=VALUE, applied in order
   std::string data_dir;
   std::string device = "cpu";
   LoopConfig loop;
-  TrainConfig train;
   DistributedConfig distributed;
   // With --workers N: the command line that starts worker r, less its rank flags (program path first).
   std::vector<std::string> worker_command;
