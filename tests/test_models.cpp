@@ -1,3 +1,5 @@
+#include <algorithm>
+
 #include <gtest/gtest.h>
 
 #include "models/generator.h"
@@ -28,13 +30,22 @@ Inputs random_inputs(int batch, int frames) {
   return in;
 }
 
+// A preset name, or "sequence-encoder": proposed-plus with E_f over the whole crop, the one
+// combination of issue #19's options no preset has.
+ModelConfig variant_config(const std::string& name) {
+  if (name != "sequence-encoder") return model_preset(name);
+  ModelConfig config = model_preset("proposed-plus");
+  config.initial_encoder_input = "sequence";
+  return config;
+}
+
 }  // namespace
 
 class EveryVariant : public ::testing::TestWithParam<std::string> {};
 
 TEST_P(EveryVariant, ShapesOfTrainingAndSampling) {
   torch::manual_seed(0);
-  MotionGenerator model(model_preset(GetParam()), humanact12_skeleton());
+  MotionGenerator model(variant_config(GetParam()), humanact12_skeleton());
   auto in = random_inputs(4, 10);
   auto rng = at::detail::createCPUGenerator(1);
   for (bool feed : {false, true}) {
@@ -63,7 +74,7 @@ TEST_P(EveryVariant, ShapesOfTrainingAndSampling) {
 // from the prior) and in the fed-back training pass (z_t from the posterior, prior only scored).
 TEST_P(EveryVariant, FrameByFramePassIsTheLiteralFormula) {
   torch::manual_seed(0);
-  MotionGenerator model(model_preset(GetParam()), humanact12_skeleton());
+  MotionGenerator model(variant_config(GetParam()), humanact12_skeleton());
   if (model->config.initial_frame_vae) GTEST_SKIP() << "first frame from z_f: covered by the shape and gradient tests";
   const int64_t batch = 5, frames = 9, pose_size = 72;
   auto in = random_inputs(batch, frames);
@@ -110,7 +121,7 @@ TEST_P(EveryVariant, FrameByFramePassIsTheLiteralFormula) {
 
 TEST_P(EveryVariant, EveryParameterGetsAGradient) {
   torch::manual_seed(0);
-  const ModelConfig config = model_preset(GetParam());
+  const ModelConfig config = variant_config(GetParam());
   MotionGenerator model(config, humanact12_skeleton());
   auto in = random_inputs(4, 8);
   auto rng = at::detail::createCPUGenerator(2);
@@ -137,7 +148,89 @@ TEST_P(EveryVariant, EveryParameterGetsAGradient) {
   EXPECT_EQ(has_gcn, config.gcn_decoder);
 }
 
-INSTANTIATE_TEST_SUITE_P(Presets, EveryVariant, ::testing::Values("a2m", "init", "gcn", "proposed"));
+INSTANTIATE_TEST_SUITE_P(Presets, EveryVariant,
+                         ::testing::Values("a2m", "init", "gcn", "proposed", "proposed-plus", "sequence-encoder"),
+                         [](const auto& info) {
+                           std::string name = info.param;
+                           for (char& c : name) c = c == '-' ? '_' : c;
+                           return name;
+                         });
+
+// Issue #19's class prior: sampling draws z_f from the requested action's own Gaussian, and the
+// initial-frame KL is taken against that Gaussian rather than N(0, I).
+TEST(InitialFrame, ClassPriorSamplesAndScoresAgainstTheActionsGaussian) {
+  torch::manual_seed(0);
+  MotionGenerator model(model_preset("proposed-plus"), humanact12_skeleton());
+  ASSERT_TRUE(model->initial_prior_mu.defined());
+  EXPECT_EQ(model->initial_prior_mu.sizes(), (std::vector<int64_t>{12, 30}));
+  // At initialisation the class prior is N(0, I): the paper's.
+  EXPECT_EQ(model->initial_prior_mu.abs().sum().item<double>(), 0.0);
+  EXPECT_EQ(model->initial_prior_logvar.abs().sum().item<double>(), 0.0);
+  torch::NoGradGuard no_grad;
+  model->initial_prior_mu.copy_(torch::randn({12, 30}) * 2.0);
+  model->initial_prior_logvar.fill_(-40.0);  // sigma about 2e-9: a sample is the class mean
+  auto labels = torch::tensor({3, 7, 3}, torch::kLong);
+  auto rng = at::detail::createCPUGenerator(4);
+  auto noise = draw_sample_noise(3, 1, 30, rng);
+  auto first = model->sample(labels, noise);  // (3, 1, J, 3): frame 1 decoded from p0_hat and z_f
+  // Same action, different noise: the same first frame; another action: another one.
+  EXPECT_TRUE(torch::allclose(first[0], first[2], 1e-5, 1e-6));
+  EXPECT_FALSE(torch::allclose(first[0], first[1], 1e-2, 1e-2));
+  // The standard prior would have used the noise itself: z_f = noise.
+  MotionGenerator standard(model_preset("proposed"), humanact12_skeleton());
+  EXPECT_FALSE(standard->initial_prior_mu.defined());
+  // Training: kld_f is KL(q(z_f | p_1, c_1) || N(mu_c, var_c)) for each row's own action.
+  model->initial_prior_logvar.fill_(0.5);
+  auto in = random_inputs(4, 6);
+  auto training_noise = draw_training_noise(model->config, 4, 6, rng);
+  auto out = model->forward_train(in.poses, in.labels, false, training_noise);
+  auto flat = in.poses.reshape({4, 6, 72});
+  auto c1 = frame_conditions(in.labels, 12, 6).select(1, 0);
+  auto q = model->initial_encoder->forward(torch::cat({flat.select(1, 0), c1}, -1)).chunk(2, -1);
+  auto expected = gaussian_kl(q[0], q[1], model->initial_prior_mu.index_select(0, in.labels),
+                              model->initial_prior_logvar.index_select(0, in.labels)).mean();
+  EXPECT_NEAR(out.kld_f.item<double>(), expected.item<double>(), 1e-5 * expected.item<double>());
+}
+
+// initial_encoder_input "sequence" is E_f(P, c_1): z_f's posterior depends on later frames of the
+// crop, which the first-frame encoder never sees.
+TEST(InitialFrame, SequenceEncoderSeesTheWholeCrop) {
+  auto in = random_inputs(2, 8);
+  auto moved = in.poses.clone();
+  moved.select(1, 7).add_(0.3);  // only the last frame changes
+  auto rng = at::detail::createCPUGenerator(5);
+  auto noise = draw_training_noise(variant_config("sequence-encoder"), 2, 8, rng);
+  torch::NoGradGuard no_grad;
+  for (const std::string name : {"proposed-plus", "sequence-encoder"}) {
+    torch::manual_seed(0);
+    MotionGenerator model(variant_config(name), humanact12_skeleton());
+    const double before = model->forward_train(in.poses, in.labels, false, noise).kld_f.item<double>();
+    const double after = model->forward_train(moved, in.labels, false, noise).kld_f.item<double>();
+    if (name == "sequence-encoder") {
+      EXPECT_GT(std::abs(after - before), 1e-6 * std::abs(before)) << name;
+    } else {
+      EXPECT_EQ(after, before) << name;
+    }
+  }
+}
+
+TEST(InitialFrame, OptionsAreCheckedWhereTheConfigIsRead) {
+  auto config = to_json(model_preset("proposed"));
+  config["initial_prior"] = "per-class";
+  EXPECT_ERROR_CONTAINING(model_config_from_json(config, "x.json"),
+                          "x.json: model config key 'initial_prior' must be \"standard\" or \"class\"");
+  config = to_json(model_preset("proposed"));
+  config["initial_encoder_input"] = "clip";
+  EXPECT_ERROR_CONTAINING(model_config_from_json(config, "x.json"), "x.json: model config key 'initial_encoder_input'");
+  config = to_json(model_preset("gcn"));
+  config["initial_prior"] = "class";
+  EXPECT_ERROR_CONTAINING(model_config_from_json(config, "x.json"), "need the initial-frame VAE");
+  // Checkpoints saved before the options existed read as the paper's model.
+  config = to_json(model_preset("proposed"));
+  config.erase("initial_prior");
+  config.erase("initial_encoder_input");
+  EXPECT_EQ(to_json(model_config_from_json(config, "old.json")), to_json(model_preset("proposed")));
+}
 
 TEST(KL, MatchesTheClosedForm) {
   // KL(N(1, 1) || N(0, 1)) = 1/2 per dimension.
@@ -269,13 +362,18 @@ TEST(Config, PresetsAndTrainingConfigRoundTripThroughJson) {
 
 TEST(Config, PresetFilesAreTheFourVariantsOnTheDefaults) {
   // configs/*.json set exactly the flags of the paper's two changes (and the name); every other
-  // field is the struct's default, as the presets were before they became files.
-  EXPECT_EQ(model_preset_names(), (std::vector<std::string>{"a2m", "gcn", "init", "proposed"}));
+  // field is the struct's default, as the presets were before they became files. proposed-plus
+  // is the paper's proposed plus this project's class prior for z_f (issue #19).
+  std::vector<std::string> names = model_preset_names();
+  std::sort(names.begin(), names.end());
+  EXPECT_EQ(names, (std::vector<std::string>{"a2m", "gcn", "init", "proposed", "proposed-plus"}));
   for (const auto& name : model_preset_names()) {
+    const bool plus = name == "proposed-plus";
     ModelConfig expected;
     expected.variant = name;
-    expected.initial_frame_vae = expected.learnable_initial_hidden = name == "init" || name == "proposed";
-    expected.gcn_decoder = name == "gcn" || name == "proposed";
+    expected.initial_frame_vae = expected.learnable_initial_hidden = name == "init" || name == "proposed" || plus;
+    expected.gcn_decoder = name == "gcn" || name == "proposed" || plus;
+    if (plus) expected.initial_prior = "class";
     EXPECT_EQ(to_json(model_preset(name)), to_json(expected)) << name;
     const GeneratorConfigs resolved = resolve_generator_configs(name, "", {});
     EXPECT_EQ(to_json(resolved.training), to_json(TrainConfig{})) << name;

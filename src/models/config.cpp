@@ -28,14 +28,24 @@ ModelConfig model_preset(const std::string& name) {
 }
 
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE(ModelConfig, variant, skeleton, num_joints, num_classes, initial_frame_vae,
-                                   learnable_initial_hidden, gcn_decoder, hidden_size, latent_size, prior_layers,
+                                   learnable_initial_hidden, gcn_decoder, initial_prior,
+                                   initial_encoder_input, hidden_size, latent_size, prior_layers,
                                    posterior_layers, decoder_layers, initial_frame_hidden, gcn_channels, gcn_scales,
                                    gcn_layers, gcn_projection_hidden)
 
 nlohmann::json to_json(const ModelConfig& config) { return nlohmann::json(config); }
 
 ModelConfig model_config_from_json(const nlohmann::json& json, const std::string& source) {
-  return read_config<ModelConfig>(json, source, "model");
+  ModelConfig config = read_config<ModelConfig>(json, source, "model");
+  if (config.initial_prior != "standard" && config.initial_prior != "class")
+    fail(source, "model config key 'initial_prior' must be \"standard\" or \"class\", got \"" + config.initial_prior + "\"");
+  if (config.initial_encoder_input != "first_frame" && config.initial_encoder_input != "sequence")
+    fail(source, "model config key 'initial_encoder_input' must be \"first_frame\" or \"sequence\", got \"" +
+                     config.initial_encoder_input + "\"");
+  const bool extended = config.initial_prior != "standard" || config.initial_encoder_input != "first_frame";
+  if (extended && !config.initial_frame_vae)
+    fail(source, "initial_prior and initial_encoder_input need the initial-frame VAE (initial_frame_vae: true)");
+  return config;
 }
 
 }  // namespace posegen

@@ -18,6 +18,13 @@ struct ModelConfig {
   bool learnable_initial_hidden = false;
   // Change (2): GRU -> 2 Linear -> MS-GCN layers -> per-joint linear decoder.
   bool gcn_decoder = false;
+  // This project's extensions of change (1), not the paper's (issue #19); the paper's presets keep
+  // the defaults. initial_prior: "standard", z_f ~ N(0, I) as in the paper, or "class", a learned
+  // Gaussian per action p(z_f | c), so a sampled first pose belongs to the action asked for.
+  std::string initial_prior = "standard";
+  // initial_encoder_input: "first_frame", E_f sees [p_1, c_1] (an MLP), or "sequence", E_f(P, c_1)
+  // as the paper's formula writes it: a GRU over [p_t, c_1] of the whole crop.
+  std::string initial_encoder_input = "first_frame";
 
   int hidden_size = 128;
   int latent_size = 30;             // dim_z, also dim z_f

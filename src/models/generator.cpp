@@ -58,9 +58,23 @@ MotionGeneratorImpl::MotionGeneratorImpl(const ModelConfig& config_, const Skele
     lie_head = register_module("lie_head", LiePoseHead(hidden, skeleton.num_joints()));
   }
   if (config.initial_frame_vae) {
-    initial_encoder = register_module("initial_encoder", MLP(pose + condition, config.initial_frame_hidden, 2 * latent));
+    // Registered in this order, whatever the options, so the paper's variants initialise as before.
+    if (config.initial_encoder_input == "sequence") {
+      initial_sequence_encoder = register_module(
+          "initial_sequence_encoder", GaussianGRU(pose + condition, config.initial_frame_hidden, latent, 1, learn_h0));
+    } else {
+      initial_encoder = register_module("initial_encoder", MLP(pose + condition, config.initial_frame_hidden, 2 * latent));
+    }
     initial_decoder = register_module("initial_decoder", MLP(latent, config.initial_frame_hidden, pose));
+    if (config.initial_prior == "class") {
+      initial_prior_mu = register_parameter("initial_prior_mu", torch::zeros({config.num_classes, latent}));
+      initial_prior_logvar = register_parameter("initial_prior_logvar", torch::zeros({config.num_classes, latent}));
+    }
   }
+}
+
+Gaussian MotionGeneratorImpl::class_initial_prior(const torch::Tensor& labels) {
+  return Gaussian{torch::Tensor(), initial_prior_mu.index_select(0, labels), initial_prior_logvar.index_select(0, labels)};
 }
 
 std::vector<torch::Tensor> MotionGeneratorImpl::prepare_decoder() {
@@ -71,19 +85,33 @@ torch::Tensor MotionGeneratorImpl::decode(const torch::Tensor& hidden, const std
   return config.gcn_decoder ? gcn_head->forward(hidden, mixing) : lie_head->forward(hidden);
 }
 
-MotionGeneratorImpl::FirstFrame MotionGeneratorImpl::first_frame(const torch::Tensor& first_pose,
-                                                                const torch::Tensor& first_condition,
+MotionGeneratorImpl::FirstFrame MotionGeneratorImpl::first_frame(const torch::Tensor& poses,
+                                                                const torch::Tensor& conditions,
+                                                                const torch::Tensor& labels,
                                                                 const torch::Tensor& initial_noise) {
   FirstFrame result;
+  const auto first_condition = conditions.select(1, 0);  // (B, C)
   const int64_t batch = first_condition.size(0);
   if (!config.initial_frame_vae) {
     // Action2Motion: a zero "previous pose" before frame 1.
     result.previous_pose = torch::zeros({batch, config.pose_size()}, first_condition.options());
     return result;
   }
-  if (first_pose.defined()) {
-    auto stats = initial_encoder->forward(torch::cat({first_pose, first_condition}, -1)).chunk(2, -1);
+  if (poses.defined() && initial_sequence_encoder) {
+    // E_f(P, c_1): the GRU's Gaussian after the crop's last frame.
+    auto inputs = torch::cat({poses, first_condition.unsqueeze(1).expand({batch, poses.size(1), -1})}, -1);
+    auto& encoder = *initial_sequence_encoder;
+    auto last_hidden = encoder.gru->sequence(encoder.embed(inputs)).select(1, -1);  // (B, H)
+    auto stats = encoder.heads(last_hidden).chunk(2, -1);                            // (B, Z) x 2
     result.initial = reparameterise(stats[0], stats[1], initial_noise);
+  } else if (poses.defined()) {
+    auto stats = initial_encoder->forward(torch::cat({poses.select(1, 0), first_condition}, -1)).chunk(2, -1);
+    result.initial = reparameterise(stats[0], stats[1], initial_noise);
+  } else if (initial_prior_mu.defined()) {
+    // Sampling from the class prior: z_f = mu_c + sigma_c * noise.
+    Gaussian class_prior = class_initial_prior(labels);
+    result.initial = Gaussian{reparameterise(class_prior.mu, class_prior.logvar, initial_noise).z, torch::Tensor(),
+                              torch::Tensor()};
   } else {
     // Sampling: z_f ~ N(0, I).
     result.initial = Gaussian{initial_noise, torch::Tensor(), torch::Tensor()};
@@ -106,7 +134,7 @@ TrainingForward MotionGeneratorImpl::forward_train(const torch::Tensor& poses, c
 
   auto initial_noise = noise.initial.to(device);  // (B, Z)
   auto frame_noise = noise.frames.to(device);     // (B, T', Z)
-  FirstFrame start = first_frame(flat.select(1, 0), conditions.select(1, 0), initial_noise);
+  FirstFrame start = first_frame(flat, conditions, labels, initial_noise);
 
   auto posterior_inputs = torch::cat({flat, conditions}, -1).narrow(1, first_latent_frame, latent_frames);
   Gaussian q = posterior->sequence(posterior_inputs, frame_noise);  // (B, T', Z)
@@ -129,8 +157,14 @@ TrainingForward MotionGeneratorImpl::forward_train(const torch::Tensor& poses, c
   TrainingForward result;
   result.poses = predicted;  // (B, T, J, 3)
   result.kld = gaussian_kl(q.mu, q.logvar, prior_mu, prior_logvar).mean(0).sum();
-  result.kld_f = config.initial_frame_vae ? standard_normal_kl(start.initial.mu, start.initial.logvar).mean()
-                                          : torch::zeros({}, poses.options());
+  if (!config.initial_frame_vae) {
+    result.kld_f = torch::zeros({}, poses.options());
+  } else if (initial_prior_mu.defined()) {
+    Gaussian class_prior = class_initial_prior(labels);
+    result.kld_f = gaussian_kl(start.initial.mu, start.initial.logvar, class_prior.mu, class_prior.logvar).mean();
+  } else {
+    result.kld_f = standard_normal_kl(start.initial.mu, start.initial.logvar).mean();
+  }
   return result;
 }
 
@@ -191,7 +225,7 @@ MotionGeneratorImpl::Unrolled MotionGeneratorImpl::unroll(const FirstFrame& star
 torch::Tensor MotionGeneratorImpl::sample(const torch::Tensor& labels, const SampleNoise& noise) {
   const int frames = static_cast<int>(noise.frames.size(1));
   auto conditions = frame_conditions(labels, config.num_classes, frames);
-  FirstFrame start = first_frame(torch::Tensor(), conditions.select(1, 0), noise.initial.to(labels.device()));
+  FirstFrame start = first_frame(torch::Tensor(), conditions, labels, noise.initial.to(labels.device()));
   return unroll(start, conditions, torch::Tensor(), noise.frames.to(labels.device())).poses;  // (B, T, J, 3)
 }
 

@@ -66,7 +66,11 @@ struct MotionGeneratorImpl : torch::nn::Module {
   LiePoseHead lie_head{nullptr};   // a2m / init
   GCNPoseHead gcn_head{nullptr};   // gcn / proposed
   MLP initial_encoder{nullptr};    // E_f: [p_1, c_1] -> (mu_f, logvar_f)
+  GaussianGRU initial_sequence_encoder{nullptr};  // E_f with initial_encoder_input "sequence": [p_t, c_1] over the crop
   MLP initial_decoder{nullptr};    // D_f: z_f -> p0_hat
+  // initial_prior "class": p(z_f | c) = N(mu_c, exp(logvar_c)), one row per action, both (K, Z).
+  // Zero at initialisation, so training starts from the paper's N(0, I).
+  torch::Tensor initial_prior_mu, initial_prior_logvar;
 
  private:
   // (..., H) -> (..., J, 3); `mixing` is the GCN head's per-sequence precomputation (empty for a2m).
@@ -77,8 +81,12 @@ struct MotionGeneratorImpl : torch::nn::Module {
     torch::Tensor previous_pose;  // (B, P)
     Gaussian initial;             // undefined without the initial-frame VAE
   };
-  FirstFrame first_frame(const torch::Tensor& first_pose, const torch::Tensor& first_condition,
+  // `poses` (B, T, P) are the ground truth in training (z_f from E_f) and undefined when sampling
+  // (z_f from the prior); `conditions` (B, T, C).
+  FirstFrame first_frame(const torch::Tensor& poses, const torch::Tensor& conditions, const torch::Tensor& labels,
                          const torch::Tensor& initial_noise);
+  // initial_prior "class": p(z_f | c) for labels (B,), mu and logvar (B, Z).
+  Gaussian class_initial_prior(const torch::Tensor& labels);
   // The frame-by-frame pass shared by sampling and the fed-back training pass: each frame's prior
   // sees [previous pose, c_t] and the decoder [previous pose, c_t, z_t]. Given `latents` (B, T, Z)
   // (training: z_f then the posterior's) the decoder uses them and the prior only scores; otherwise
