@@ -4,6 +4,7 @@ add_executable(posegen_tests ${POSEGEN_TEST_SOURCES})
 target_link_libraries(posegen_tests PRIVATE posegen_core GTest::gtest)
 target_compile_definitions(posegen_tests PRIVATE
   POSEGEN_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"
+  POSEGEN_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
   POSEGEN_BINARY="$<TARGET_FILE:posegen>")
 add_dependencies(posegen_tests posegen)
 include(GoogleTest)

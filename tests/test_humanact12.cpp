@@ -86,6 +86,7 @@ TEST(RealData, SummaryMatchesThePublishedCounts) {
 TEST(DatasetSummary, LengthHistogramCountsEveryClip) {
   MotionDataset dataset;
   dataset.skeleton = humanact12_skeleton();
+  dataset.class_names = coarse_action_names();
   for (int frames : {10, 450, 600, 2000}) {
     Clip clip;
     clip.joints = torch::rand({frames, 24, 3}, torch::kFloat64);

@@ -20,6 +20,7 @@ namespace {
 MotionDataset synthetic_dataset(int clips) {
   MotionDataset dataset;
   dataset.skeleton = humanact12_skeleton();
+  dataset.class_names = coarse_action_names();
   torch::manual_seed(9);
   for (int i = 0; i < clips; ++i) {
     const int frames = 30 + 7 * i;
@@ -29,7 +30,7 @@ MotionDataset synthetic_dataset(int clips) {
     auto poses = start + velocity * time;
     auto joints = forward_kinematics(dataset.skeleton, poses, torch::full({24}, 0.2, torch::kFloat64));
     Clip clip;
-    clip.info.coarse_label = i % 12;
+    clip.label = clip.info.coarse_label = i % 12;
     clip.joints = joints - joints.index({0, 0}).view({1, 1, 3});
     dataset.clips.push_back(clip);
   }

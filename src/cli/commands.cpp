@@ -46,15 +46,18 @@ std::vector<std::string> worker_command_line() {
 }
 
 void add_data_command(CLI::App& app) {
-  auto* command = app.add_subcommand("data", "Summarise a HumanAct12 folder: clips, frames, classes, lengths, bones");
-  auto directory = std::make_shared<std::string>();
+  auto* command = app.add_subcommand("data", "Summarise a data set: clips, frames, classes, lengths, bones");
+  auto directory = std::make_shared<std::string>(), manifest = std::make_shared<std::string>();
   auto fine = std::make_shared<bool>(false);
-  command->add_option("--data", *directory, "HumanAct12 folder (Action2Motion layout)")->required();
+  command->add_option("--data", *directory, "HumanAct12 folder (Action2Motion layout), checked against the published counts");
+  command->add_option("--dataset", *manifest, "dataset manifest (JSON) of any labelled folder of clips");
   command->add_flag("--fine", *fine, "use the 34 fine classes instead of the 12 coarse ones");
   command->callback([=] {
     g_selected = [=] {
-      const MotionDataset dataset = load_humanact12(*directory, *fine ? LabelLevel::fine : LabelLevel::coarse);
+      const MotionDataset dataset =
+          load_dataset_from(*directory, *manifest, *fine ? LabelLevel::fine : LabelLevel::coarse);
       std::cout << dataset_summary(dataset) << std::flush;
+      if (directory->empty()) return;
       check_published_humanact12(dataset, *directory);
       std::cout << "matches the published HumanAct12: 1191 clips, 90099 frames, its 12 coarse class counts\n";
     };
@@ -86,7 +89,7 @@ void add_train_command(CLI::App& app) {
   auto seed = std::make_shared<std::string>(), batch_size = std::make_shared<std::string>(),
        precision = std::make_shared<std::string>();
   auto print_config = std::make_shared<bool>(false);
-  command->add_option("--preset", options->preset, "built-in config (configs/NAME.json): a2m, init, gcn or proposed")
+  command->add_option("--preset", options->preset, "built-in config (configs/NAME.json): a2m, init, gcn, proposed or proposed-plus")
       ->check(CLI::IsMember(model_preset_names()));
   command->add_option("--config", options->config_file, "config file: {\"model\": {...}, \"training\": {...}}")
       ->check(CLI::ExistingFile);
@@ -95,6 +98,8 @@ void add_train_command(CLI::App& app) {
       ->take_all();
   command->add_flag("--print-config", *print_config, "print the resolved config as JSON (a --config file) and exit");
   command->add_option("--data", options->data_dir, "HumanAct12 folder");
+  command->add_option("--dataset", options->dataset_manifest,
+                      "dataset manifest (JSON): its classes, skeleton and crop length set the model's");
   command->add_option("--out", options->loop.out_dir, "run directory (checkpoint.pt, config.json, log.csv, loss.png)");
   command->add_option("--iters", options->loop.iterations, "total iterations")->capture_default_str();
   command->add_option("--seed", *seed, "training.seed: initialisation, batches and noise (default 0)");
@@ -172,8 +177,10 @@ void add_evaluate_command(CLI::App& app) {
   command->add_option("--motions", options->motions, "evaluate a motions file: (N, T, 72) joints in metres");
   command->add_option("--labels", options->labels, "labels for --motions: (N,) integers");
   command->add_flag("--real", options->real, "the real-vs-real reference row");
-  command->add_option("--data", options->data_dir, "HumanAct12 folder (the real motions)")->required();
-  command->add_option("--classifier", options->classifier, "Action2Motion classifier (.tar)")->required();
+  command->add_option("--data", options->data_dir, "HumanAct12 folder (the real motions)");
+  command->add_option("--dataset", options->dataset_manifest, "or a dataset manifest (JSON) of the real motions");
+  command->add_option("--classifier", options->classifier,
+                      "Action2Motion classifier (.tar); without it every metric uses --recognizer's features");
   auto protocol = std::make_shared<std::string>("matched");
   command->add_option("--protocol", *protocol,
                       "matched (label-matched, the default), a2m-uniform (Action2Motion's paper) or actor (ACTOR's)")
@@ -284,7 +291,8 @@ void add_train_recognizer_command(CLI::App& app) {
   auto options = std::make_shared<RecognizerTrainOptions>();
   auto holdout = std::make_shared<std::string>("P11,P12");
   options->loop.iterations = 3000;
-  command->add_option("--data", options->data_dir, "HumanAct12 folder")->required();
+  command->add_option("--data", options->data_dir, "HumanAct12 folder");
+  command->add_option("--dataset", options->dataset_manifest, "or a dataset manifest (JSON); its classes replace --classes");
   command->add_option("--out", options->loop.out_dir, "run directory")->required();
   command->add_option("--classes", options->classes, "coarse or fine")->capture_default_str();
   command->add_option("--holdout-subjects", *holdout,

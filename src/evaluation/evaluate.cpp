@@ -38,7 +38,7 @@ MotionSet crops_of(const MotionDataset& dataset, const std::vector<size_t>& clip
   for (size_t i = 0; i < clips.size(); ++i) {
     const Clip& clip = dataset.clips[clips[i]];
     crops.push_back(crop_clip(clip.joints, frames, starts[i]).to(torch::kFloat32));
-    labels.push_back(clip.label(dataset.level));
+    labels.push_back(clip.label);
   }
   return {torch::stack(crops), torch::tensor(labels, torch::kLong), clips, starts};
 }
@@ -67,7 +67,7 @@ MotionSet a2m_real_set(const MotionDataset& dataset, int count, int frames, std:
 MotionSet class_matched_real_set(const MotionDataset& dataset, const torch::Tensor& labels, int frames,
                                  std::mt19937_64& rng) {
   std::vector<std::vector<size_t>> by_class(dataset.num_classes());
-  for (size_t i = 0; i < dataset.clips.size(); ++i) by_class[dataset.clips[i].label(dataset.level)].push_back(i);
+  for (size_t i = 0; i < dataset.clips.size(); ++i) by_class[dataset.clips[i].label].push_back(i);
   const auto wanted = labels.to(torch::kLong).contiguous();
   const auto label_of = wanted.accessor<int64_t, 1>();
   std::vector<size_t> clips;
@@ -75,7 +75,7 @@ MotionSet class_matched_real_set(const MotionDataset& dataset, const torch::Tens
   for (int64_t i = 0; i < wanted.size(0); ++i) {
     const auto& members = by_class[label_of[i]];
     if (members.empty())
-      fail("evaluation", "the data set has no clip of class " + action_names(dataset.level)[label_of[i]]);
+      fail("evaluation", "the data set has no clip of class " + dataset.class_names[label_of[i]]);
     clips.push_back(members[std::uniform_int_distribution<size_t>(0, members.size() - 1)(rng)]);
     starts.push_back(a2m_crop_start(dataset.clips[clips.back()], frames, rng));
   }
@@ -227,25 +227,37 @@ EvaluationResult evaluate(const EvaluationOptions& options) {
   if (sources != 1) fail("posegen evaluate", "give exactly one of --model, --motions or --real");
   if (options.samples < 2) fail("--samples", "must be at least 2");
   if (options.replications < 1) fail("--replications", "must be at least 1");
-  if (options.data_dir.empty()) fail("posegen evaluate", "--data is required (the real motions)");
-  if (options.classifier.empty()) fail("posegen evaluate", "--classifier is required");
+  if (options.data_dir.empty() && options.dataset_manifest.empty())
+    fail("posegen evaluate", "--data is required (the real motions: a HumanAct12 folder, or --dataset MANIFEST)");
+  if (options.classifier.empty() && options.recognizer_dir.empty())
+    fail("posegen evaluate", "--classifier (Action2Motion's, HumanAct12) or --recognizer (one trained on the data) is required");
 
-  const ActionClassifier classifier = load_action_classifier(options.classifier);
-  const LabelLevel level = classifier.num_classes == static_cast<int>(fine_action_names().size()) ? LabelLevel::fine
-                                                                                                     : LabelLevel::coarse;
-  if (classifier.num_classes != static_cast<int>(action_names(level).size()))
-    fail(options.classifier, "has " + std::to_string(classifier.num_classes) + " classes; HumanAct12 has 12 or 34");
-  const MotionDataset dataset = load_humanact12(options.data_dir, level);
-  const int classes = classifier.num_classes;
+  // The features every metric is measured in: Action2Motion's classifier, or without one the
+  // recognizer's (then fid_gcn would repeat fid and is not reported).
+  std::optional<ActionClassifier> classifier;
+  LabelLevel level = LabelLevel::coarse;
+  if (!options.classifier.empty()) {
+    classifier = load_action_classifier(options.classifier);
+    level = classifier->num_classes == static_cast<int>(fine_action_names().size()) ? LabelLevel::fine : LabelLevel::coarse;
+  }
+  const MotionDataset dataset = load_dataset_from(options.data_dir, options.dataset_manifest, level);
+  const int classes = dataset.num_classes();
+  if (classifier && classifier->num_classes != classes)
+    fail(options.classifier, "has " + std::to_string(classifier->num_classes) + " classes; the data set " +
+                                 std::to_string(classes));
 
   EvaluationResult result;
+  result.class_names = dataset.class_names;
   std::optional<TrainedGenerator> generator;
   MotionSet given;
   if (!options.model_dir.empty()) {
     generator = load_generator(options.model_dir, parse_device(options.device));
     if (generator->model_config.num_classes != classes)
       fail(options.model_dir, "model has " + std::to_string(generator->model_config.num_classes) +
-                                  " classes, the classifier " + std::to_string(classes));
+                                  " classes, the data set " + std::to_string(classes));
+    if (generator->skeleton.num_joints() != dataset.skeleton.num_joints())
+      fail(options.model_dir, "model has " + std::to_string(generator->skeleton.num_joints()) +
+                                  " joints, the data set's skeleton " + std::to_string(dataset.skeleton.num_joints()));
     result.source = "model " + options.model_dir;
   } else if (!options.motions.empty()) {
     if (options.labels.empty()) fail("--motions " + options.motions, "needs --labels");
@@ -276,7 +288,10 @@ EvaluationResult evaluate(const EvaluationOptions& options) {
     recognizer = load_recognizer(options.recognizer_dir);
     if (recognizer->config.num_classes != classes)
       fail(options.recognizer_dir, "recognizer has " + std::to_string(recognizer->config.num_classes) +
-                                       " classes, the classifier " + std::to_string(classes));
+                                       " classes, the data set " + std::to_string(classes));
+    if (recognizer->skeleton.num_joints() != dataset.skeleton.num_joints())
+      fail(options.recognizer_dir, "recognizer has " + std::to_string(recognizer->skeleton.num_joints()) +
+                                       " joints, the data set's skeleton " + std::to_string(dataset.skeleton.num_joints()));
     recognizer_features.emplace(*recognizer);
   }
 
@@ -309,8 +324,13 @@ EvaluationResult evaluate(const EvaluationOptions& options) {
     }
     result.real_class_counts = torch::bincount(reference.labels, {}, classes);
     result.scored_class_counts = torch::bincount(candidate.labels, {}, classes);
-    const Classified real_out = classify(classifier, reference.joints, options.initial_hidden, classifier_rng);
-    const Classified out = classify(classifier, candidate.joints, options.initial_hidden, classifier_rng);
+    const auto features_of = [&](const MotionSet& set) {
+      if (classifier) return classify(*classifier, set.joints, options.initial_hidden, classifier_rng);
+      const auto recognized = recognizer_features->run(set);
+      return Classified{recognized.features, recognized.logits.argmax(1)};
+    };
+    const Classified real_out = features_of(reference);
+    const Classified out = features_of(candidate);
     values["fid"].push_back(fid(real_out.features, out.features));
     values["accuracy"].push_back(out.predictions.eq(candidate.labels).to(torch::kFloat64).mean().item<double>());
     values["diversity"].push_back(diversity(out.features, kDiversityPairs, rng));
@@ -325,7 +345,7 @@ EvaluationResult evaluate(const EvaluationOptions& options) {
         accuracy_per_class[c].push_back(
             out.predictions.index_select(0, members).eq(c).to(torch::kFloat64).mean().item<double>());
     }
-    if (recognizer) {
+    if (recognizer && classifier) {
       // The paper's distance: d^2 between Gaussians fitted to the recognizer's features.
       const auto real_gcn = recognizer_features->run(reference), candidate_gcn = recognizer_features->run(candidate);
       values["fid_gcn"].push_back(fid(real_gcn.features, candidate_gcn.features));
@@ -364,7 +384,8 @@ EvaluationResult evaluate(const EvaluationOptions& options) {
                      {"seed", options.seed},
                      {"h0", options.initial_hidden == InitialHidden::randn ? "randn" : "zero"},
                      {"bone_lengths", bodies},
-                     {"classifier", options.classifier},
+                     {"classifier", classifier ? options.classifier : "none: the recognizer's features"},
+                     {"dataset", dataset.name},
                      {"classes", classes},
                      {"interval", "mean +- 1.96 * std / sqrt(replications) (ACTOR reports 1.96 * variance instead)"}};
   if (!options.motions.empty()) result.settings["recentered"] = options.recenter_motions;
@@ -380,7 +401,7 @@ nlohmann::json to_json(const EvaluationResult& result) {
   json["settings"] = result.settings;
   auto summary_json = [](const MetricSummary& s) { return nlohmann::json{{"mean", s.mean}, {"ci95", s.ci95}, {"values", s.values}}; };
   for (const auto& [name, summary] : result.metrics) json["metrics"][name] = summary_json(summary);
-  const auto& names = action_names(result.confusion.size(0) == 12 ? LabelLevel::coarse : LabelLevel::fine);
+  const auto& names = result.class_names;
   for (size_t c = 0; c < result.accuracy_per_class.size(); ++c) {
     json["per_class"][names[c]] = {{"accuracy", summary_json(result.accuracy_per_class[c])},
                                    {"first_frame_diversity", summary_json(result.first_frame_diversity_per_class[c])}};
@@ -415,7 +436,7 @@ std::string format_table(const EvaluationResult& result) {
     out << "  " << std::left << std::setw(22) << name << std::right << std::setprecision(4) << std::setw(10) << s.mean
         << " +- " << std::setprecision(4) << s.ci95 << "\n";
   }
-  const auto& names = action_names(result.confusion.size(0) == 12 ? LabelLevel::coarse : LabelLevel::fine);
+  const auto& names = result.class_names;
   out << "per class: accuracy, first-frame diversity\n";
   for (size_t c = 0; c < names.size(); ++c)
     out << "  " << std::left << std::setw(36) << names[c] << std::right << std::setprecision(3) << std::setw(7)

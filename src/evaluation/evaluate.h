@@ -41,8 +41,9 @@ struct EvaluationOptions {
   EvaluationProtocol protocol = EvaluationProtocol::matched;
   bool recenter_motions = false;  // --motions: move frame 0's root to the origin before scoring
 
-  std::string data_dir;
-  std::string classifier;
+  std::string data_dir;          // HumanAct12, or ...
+  std::string dataset_manifest;  // ... any dataset's manifest (data/dataset.h)
+  std::string classifier;        // Action2Motion's; without it, the recognizer's features score everything
   int samples = 3000;
   int replications = 20;
   int frames = 60;
@@ -66,6 +67,7 @@ struct EvaluationResult {
   std::map<std::string, MetricSummary> metrics;
   std::vector<MetricSummary> first_frame_diversity_per_class;
   std::vector<MetricSummary> accuracy_per_class;
+  std::vector<std::string> class_names;  // the data set's, in label order
   torch::Tensor confusion;        // (C, C) counts summed over replications
   torch::Tensor predictions;      // (N,) predicted labels of the last replication
   torch::Tensor real_class_counts, scored_class_counts;  // (C,) int64, the last replication's two sets

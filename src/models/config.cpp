@@ -1,6 +1,7 @@
 #include "models/config.h"
 
 #include "builtin_presets.h"
+#include "data/humanact12.h"
 #include "util/config_json.h"
 #include "util/error.h"
 
@@ -27,7 +28,13 @@ ModelConfig model_preset(const std::string& name) {
   return model_config_from_json(preset_json(name).value("model", nlohmann::json::object()), "preset " + name);
 }
 
-NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE(ModelConfig, variant, skeleton, num_joints, num_classes, initial_frame_vae,
+std::vector<std::string> ModelConfig::action_names() const {
+  if (!actions.empty()) return actions;
+  if (num_classes == static_cast<int>(fine_action_names().size())) return fine_action_names();
+  return coarse_action_names();
+}
+
+NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE(ModelConfig, variant, skeleton, num_joints, num_classes, actions, initial_frame_vae,
                                    learnable_initial_hidden, gcn_decoder, initial_prior,
                                    initial_encoder_input, hidden_size, latent_size, prior_layers,
                                    posterior_layers, decoder_layers, initial_frame_hidden, gcn_channels, gcn_scales,
@@ -42,6 +49,9 @@ ModelConfig model_config_from_json(const nlohmann::json& json, const std::string
   if (config.initial_encoder_input != "first_frame" && config.initial_encoder_input != "sequence")
     fail(source, "model config key 'initial_encoder_input' must be \"first_frame\" or \"sequence\", got \"" +
                      config.initial_encoder_input + "\"");
+  if (!config.actions.empty() && static_cast<int>(config.actions.size()) != config.num_classes)
+    fail(source, "model config names " + std::to_string(config.actions.size()) + " actions for num_classes " +
+                     std::to_string(config.num_classes));
   const bool extended = config.initial_prior != "standard" || config.initial_encoder_input != "first_frame";
   if (extended && !config.initial_frame_vae)
     fail(source, "initial_prior and initial_encoder_input need the initial-frame VAE (initial_frame_vae: true)");

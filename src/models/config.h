@@ -3,6 +3,7 @@
 // the config is saved as JSON beside every checkpoint.
 #pragma once
 #include <string>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
@@ -13,6 +14,9 @@ struct ModelConfig {
   std::string skeleton = "humanact12";
   int num_joints = 24;
   int num_classes = 12;
+  // The class names in label order, from the training data's manifest; empty means HumanAct12's
+  // 12 coarse actions (so the paper's configs, and checkpoints from before manifests, say nothing).
+  std::vector<std::string> actions;
   // Change (1): initial-frame VAE (E_f, D_f) and learnable GRU initial states.
   bool initial_frame_vae = false;
   bool learnable_initial_hidden = false;
@@ -39,6 +43,8 @@ struct ModelConfig {
 
   int pose_size() const { return 3 * num_joints; }
   int condition_size() const { return num_classes + 1; }  // one-hot + relative time
+  // `actions`, or for an empty list HumanAct12's coarse (12) or fine (34) names.
+  std::vector<std::string> action_names() const;
 };
 
 // The built-in presets, configs/NAME.json compiled in: the paper's four variants "a2m", "init",

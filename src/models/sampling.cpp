@@ -69,7 +69,8 @@ SampledMotions sample_action_motions(const GenerateOptions& options) {
 SampledMotions sample_action_motions(TrainedGenerator& generator, const GenerateOptions& options) {
   if (options.count < 1) fail("--count", "must be at least 1");
   if (options.frames < 2) fail("--frames", "must be at least 2");
-  const int label = action_index(options.action, LabelLevel::coarse);
+  const std::vector<std::string> actions = generator.model_config.action_names();
+  const int label = class_index(options.action, actions);
   if (label >= generator.model_config.num_classes)
     fail("--action " + options.action, "model has only " + std::to_string(generator.model_config.num_classes) + " classes");
   torch::Tensor lengths;
@@ -85,7 +86,7 @@ SampledMotions sample_action_motions(TrainedGenerator& generator, const Generate
   }
   sampled.skeleton = generator.skeleton;
   sampled.labels = torch::full({sampled.joints.size(0)}, label, torch::kLong);
-  sampled.action = coarse_action_names()[label];
+  sampled.action = actions[label];
   return sampled;
 }
 

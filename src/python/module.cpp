@@ -105,10 +105,7 @@ class Model {
       : directory_(path.value_or(posegen::default_model_dir())),
         generator_(posegen::load_generator_or_default(path.value_or(""), device)) {}
 
-  std::vector<std::string> actions() const {
-    const auto& names = posegen::coarse_action_names();
-    return {names.begin(), names.begin() + std::min<size_t>(names.size(), generator_.model_config.num_classes)};
-  }
+  std::vector<std::string> actions() const { return generator_.model_config.action_names(); }
   const std::string& directory() const { return directory_; }
   const posegen::TrainedGenerator& generator() const { return generator_; }
 

@@ -73,6 +73,9 @@ GeneratorTrainingTask::GeneratorTrainingTask(const ModelConfig& model_config, co
   if (model_config_.num_classes != dataset.num_classes())
     fail("--data", "model has " + std::to_string(model_config_.num_classes) + " classes, data set has " +
                        std::to_string(dataset.num_classes()));
+  if (model_config_.num_joints != dataset.skeleton.num_joints())
+    fail("--data", "model has " + std::to_string(model_config_.num_joints) + " joints, the data set's skeleton " +
+                       std::to_string(dataset.skeleton.num_joints()));
   torch::manual_seed(train_config.seed);  // parameter initialisation
   model_ = MotionGenerator(model_config_, dataset.skeleton);
   model_->to(device_);
@@ -232,12 +235,30 @@ std::string package_generator(const std::string& run_dir, const std::string& out
          " into " + out_dir + " (" + std::to_string(fs::file_size(target) / 1024) + " KiB)";
 }
 
+std::vector<std::string> dataset_overrides(const MotionDataset& dataset) {
+  std::vector<std::string> overrides;
+  const ModelConfig humanact12;
+  if (dataset.num_classes() != humanact12.num_classes)
+    overrides.push_back("model.num_classes=" + std::to_string(dataset.num_classes()));
+  if (dataset.class_names != humanact12.action_names())
+    overrides.push_back("model.actions=" + nlohmann::json(dataset.class_names).dump());
+  if (dataset.skeleton.name != humanact12.skeleton) overrides.push_back("model.skeleton=" + dataset.skeleton.name);
+  if (dataset.skeleton.num_joints() != humanact12.num_joints)
+    overrides.push_back("model.num_joints=" + std::to_string(dataset.skeleton.num_joints()));
+  if (dataset.crop_length != TrainConfig{}.frames)
+    overrides.push_back("training.frames=" + std::to_string(dataset.crop_length));
+  return overrides;
+}
+
 void train_generator(const TrainOptions& options) {
-  const GeneratorConfigs configs = resolve_generator_configs(options.preset, options.config_file, options.overrides);
-  if (options.data_dir.empty()) fail("posegen train", "--data is required (the HumanAct12 folder)");
+  // Config errors first: they are cheaper to find than loading the data.
+  resolve_generator_configs(options.preset, options.config_file, options.overrides);
   if (options.loop.out_dir.empty()) fail("posegen train", "--out is required (the run directory)");
+  const MotionDataset dataset = load_dataset_from(options.data_dir, options.dataset_manifest);
+  std::vector<std::string> overrides = dataset_overrides(dataset);
+  overrides.insert(overrides.end(), options.overrides.begin(), options.overrides.end());
+  const GeneratorConfigs configs = resolve_generator_configs(options.preset, options.config_file, overrides);
   const torch::Device device = parse_device(options.device);
-  const MotionDataset dataset = load_humanact12(options.data_dir, LabelLevel::coarse);
   GeneratorTrainingTask task(configs.model, configs.training, dataset, device);
   const DistributedConfig& group = options.distributed;
   std::unique_ptr<DataParallel> parallel;

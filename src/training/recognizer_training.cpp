@@ -85,6 +85,7 @@ class RecognizerTrainingTask : public TrainingTask {
   nlohmann::json config_json() const override {
     return {{"recognizer", to_json(config_)},
             {"classes", options_.classes},
+            {"class_names", training_.class_names},
             {"holdout_subjects", options_.holdout_subjects},
             {"training", {{"batch_size", options_.batch_size}, {"frames", options_.frames},
                           {"learning_rate", options_.learning_rate}, {"schedule", "cosine to 1%"},
@@ -165,9 +166,9 @@ LabelLevel parse_level(const std::string& classes) {
 }  // namespace
 
 std::pair<MotionDataset, MotionDataset> split_by_subject(const MotionDataset& dataset, const std::vector<int>& holdout) {
-  MotionDataset training, held_out;
-  training.skeleton = held_out.skeleton = dataset.skeleton;
-  training.level = held_out.level = dataset.level;
+  MotionDataset training = dataset;
+  training.clips.clear();
+  MotionDataset held_out = training;
   for (const auto& clip : dataset.clips) {
     const bool hold = std::find(holdout.begin(), holdout.end(), clip.info.subject) != holdout.end();
     (hold ? held_out : training).clips.push_back(clip);
@@ -199,7 +200,10 @@ TrainedRecognizer load_recognizer(const std::string& run_dir) {
   try {
     trained.config = recognizer_config_from_json(header.config.at("recognizer"), path);
     trained.skeleton = skeleton_from_json(header.config.at("skeleton"), path);
-    trained.level = parse_level(header.config.at("classes").get<std::string>());
+    // Checkpoints from before dataset manifests name only HumanAct12's class level.
+    trained.class_names = header.config.contains("class_names")
+                              ? header.config.at("class_names").get<std::vector<std::string>>()
+                              : action_names(parse_level(header.config.at("classes").get<std::string>()));
     trained.holdout_subjects = header.config.at("holdout_subjects").get<std::vector<int>>();
   } catch (const nlohmann::json::exception& e) {
     fail(path, std::string("checkpoint config incomplete: ") + e.what());
@@ -221,10 +225,10 @@ RecognizerScores score_recognizer(TrainedRecognizer& recognizer, const MotionDat
     for (int64_t start = 0;; start = std::min(start + stride, last_start)) {
       crops.push_back(crop_clip(clip.joints, frames, start).to(torch::kFloat32));
       crop_clip_index.push_back(static_cast<int64_t>(c));
-      crop_labels.push_back(clip.label(clips.level));
+      crop_labels.push_back(clip.label);
       if (start == last_start) break;
     }
-    labels.push_back(clip.label(clips.level));
+    labels.push_back(clip.label);
   }
   auto logits = recognizer.run(torch::stack(crops)).logits;  // (crops, C)
   auto per_clip = torch::zeros({static_cast<int64_t>(clips.clips.size()), logits.size(1)});
@@ -244,11 +248,11 @@ double recognizer_accuracy(TrainedRecognizer& recognizer, const MotionDataset& c
 }
 
 std::string train_recognizer(const RecognizerTrainOptions& options) {
-  return train_recognizer_on(load_humanact12(options.data_dir, parse_level(options.classes)), options);
+  const LabelLevel level = options.dataset_manifest.empty() ? parse_level(options.classes) : LabelLevel::coarse;
+  return train_recognizer_on(load_dataset_from(options.data_dir, options.dataset_manifest, level), options);
 }
 
 std::string train_recognizer_on(const MotionDataset& dataset, const RecognizerTrainOptions& options) {
-  const LabelLevel level = dataset.level;
   auto [training, held_out] = split_by_subject(dataset, options.holdout_subjects);
   if (training.clips.empty() || (held_out.clips.empty() && !options.holdout_subjects.empty()))
     fail("--holdout-subjects", "the split leaves no training or no held-out clips");
@@ -261,7 +265,8 @@ std::string train_recognizer_on(const MotionDataset& dataset, const RecognizerTr
     fail("--channels", "give " + std::to_string(config.strides.size()) + " widths, one per block");
   config.channels = options.channels;
   RecognizerTrainOptions effective = options;
-  effective.classes = level == LabelLevel::coarse ? "coarse" : "fine";
+  effective.classes = dataset.name != "humanact12" ? "manifest " + dataset.name
+                      : dataset.level == LabelLevel::coarse ? "coarse" : "fine";
   if (effective.schedule_iterations <= 0) effective.schedule_iterations = options.loop.iterations;
   const std::string checkpoint = checkpoint_path(options.loop.out_dir);
   if (options.loop.resume && std::filesystem::exists(checkpoint)) {
@@ -298,7 +303,7 @@ std::string train_recognizer_on(const MotionDataset& dataset, const RecognizerTr
   const RecognizerScores scores = score_recognizer(recognizer, held_out);
   const auto& confusion = scores.confusion;
   nlohmann::json per_class = nlohmann::json::object(), rows = nlohmann::json::array();
-  const auto& names = action_names(level);
+  const auto& names = dataset.class_names;
   for (int64_t c = 0; c < confusion.size(0); ++c) {
     const int64_t clips_of_class = confusion[c].sum().item<int64_t>();
     if (clips_of_class > 0) per_class[names.at(c)] = confusion[c][c].item<double>() / clips_of_class;

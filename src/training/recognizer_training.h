@@ -11,7 +11,8 @@
 namespace posegen {
 
 struct RecognizerTrainOptions {
-  std::string data_dir;
+  std::string data_dir;          // HumanAct12, or ...
+  std::string dataset_manifest;  // ... any dataset's manifest (data/dataset.h); its classes, not --classes
   std::string classes = "coarse";            // coarse | fine
   std::vector<int> holdout_subjects = {11, 12};
   int batch_size = 64;
@@ -44,7 +45,7 @@ std::pair<MotionDataset, MotionDataset> split_by_subject(const MotionDataset& da
 struct TrainedRecognizer {
   RecognizerConfig config;
   Skeleton skeleton;
-  LabelLevel level = LabelLevel::coarse;
+  std::vector<std::string> class_names;
   std::vector<int> holdout_subjects;
   ActionRecognizer model{nullptr};
   int64_t iteration = 0;

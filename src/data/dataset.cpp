@@ -1,0 +1,333 @@
+#include "data/dataset.h"
+
+#include <algorithm>
+#include <filesystem>
+#include <fstream>
+#include <iomanip>
+#include <map>
+#include <sstream>
+
+#include "data/humanact12.h"
+#include "data/npy.h"
+#include "skeleton/kinematics.h"
+#include "util/config_json.h"
+#include "util/error.h"
+
+namespace posegen {
+
+NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE(DatasetManifest, name, clips, skeleton, labels, classes, unit_scale, up_axis,
+                                   crop_length)
+
+nlohmann::json to_json(const DatasetManifest& manifest) { return nlohmann::json(manifest); }
+
+namespace {
+
+namespace fs = std::filesystem;
+
+std::string resolve(const DatasetManifest& manifest, const std::string& path) {
+  if (manifest.base_dir.empty() || fs::path(path).is_absolute()) return path;
+  return (fs::path(manifest.base_dir) / path).lexically_normal().string();
+}
+
+bool file_name_labels(const DatasetManifest& manifest) {
+  return manifest.labels == "file-names" || manifest.labels == "file-names-fine";
+}
+
+// The rotation taking the data's axes to HumanAct12's (y down), a proper rotation so that
+// left stays left. (3, 3), applied to row vectors: joints @ R.
+torch::Tensor axes_to_humanact12(const std::string& up_axis, const std::string& source) {
+  // Row i is where the data's axis i goes.
+  std::vector<double> rows;
+  if (up_axis == "-y") rows = {1, 0, 0, 0, 1, 0, 0, 0, 1};
+  else if (up_axis == "y") rows = {1, 0, 0, 0, -1, 0, 0, 0, -1};   // half a turn about x
+  else if (up_axis == "z") rows = {1, 0, 0, 0, 0, 1, 0, -1, 0};    // a quarter turn about x: z -> -y
+  else if (up_axis == "-z") rows = {1, 0, 0, 0, 0, -1, 0, 1, 0};
+  else fail(source, "up_axis must be -y, y, z or -z, got \"" + up_axis + "\"");
+  return torch::tensor(rows, torch::kFloat64).view({3, 3});
+}
+
+struct CsvLabel {
+  int label = 0, subject = 0;
+};
+
+// clip file name -> label, from a CSV with a header naming its columns.
+std::map<std::string, CsvLabel> read_label_csv(const std::string& path, const std::vector<std::string>& classes) {
+  std::ifstream in(path);
+  if (!in) fail(path, "cannot read the labels CSV");
+  std::string line;
+  const auto split = [](const std::string& text) {
+    std::vector<std::string> cells;
+    std::stringstream stream(text);
+    std::string cell;
+    while (std::getline(stream, cell, ',')) {
+      cell.erase(0, cell.find_first_not_of(" \t\r"));
+      cell.erase(cell.find_last_not_of(" \t\r") + 1);
+      cells.push_back(cell);
+    }
+    return cells;
+  };
+  if (!std::getline(in, line)) fail(path, "empty labels CSV (expected a header: clip,action[,subject])");
+  const auto header = split(line);
+  const auto column = [&](const std::string& name) {
+    return static_cast<int>(std::find(header.begin(), header.end(), name) - header.begin());
+  };
+  const int clip_column = column("clip"), action_column = column("action"), subject_column = column("subject");
+  const int columns = static_cast<int>(header.size());
+  if (clip_column == columns || action_column == columns)
+    fail(path, "header must name the columns clip and action (and optionally subject), got \"" + line + "\"");
+  std::map<std::string, CsvLabel> labels;
+  for (int line_number = 2; std::getline(in, line); ++line_number) {
+    if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
+    const auto cells = split(line);
+    const std::string where = path + " line " + std::to_string(line_number);
+    if (static_cast<int>(cells.size()) != columns)
+      fail(where, std::to_string(cells.size()) + " cells, the header has " + std::to_string(columns));
+    std::string clip = cells[clip_column];
+    if (fs::path(clip).extension() != ".npy") clip += ".npy";
+    const auto found = std::find(classes.begin(), classes.end(), cells[action_column]);
+    if (found == classes.end()) fail(where, "action '" + cells[action_column] + "' is not one of the manifest's classes");
+    CsvLabel label;
+    label.label = static_cast<int>(found - classes.begin());
+    if (subject_column != columns) {
+      try {
+        label.subject = std::stoi(cells[subject_column]);
+      } catch (const std::exception&) {
+        fail(where, "subject '" + cells[subject_column] + "' is not an integer");
+      }
+    }
+    if (!labels.emplace(clip, label).second) fail(where, "clip " + clip + " is labelled twice");
+  }
+  if (labels.empty()) fail(path, "no labelled clips");
+  return labels;
+}
+
+}  // namespace
+
+DatasetManifest read_dataset_manifest(const std::string& path) {
+  nlohmann::json json;
+  try {
+    std::ifstream in(path);
+    if (!in) fail(path, "cannot read the dataset manifest");
+    json = nlohmann::json::parse(in);
+  } catch (const nlohmann::json::exception& e) {
+    fail(path, std::string("not valid JSON: ") + e.what());
+  }
+  DatasetManifest manifest = read_config<DatasetManifest>(json, path, "dataset");
+  manifest.base_dir = fs::path(path).parent_path().string();
+  if (manifest.name.empty()) fail(path, "dataset key 'name' must not be empty");
+  if (!(manifest.unit_scale > 0)) fail(path, "dataset key 'unit_scale' must be positive");
+  if (manifest.crop_length < 2) fail(path, "dataset key 'crop_length' must be at least 2 frames");
+  axes_to_humanact12(manifest.up_axis, path);
+  if (!file_name_labels(manifest) && manifest.classes.empty())
+    fail(path, "a labels CSV needs the class names: dataset key 'classes'");
+  for (size_t i = 0; i < manifest.classes.size(); ++i)
+    if (std::count(manifest.classes.begin(), manifest.classes.end(), manifest.classes[i]) > 1)
+      fail(path, "class '" + manifest.classes[i] + "' is listed twice");
+  return manifest;
+}
+
+MotionDataset load_dataset_from(const std::string& data_dir, const std::string& manifest_path, LabelLevel level) {
+  if (data_dir.empty() == manifest_path.empty())
+    fail("posegen", "give one of --data DIR (HumanAct12) or --dataset MANIFEST.json");
+  return load_dataset(data_dir.empty() ? read_dataset_manifest(manifest_path) : humanact12_manifest(data_dir, level));
+}
+
+int class_index(const std::string& name_or_index, const std::vector<std::string>& names) {
+  if (!name_or_index.empty() && std::all_of(name_or_index.begin(), name_or_index.end(), ::isdigit)) {
+    const long index = std::stol(name_or_index);
+    if (index >= 0 && index < static_cast<long>(names.size())) return static_cast<int>(index);
+  }
+  const auto normalise = [](std::string name) {
+    std::replace(name.begin(), name.end(), ' ', '_');
+    std::transform(name.begin(), name.end(), name.begin(), ::tolower);
+    return name;
+  };
+  for (size_t i = 0; i < names.size(); ++i)
+    if (normalise(names[i]) == normalise(name_or_index)) return static_cast<int>(i);
+  std::string valid;
+  for (size_t i = 0; i < names.size(); ++i) valid += (i ? ", " : "") + names[i];
+  fail("--action " + name_or_index, "unknown action (valid: " + valid + ", or an index 0-" +
+                                        std::to_string(names.size() - 1) + ")");
+}
+
+DatasetManifest humanact12_manifest(const std::string& directory, LabelLevel level) {
+  DatasetManifest manifest;
+  manifest.clips = directory;
+  manifest.labels = level == LabelLevel::coarse ? "file-names" : "file-names-fine";
+  return manifest;
+}
+
+MotionDataset load_dataset(const DatasetManifest& manifest) {
+  const std::string directory = resolve(manifest, manifest.clips);
+  if (!fs::is_directory(directory)) fail(directory, "not a directory");
+  std::vector<std::string> names;
+  for (const auto& entry : fs::directory_iterator(directory))
+    if (entry.is_regular_file() && entry.path().extension() == ".npy") names.push_back(entry.path().filename());
+  std::sort(names.begin(), names.end());
+  if (names.empty()) fail(directory, "no .npy clips found");
+
+  MotionDataset dataset;
+  dataset.name = manifest.name;
+  dataset.skeleton = skeleton_by_name(manifest.skeleton == "humanact12" ? manifest.skeleton
+                                                                          : resolve(manifest, manifest.skeleton));
+  dataset.level = manifest.labels == "file-names-fine" ? LabelLevel::fine : LabelLevel::coarse;
+  dataset.crop_length = manifest.crop_length;
+  std::map<std::string, CsvLabel> csv_labels;
+  if (file_name_labels(manifest)) {
+    dataset.class_names = action_names(dataset.level);
+    if (!manifest.classes.empty() && manifest.classes.size() != dataset.class_names.size())
+      fail(manifest.name, "names " + std::to_string(manifest.classes.size()) + " classes; HumanAct12's " +
+                              manifest.labels + " labels have " + std::to_string(dataset.class_names.size()));
+    if (!manifest.classes.empty()) dataset.class_names = manifest.classes;
+  } else {
+    dataset.class_names = manifest.classes;
+    csv_labels = read_label_csv(resolve(manifest, manifest.labels), manifest.classes);
+  }
+  const auto rotation = axes_to_humanact12(manifest.up_axis, manifest.name);
+  const int joint_count = dataset.skeleton.num_joints();
+  for (const auto& name : names) {
+    const std::string path = (fs::path(directory) / name).string();
+    Clip clip;
+    clip.path = path;
+    if (file_name_labels(manifest)) {
+      clip.info = parse_clip_name(name);
+      clip.label = dataset.level == LabelLevel::coarse ? clip.info.coarse_label : clip.info.fine_label;
+    } else {
+      const auto found = csv_labels.find(name);
+      if (found == csv_labels.end()) fail(path, "has no label in " + resolve(manifest, manifest.labels));
+      clip.label = found->second.label;
+      clip.info.subject = found->second.subject;
+      csv_labels.erase(found);
+    }
+    auto joints = read_npy(path);
+    if (joints.dim() != 3 || joints.size(1) != joint_count || joints.size(2) != 3 || joints.size(0) < 1)
+      fail(path, "expected shape (T, " + std::to_string(joint_count) + ", 3), got " + shape_string(joints.sizes()));
+    joints = joints.to(torch::kFloat64);
+    if (!torch::isfinite(joints).all().item<bool>()) fail(path, "contains NaN or Inf");
+    if (manifest.unit_scale != 1.0) joints = joints * manifest.unit_scale;
+    if (manifest.up_axis != "-y") joints = torch::matmul(joints, rotation);
+    clip.joints = joints - joints.index({0, 0}).view({1, 1, 3});
+    dataset.clips.push_back(std::move(clip));
+  }
+  if (!csv_labels.empty())
+    fail(resolve(manifest, manifest.labels), "labels clip " + csv_labels.begin()->first + ", which is not in " + directory);
+  return dataset;
+}
+
+int64_t MotionDataset::num_frames() const {
+  int64_t total = 0;
+  for (const auto& clip : clips) total += clip.joints.size(0);
+  return total;
+}
+
+torch::Tensor MotionDataset::mean_bone_lengths() const {
+  auto sum = torch::zeros({skeleton.num_joints()}, torch::kFloat64);
+  for (const auto& clip : clips) sum += bone_lengths(skeleton, clip.joints).sum(0);
+  return sum / static_cast<double>(num_frames());
+}
+
+torch::Tensor crop_frames(const torch::Tensor& sequence, int length, int64_t start) {
+  const int64_t frames = sequence.size(0);
+  if (frames >= length) return sequence.narrow(0, start, length);
+  std::vector<int64_t> padding_shape = sequence.sizes().vec();
+  padding_shape[0] = length - frames;
+  return torch::cat({sequence, sequence.narrow(0, frames - 1, 1).expand(padding_shape)}, 0);
+}
+
+torch::Tensor crop_clip(const torch::Tensor& joints, int length, int64_t start) {
+  auto crop = crop_frames(joints, length, start);
+  return crop - crop.index({0, 0}).view({1, 1, 3});
+}
+
+ClipSampler::ClipSampler(const MotionDataset& dataset, int length, uint64_t seed)
+    : dataset_(dataset), length_(length), engine_(seed) {}
+
+Batch ClipSampler::next(int batch_size) {
+  Batch batch;
+  std::vector<torch::Tensor> crops;
+  std::vector<int64_t> labels;
+  std::uniform_int_distribution<size_t> pick_clip(0, dataset_.clips.size() - 1);
+  for (int b = 0; b < batch_size; ++b) {
+    const size_t index = pick_clip(engine_);
+    const Clip& clip = dataset_.clips[index];
+    const int64_t frames = clip.joints.size(0);
+    int64_t start = 0;
+    if (frames > length_) start = std::uniform_int_distribution<int64_t>(0, frames - length_)(engine_);
+    crops.push_back(crop_clip(clip.joints, length_, start));
+    labels.push_back(clip.label);
+    batch.clip_indices.push_back(static_cast<int>(index));
+    batch.starts.push_back(start);
+  }
+  batch.joints = torch::stack(crops).to(torch::kFloat32);
+  batch.labels = torch::tensor(labels, torch::kLong);
+  return batch;
+}
+
+std::string ClipSampler::state() const {
+  std::ostringstream out;
+  out << engine_;
+  return out.str();
+}
+
+void ClipSampler::set_state(const std::string& state) {
+  std::istringstream in(state);
+  in >> engine_;
+  if (!in) throw Error("checkpoint: corrupt sampler state");
+}
+
+std::string dataset_summary(const MotionDataset& dataset) {
+  std::ostringstream out;
+  const auto& names = dataset.class_names;
+  out << "dataset: " << dataset.name << " (skeleton " << dataset.skeleton.name << ", " << dataset.skeleton.num_joints()
+      << " joints)\n";
+  out << "clips: " << dataset.clips.size() << "\n";
+  out << "frames: " << dataset.num_frames() << "\n";
+  out << "classes: " << names.size();
+  if (dataset.name == "humanact12") out << " (" << (dataset.level == LabelLevel::coarse ? "coarse" : "fine") << ")";
+  out << "\n";
+  std::vector<int> counts(names.size(), 0);
+  std::vector<int64_t> lengths;
+  for (const auto& clip : dataset.clips) {
+    ++counts.at(clip.label);
+    lengths.push_back(clip.joints.size(0));
+  }
+  out << "per-class clip counts:\n";
+  for (size_t c = 0; c < names.size(); ++c)
+    out << "  " << std::setw(2) << c << " " << std::left << std::setw(36) << names[c] << std::right
+        << std::setw(5) << counts[c] << "\n";
+
+  std::sort(lengths.begin(), lengths.end());
+  out << "clip length: min " << lengths.front() << ", median " << lengths[lengths.size() / 2] << ", max "
+      << lengths.back() << " frames\n";
+  out << "length histogram (frames):\n";
+  // The last bin is open, so every clip is counted whatever its length.
+  const std::vector<int64_t> edges = {0, 20, 40, 60, 80, 100, 150, 200, 300, 500};
+  for (size_t e = 0; e < edges.size(); ++e) {
+    const bool last = e + 1 == edges.size();
+    const auto count = std::count_if(lengths.begin(), lengths.end(), [&](int64_t l) {
+      return l >= edges[e] && (last || l < edges[e + 1]);
+    });
+    std::ostringstream bin;
+    bin << "[" << std::setw(3) << edges[e] << ", " << (last ? std::string("inf") : std::to_string(edges[e + 1])) << ")";
+    out << "  " << std::left << std::setw(11) << bin.str() << std::right << std::setw(5) << count << " "
+        << std::string(static_cast<size_t>((count * 60 + lengths.size() - 1) / lengths.size()), '#') << "\n";
+  }
+
+  auto all_lengths = torch::cat([&] {
+    std::vector<torch::Tensor> parts;
+    for (const auto& clip : dataset.clips) parts.push_back(bone_lengths(dataset.skeleton, clip.joints));
+    return parts;
+  }());  // (frames, J)
+  out << "bone lengths (m) over all frames: mean, std, min, max\n";
+  out << std::fixed << std::setprecision(4);
+  for (const auto& [parent, child] : dataset.skeleton.bones()) {
+    auto column = all_lengths.select(1, child);
+    out << "  " << std::left << std::setw(15) << dataset.skeleton.joint_names[parent] << "-> " << std::setw(15)
+        << dataset.skeleton.joint_names[child] << std::right << std::setw(8) << column.mean().item<double>()
+        << std::setw(8) << column.std().item<double>() << std::setw(8) << column.min().item<double>() << std::setw(8)
+        << column.max().item<double>() << "\n";
+  }
+  return out.str();
+}
+
+}  // namespace posegen
