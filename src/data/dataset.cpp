@@ -168,8 +168,9 @@ MotionDataset load_dataset(const DatasetManifest& manifest) {
 
   MotionDataset dataset;
   dataset.name = manifest.name;
-  dataset.skeleton = skeleton_by_name(manifest.skeleton == "humanact12" ? manifest.skeleton
-                                                                          : resolve(manifest, manifest.skeleton));
+  // A built-in skeleton by name ("humanact12", "ntu25"), or a JSON file beside the manifest.
+  const bool skeleton_file = fs::path(manifest.skeleton).extension() == ".json";
+  dataset.skeleton = skeleton_by_name(skeleton_file ? resolve(manifest, manifest.skeleton) : manifest.skeleton);
   dataset.level = manifest.labels == "file-names-fine" ? LabelLevel::fine : LabelLevel::coarse;
   dataset.crop_length = manifest.crop_length;
   std::map<std::string, CsvLabel> csv_labels;
