@@ -104,15 +104,7 @@ std::map<std::string, CsvLabel> read_label_csv(const std::string& path, const st
 }  // namespace
 
 DatasetManifest read_dataset_manifest(const std::string& path) {
-  nlohmann::json json;
-  try {
-    std::ifstream in(path);
-    if (!in) fail(path, "cannot read the dataset manifest");
-    json = nlohmann::json::parse(in);
-  } catch (const nlohmann::json::exception& e) {
-    fail(path, std::string("not valid JSON: ") + e.what());
-  }
-  DatasetManifest manifest = read_config<DatasetManifest>(json, path, "dataset");
+  DatasetManifest manifest = read_config<DatasetManifest>(read_json_file(path), path, "dataset");
   manifest.base_dir = fs::path(path).parent_path().string();
   if (manifest.name.empty()) fail(path, "dataset key 'name' must not be empty");
   if (!(manifest.unit_scale > 0)) fail(path, "dataset key 'unit_scale' must be positive");

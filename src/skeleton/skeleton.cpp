@@ -5,6 +5,7 @@
 #include <filesystem>
 
 #include "builtin_skeletons.h"
+#include "util/config_json.h"
 #include "util/error.h"
 #include "util/files.h"
 
@@ -120,15 +121,7 @@ nlohmann::json skeleton_to_json(const Skeleton& skeleton) {
           {"rest_directions", skeleton.rest_directions}};
 }
 
-Skeleton load_skeleton(const std::string& path) {
-  nlohmann::json json;
-  try {
-    json = nlohmann::json::parse(read_file(path));
-  } catch (const nlohmann::json::parse_error& e) {
-    fail(path, std::string("not valid JSON: ") + e.what());
-  }
-  return skeleton_from_json(json, path);
-}
+Skeleton load_skeleton(const std::string& path) { return skeleton_from_json(read_json_file(path), path); }
 
 const Skeleton& humanact12_skeleton() {
   static const Skeleton skeleton =

@@ -24,16 +24,7 @@ GeneratorConfigs resolve_generator_configs(const std::string& preset, const std:
                                            const std::vector<std::string>& overrides) {
   if (preset.empty() == config_file.empty()) fail("posegen train", "give exactly one of --preset and --config");
   const std::string source = preset.empty() ? config_file : "preset " + preset;
-  nlohmann::json json;
-  if (!preset.empty()) {
-    json = preset_json(preset);
-  } else {
-    try {
-      json = nlohmann::json::parse(read_file(config_file));
-    } catch (const nlohmann::json::exception& e) {
-      fail(config_file, std::string("not valid JSON: ") + e.what());
-    }
-  }
+  nlohmann::json json = preset.empty() ? read_json_file(config_file) : preset_json(preset);
   if (!json.is_object()) fail(source, "a config is a JSON object with \"model\" and \"training\" sections");
   for (const auto& [key, value] : json.items())
     if (key != "description" && key != "model" && key != "training")

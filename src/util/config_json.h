@@ -8,8 +8,18 @@
 #include <nlohmann/json.hpp>
 
 #include "util/error.h"
+#include "util/files.h"
 
 namespace posegen {
+
+// A JSON file's contents; unreadable or malformed is an error naming `path`.
+inline nlohmann::json read_json_file(const std::string& path) {
+  try {
+    return nlohmann::json::parse(read_file(path));
+  } catch (const nlohmann::json::parse_error& e) {
+    fail(path, std::string("not valid JSON: ") + e.what());
+  }
+}
 
 namespace config_detail {
 // Integers fit integer or floating fields; otherwise the JSON types must agree.
