@@ -54,15 +54,8 @@ std::string default_labels_path(const std::string& output) {
   return stem + "_labels.npy";
 }
 
-TrainedGenerator load_generator_or_default(const std::string& model_dir, const std::string& device) {
-  const std::string dir = model_dir.empty() ? default_model_dir() : model_dir;
-  if (model_dir.empty() && !std::filesystem::exists(checkpoint_path(dir)))
-    fail(dir, "no --model given and the default model (POSEGEN_MODEL, else models/default) is missing");
-  return load_generator(dir, parse_device(device));
-}
-
 SampledMotions sample_action_motions(const GenerateOptions& options) {
-  TrainedGenerator generator = load_generator_or_default(options.model_dir, options.device);
+  TrainedGenerator generator = load_generator_or_default(options.model_dir, parse_device(options.device));
   return sample_action_motions(generator, options);
 }
 

@@ -5,7 +5,8 @@
 
 #include <torch/torch.h>
 
-#include "training/generator_training.h"
+#include "models/checkpoint.h"
+#include "models/generator.h"
 
 namespace posegen {
 
@@ -43,8 +44,6 @@ struct SampledMotions {
   torch::Tensor labels;  // (N,) int64
   std::string action;    // the action's name
 };
-// The generator in `model_dir`, or the bundled one when it is empty.
-TrainedGenerator load_generator_or_default(const std::string& model_dir, const std::string& device);
 // What `generate` samples, without writing it (render uses it too); options.model_dir and
 // options.device are not used by the first form, which samples a generator already loaded.
 SampledMotions sample_action_motions(TrainedGenerator& generator, const GenerateOptions& options);

@@ -21,7 +21,7 @@
 #include "models/sampling.h"
 #include "skeleton/kinematics.h"
 #include "skeleton/skeleton.h"
-#include "training/generator_training.h"
+#include "models/checkpoint.h"
 #include "util/error.h"
 #include "util/files.h"
 #include "util/threads.h"
@@ -103,7 +103,7 @@ class Model {
  public:
   Model(const std::optional<std::string>& path, const std::string& device)
       : directory_(path.value_or(posegen::default_model_dir())),
-        generator_(posegen::load_generator_or_default(path.value_or(""), device)) {}
+        generator_(posegen::load_generator_or_default(path.value_or(""), posegen::parse_device(device))) {}
 
   std::vector<std::string> actions() const { return generator_.model_config.action_names(); }
   const std::string& directory() const { return directory_; }

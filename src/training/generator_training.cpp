@@ -169,63 +169,6 @@ void GeneratorTrainingTask::load_state(torch::serialize::InputArchive& archive, 
   noise_.set_state(read_tensor(archive, "noise_state", source));
 }
 
-TrainedGenerator load_generator(const std::string& run_dir, const torch::Device& device,
-                                const std::string& expected_variant) {
-  const std::string path = checkpoint_path(run_dir);
-  torch::serialize::InputArchive archive;
-  CheckpointHeader header = open_checkpoint(path, archive, "generator");
-  TrainedGenerator trained;
-  try {
-    trained.model_config = model_config_from_json(header.config.at("model"), path);
-    trained.train_config = train_config_from_json(header.config.at("training"), path);
-    trained.skeleton = skeleton_from_json(header.config.at("skeleton"), path);
-  } catch (const nlohmann::json::exception& e) {
-    fail(path, std::string("checkpoint config incomplete: ") + e.what());
-  }
-  if (!expected_variant.empty() && trained.model_config.variant != expected_variant)
-    fail(path, "is a '" + trained.model_config.variant + "' model, not '" + expected_variant + "'");
-  trained.model = MotionGenerator(trained.model_config, trained.skeleton);
-  load_module(*trained.model, archive, "model", path);
-  trained.model->to(device);
-  trained.model->eval();
-  trained.mean_bone_lengths = read_tensor(archive, "mean_bone_lengths", path).to(torch::kFloat32);
-  if (trained.mean_bone_lengths.dim() != 1 || trained.mean_bone_lengths.size(0) != trained.skeleton.num_joints())
-    fail(path, "mean_bone_lengths has the wrong shape");
-  trained.iteration = header.iteration;
-  return trained;
-}
-
-}  // namespace posegen
-
-namespace posegen {
-
-std::string package_generator(const std::string& run_dir, const std::string& out_dir) {
-  namespace fs = std::filesystem;
-  const std::string source = checkpoint_path(run_dir);
-  torch::serialize::InputArchive in;
-  const CheckpointHeader header = open_checkpoint(source, in, "generator");
-  TrainedGenerator trained = load_generator(run_dir, torch::kCPU);
-  torch::serialize::OutputArchive out;
-  write_checkpoint_header(out, header);
-  save_module(*trained.model, out, "model");
-  out.write("mean_bone_lengths", trained.mean_bone_lengths);
-  fs::create_directories(out_dir);
-  const std::string target = (fs::path(out_dir) / "checkpoint.pt").string();
-  write_atomically(target, [&](std::ostream& stream) { out.save_to(stream); });
-  write_text_atomically((fs::path(out_dir) / "config.json").string(),
-                        nlohmann::json{{"kind", header.kind}, {"config", header.config}, {"iteration", header.iteration}}
-                            .dump(2) + "\n");
-  for (const char* name : {"log.csv", "loss.png"}) {
-    const fs::path from = fs::path(run_dir) / name;
-    if (fs::exists(from)) {
-      const std::string bytes = read_file(from.string());
-      write_atomically((fs::path(out_dir) / name).string(), [&](std::ostream& stream) { stream << bytes; });
-    }
-  }
-  return "packaged the '" + trained.model_config.variant + "' model at iteration " + std::to_string(header.iteration) +
-         " into " + out_dir + " (" + std::to_string(fs::file_size(target) / 1024) + " KiB)";
-}
-
 std::vector<std::string> dataset_overrides(const MotionDataset& dataset) {
   std::vector<std::string> overrides;
   const ModelConfig humanact12;

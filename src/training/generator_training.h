@@ -1,6 +1,5 @@
-// Owns training and loading of the motion generator: the training config, the
-// loss (FK reconstruction + KL terms), teacher forcing, and restoring a trained
-// generator from its run directory for sampling.
+// Owns training the motion generator: the training config, the loss (FK
+// reconstruction + KL terms) and teacher forcing. Loading a trained one is models/checkpoint.
 #pragma once
 #include <memory>
 #include <random>
@@ -10,6 +9,7 @@
 #include <torch/torch.h>
 
 #include "data/humanact12.h"
+#include "models/checkpoint.h"
 #include "models/config.h"
 #include "models/dense.h"
 #include "models/generator.h"
@@ -85,25 +85,6 @@ class GeneratorTrainingTask : public TrainingTask {
   at::Generator noise_;
   torch::Tensor mean_bone_lengths_;
 };
-
-// A trained generator restored from a run directory (or checkpoint file).
-struct TrainedGenerator {
-  ModelConfig model_config;
-  TrainConfig train_config;
-  Skeleton skeleton;
-  MotionGenerator model{nullptr};
-  torch::Tensor mean_bone_lengths;  // (J,) float32, the training set's mean
-  int64_t iteration = 0;
-};
-// `expected_variant` empty accepts any; otherwise a checkpoint of another variant is an error.
-TrainedGenerator load_generator(const std::string& run_dir, const torch::Device& device,
-                                const std::string& expected_variant = "");
-
-// `posegen package`: copies a trained run into out_dir for shipping: a checkpoint
-// with the model, its config and mean bone lengths but no optimiser or RNG state
-// (a third of the size; it samples but cannot be resumed), plus config.json,
-// log.csv and loss.png. Returns a one-line summary.
-std::string package_generator(const std::string& run_dir, const std::string& out_dir);
 
 }  // namespace posegen
 

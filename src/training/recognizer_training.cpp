@@ -176,45 +176,6 @@ std::pair<MotionDataset, MotionDataset> split_by_subject(const MotionDataset& da
   return {training, held_out};
 }
 
-ActionRecognizerImpl::Output TrainedRecognizer::run(const torch::Tensor& joints) {
-  torch::NoGradGuard no_grad;
-  const auto device = model->parameters().front().device();
-  std::vector<torch::Tensor> features, logits;
-  // Small chunks keep each block's activations in cache: measured on evaluation's 3000-crop
-  // sets (2 threads), chunks of 128 ran the recognizer about 1.6x faster than chunks of 500,
-  // and 1500 about 1.5x slower again.
-  constexpr int64_t kChunk = 128;
-  for (int64_t start = 0; start < joints.size(0); start += kChunk) {
-    auto out = model->forward(joints.narrow(0, start, std::min<int64_t>(kChunk, joints.size(0) - start)).to(torch::kFloat32).to(device));
-    features.push_back(out.features.cpu());
-    logits.push_back(out.logits.cpu());
-  }
-  return {torch::cat(features), torch::cat(logits)};
-}
-
-TrainedRecognizer load_recognizer(const std::string& run_dir) {
-  const std::string path = checkpoint_path(run_dir);
-  torch::serialize::InputArchive archive;
-  CheckpointHeader header = open_checkpoint(path, archive, "recognizer");
-  TrainedRecognizer trained;
-  try {
-    trained.config = recognizer_config_from_json(header.config.at("recognizer"), path);
-    trained.skeleton = skeleton_from_json(header.config.at("skeleton"), path);
-    // Checkpoints from before dataset manifests name only HumanAct12's class level.
-    trained.class_names = header.config.contains("class_names")
-                              ? header.config.at("class_names").get<std::vector<std::string>>()
-                              : action_names(parse_level(header.config.at("classes").get<std::string>()));
-    trained.holdout_subjects = header.config.at("holdout_subjects").get<std::vector<int>>();
-  } catch (const nlohmann::json::exception& e) {
-    fail(path, std::string("checkpoint config incomplete: ") + e.what());
-  }
-  trained.model = ActionRecognizer(trained.config, trained.skeleton);
-  load_module(*trained.model, archive, "model", path);
-  trained.model->eval();
-  trained.iteration = header.iteration;
-  return trained;
-}
-
 RecognizerScores score_recognizer(TrainedRecognizer& recognizer, const MotionDataset& clips, int frames, int stride) {
   std::vector<torch::Tensor> crops;
   std::vector<int64_t> crop_clip_index, crop_labels, labels, first_crops;

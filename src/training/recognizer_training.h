@@ -1,10 +1,11 @@
-// Owns training and loading of the GCN action recognizer (the paper's metric
+// Owns training and scoring the GCN action recognizer (the paper's metric
 // network), with subjects held out for testing, on the shared training loop.
 #pragma once
 #include <string>
 #include <vector>
 
 #include "data/humanact12.h"
+#include "models/checkpoint.h"
 #include "models/recognizer.h"
 #include "training/train_loop.h"
 
@@ -41,18 +42,6 @@ struct RecognizerTrainOptions {
 
 // Splits clips by subject: (training, held out).
 std::pair<MotionDataset, MotionDataset> split_by_subject(const MotionDataset& dataset, const std::vector<int>& holdout);
-
-struct TrainedRecognizer {
-  RecognizerConfig config;
-  Skeleton skeleton;
-  std::vector<std::string> class_names;
-  std::vector<int> holdout_subjects;
-  ActionRecognizer model{nullptr};
-  int64_t iteration = 0;
-  // joints (N, T, J, 3), frame 0's root at the origin -> features and logits, in chunks.
-  ActionRecognizerImpl::Output run(const torch::Tensor& joints);
-};
-TrainedRecognizer load_recognizer(const std::string& run_dir);
 
 // How well the recognizer labels whole clips. The evaluator feeds it 60-frame crops
 // at random starts (padded when a clip is shorter), so a clip is scored on all its

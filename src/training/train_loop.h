@@ -9,6 +9,8 @@
 #include <nlohmann/json.hpp>
 #include <torch/torch.h>
 
+#include "models/checkpoint.h"
+
 namespace posegen {
 
 // One model's side of training: how to compute its losses for the next batch,
@@ -46,30 +48,5 @@ nlohmann::json to_json(const LoopConfig& config);
 // Runs (or resumes) training to `iterations`. Writes into out_dir:
 // checkpoint.pt, config.json, log.csv and loss.png.
 void run_training(TrainingTask& task, const LoopConfig& config);
-
-// Checkpoint helpers shared with the loaders of trained models.
-std::string checkpoint_path(const std::string& run_dir_or_file);
-struct CheckpointHeader {
-  std::string kind;
-  nlohmann::json config;
-  int64_t iteration = 0;
-};
-// Opens a checkpoint, reads its header; the archive stays open for the task's state.
-// A non-empty `expected_kind` ("generator", "recognizer") must match the checkpoint's.
-CheckpointHeader open_checkpoint(const std::string& path, torch::serialize::InputArchive& archive,
-                                 const std::string& expected_kind = "");
-// Writes the header open_checkpoint reads.
-void write_checkpoint_header(torch::serialize::OutputArchive& archive, const CheckpointHeader& header);
-
-// Tensors and strings in archives, with errors naming the file.
-torch::Tensor read_tensor(torch::serialize::InputArchive& archive, const std::string& key, const std::string& source);
-std::string read_string(torch::serialize::InputArchive& archive, const std::string& key, const std::string& source);
-void write_string(torch::serialize::OutputArchive& archive, const std::string& key, const std::string& value);
-// Loads a module's parameters and buffers from sub-archive `key`, failing clearly on any mismatch.
-void load_module(torch::nn::Module& module, torch::serialize::InputArchive& archive, const std::string& key,
-                 const std::string& source);
-void save_module(const torch::nn::Module& module, torch::serialize::OutputArchive& archive, const std::string& key);
-void save_optimizer(torch::optim::Optimizer& optimizer, torch::serialize::OutputArchive& archive);
-void load_optimizer(torch::optim::Optimizer& optimizer, torch::serialize::InputArchive& archive, const std::string& source);
 
 }  // namespace posegen
