@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include "skeleton/axes.h"
 #include "skeleton/kinematics.h"
 #include "skeleton/skeleton.h"
 

@@ -10,6 +10,7 @@
 #include "data/npy.h"
 #include "output/bvh.h"
 #include "output/plot.h"
+#include "util/chart.h"
 #include "output/render.h"
 #include "skeleton/kinematics.h"
 #include "test_helpers.h"

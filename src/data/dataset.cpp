@@ -9,6 +9,7 @@
 
 #include "data/humanact12.h"
 #include "data/npy.h"
+#include "skeleton/axes.h"
 #include "skeleton/kinematics.h"
 #include "util/config_json.h"
 #include "util/error.h"
@@ -31,19 +32,6 @@ std::string resolve(const DatasetManifest& manifest, const std::string& path) {
 
 bool file_name_labels(const DatasetManifest& manifest) {
   return manifest.labels == "file-names" || manifest.labels == "file-names-fine";
-}
-
-// The rotation taking the data's axes to HumanAct12's (y down), a proper rotation so that
-// left stays left. (3, 3), applied to row vectors: joints @ R.
-torch::Tensor axes_to_humanact12(const std::string& up_axis, const std::string& source) {
-  // Row i is where the data's axis i goes.
-  std::vector<double> rows;
-  if (up_axis == "-y") rows = {1, 0, 0, 0, 1, 0, 0, 0, 1};
-  else if (up_axis == "y") rows = {1, 0, 0, 0, -1, 0, 0, 0, -1};   // half a turn about x
-  else if (up_axis == "z") rows = {1, 0, 0, 0, 0, 1, 0, -1, 0};    // a quarter turn about x: z -> -y
-  else if (up_axis == "-z") rows = {1, 0, 0, 0, 0, -1, 0, 1, 0};
-  else fail(source, "up_axis must be -y, y, z or -z, got \"" + up_axis + "\"");
-  return torch::tensor(rows, torch::kFloat64).view({3, 3});
 }
 
 struct CsvLabel {

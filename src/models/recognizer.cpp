@@ -1,5 +1,6 @@
 #include "models/recognizer.h"
 
+#include "skeleton/axes.h"
 #include "skeleton/kinematics.h"
 #include "util/config_json.h"
 #include "util/error.h"

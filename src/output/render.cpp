@@ -14,7 +14,7 @@
 #include <sstream>
 #include <unistd.h>
 
-#include "output/plot.h"
+#include "util/chart.h"
 #include "util/error.h"
 #include "util/files.h"
 
@@ -187,31 +187,6 @@ std::array<double, 3> side_colour(const std::string& side) {
   if (side == "left") return {0.12, 0.38, 0.85};
   if (side == "right") return {0.86, 0.22, 0.16};
   return {0.22, 0.22, 0.22};
-}
-
-std::array<double, 3> infer_up_axis(const Skeleton& skeleton, const torch::Tensor& joints) {
-  int head = -1;
-  for (size_t c = 0; c < skeleton.chains.size(); ++c)
-    if (skeleton.chains[c][0] == 0 && (skeleton.chain_sides.empty() || skeleton.chain_sides[c] == "centre"))
-      head = skeleton.chains[c].back();
-  if (head < 0) head = skeleton.chains[0].back();
-  auto flat = joints.reshape({-1, skeleton.num_joints(), 3}).to(torch::kFloat64);
-  auto direction = (flat.select(1, head) - flat.select(1, 0)).mean(0);  // (3,)
-  const int64_t axis = direction.abs().argmax().item<int64_t>();
-  Vec up{0, 0, 0};
-  up[axis] = direction[axis].item<double>() >= 0 ? 1.0 : -1.0;
-  return up;
-}
-
-std::array<double, 3> parse_up_axis(const std::string& name) {
-  const std::vector<std::string> names = {"x", "y", "z", "-x", "-y", "-z"};
-  for (size_t i = 0; i < names.size(); ++i)
-    if (name == names[i]) {
-      Vec up{0, 0, 0};
-      up[i % 3] = i < 3 ? 1.0 : -1.0;
-      return up;
-    }
-  fail("--up " + name, "unknown axis (use x, y, z, -x, -y or -z)");
 }
 
 std::vector<std::array<double, 2>> Camera::project(const torch::Tensor& joints) const {

@@ -10,15 +10,10 @@
 
 #include <torch/torch.h>
 
+#include "skeleton/axes.h"
 #include "skeleton/skeleton.h"
 
 namespace posegen {
-
-// The signed data axis closest to "up": from the root towards the end of the
-// skeleton's centre chain (the head), averaged over frames. joints: (..., J, 3).
-std::array<double, 3> infer_up_axis(const Skeleton& skeleton, const torch::Tensor& joints);
-// "x", "-y", ... -> unit axis; throws posegen::Error otherwise.
-std::array<double, 3> parse_up_axis(const std::string& name);
 
 // A perspective camera looking at a set of points from the front, slightly
 // above and to the side, that fits them all in a square panel.

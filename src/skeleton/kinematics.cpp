@@ -162,12 +162,6 @@ torch::Tensor chain_by_ops(const torch::Tensor& root, const torch::Tensor& local
 
 }  // namespace
 
-torch::Tensor camera_lateral_axis(const torch::Tensor& up) {
-  auto lateral = torch::cross(up, torch::tensor({0.0, 0.0, 1.0}, up.options()), 0);
-  if (lateral.norm().item<double>() < 0.5) lateral = torch::tensor({1.0, 0.0, 0.0}, up.options());
-  return lateral / lateral.norm();
-}
-
 torch::Tensor exp_map(const torch::Tensor& axis_angle) {
   TORCH_CHECK(axis_angle.size(-1) == 3, "exp_map expects (..., 3)");
   auto theta_sq = (axis_angle * axis_angle).sum(-1, /*keepdim=*/true).unsqueeze(-1);  // (..., 1, 1)

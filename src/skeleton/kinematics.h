@@ -14,9 +14,6 @@ namespace posegen {
 
 // Rodrigues' formula: (..., 3) axis-angle -> (..., 3, 3) rotation matrix.
 torch::Tensor exp_map(const torch::Tensor& axis_angle);
-// The horizontal axis across a camera's view, for a unit vertical `up` (3,): up x z (z being
-// the camera's depth axis), or x when up is the depth axis itself. (3,) unit vector, up's dtype.
-torch::Tensor camera_lateral_axis(const torch::Tensor& up);
 // (..., 3, 3) rotation matrix -> (..., 3) axis-angle with angle in [0, pi].
 torch::Tensor log_map(const torch::Tensor& rotation);
 

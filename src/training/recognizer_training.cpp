@@ -6,7 +6,7 @@
 #include <sstream>
 
 #include "evaluation/metrics.h"
-#include "output/render.h"
+#include "skeleton/axes.h"
 #include "skeleton/kinematics.h"
 #include "util/error.h"
 #include "util/files.h"

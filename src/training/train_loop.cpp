@@ -10,7 +10,7 @@
 #include <iostream>
 #include <sstream>
 
-#include "output/plot.h"
+#include "util/chart.h"
 #include "util/error.h"
 #include "util/files.h"
 

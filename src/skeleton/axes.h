@@ -1,0 +1,29 @@
+// Owns the data's axes: which way is up in a set of joints, the up-axis names the CLI and
+// dataset manifests use, the camera's lateral axis, and the rotation that brings a dataset's
+// axes to HumanAct12's camera frame (y down). Render, the recognizer and the dataset loader
+// share these, so they live below all three.
+#pragma once
+#include <array>
+#include <string>
+
+#include <torch/torch.h>
+
+#include "skeleton/skeleton.h"
+
+namespace posegen {
+
+// The signed data axis closest to "up": from the root towards the end of the
+// skeleton's centre chain (the head), averaged over frames. joints: (..., J, 3).
+std::array<double, 3> infer_up_axis(const Skeleton& skeleton, const torch::Tensor& joints);
+// "x", "-y", ... -> unit axis; throws posegen::Error otherwise.
+std::array<double, 3> parse_up_axis(const std::string& name);
+
+// The horizontal axis across a camera's view, for a unit vertical `up` (3,): up x z (z being
+// the camera's depth axis), or x when up is the depth axis itself. (3,) unit vector, up's dtype.
+torch::Tensor camera_lateral_axis(const torch::Tensor& up);
+// The rotation taking a dataset's axes, named by its manifest's up_axis (-y, y, z or -z), to
+// HumanAct12's (y down): a proper rotation, so that left stays left. (3, 3) float64, applied
+// to row vectors: joints @ R. Another name is an error naming `source`.
+torch::Tensor axes_to_humanact12(const std::string& up_axis, const std::string& source);
+
+}  // namespace posegen
