@@ -192,10 +192,10 @@ TEST(RealData, RecognizerTrainingResumesBitForBitAndWritesItsHeldOutScores) {
       if (!resume) std::filesystem::remove_all(options.loop.out_dir);
       return options;
     };
-    train_recognizer_on(dataset, options_for("recognizer_full", 4, false));
-    train_recognizer_on(dataset, options_for("recognizer_half", 2, false));
+    train_recognizer(dataset, options_for("recognizer_full", 4, false));
+    train_recognizer(dataset, options_for("recognizer_half", 2, false));
     torch::manual_seed(777);  // a different global state: the checkpoint must carry everything
-    train_recognizer_on(dataset, options_for("recognizer_half", 4, true));
+    train_recognizer(dataset, options_for("recognizer_half", 4, true));
     auto full = load_recognizer(test::temp_path("recognizer_full")), resumed = load_recognizer(test::temp_path("recognizer_half"));
     EXPECT_EQ(full.config.channels, channels);
     auto a = full.model->parameters(), b = resumed.model->parameters();
@@ -224,7 +224,7 @@ TEST(RealData, RecognizerTrainingResumesBitForBitAndWritesItsHeldOutScores) {
   two_blocks.channels = {8, 16};
   two_blocks.loop.out_dir = test::temp_path("recognizer_two_blocks");
   try {
-    train_recognizer_on(dataset, two_blocks);
+    train_recognizer(dataset, two_blocks);
     ADD_FAILURE() << "two widths for three blocks were accepted";
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("--channels: give 3 widths"), std::string::npos) << e.what();

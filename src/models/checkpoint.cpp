@@ -176,9 +176,11 @@ TrainedRecognizer load_recognizer(const std::string& run_dir) {
     trained.config = recognizer_config_from_json(header.config.at("recognizer"), path);
     trained.skeleton = skeleton_from_json(header.config.at("skeleton"), path);
     // Checkpoints from before dataset manifests name only HumanAct12's class level.
-    trained.class_names = header.config.contains("class_names")
-                              ? header.config.at("class_names").get<std::vector<std::string>>()
-                              : (header.config.at("classes").get<std::string>() == "fine" ? fine_action_names() : coarse_action_names());
+    if (header.config.contains("class_names"))
+      trained.class_names = header.config.at("class_names").get<std::vector<std::string>>();
+    else
+      trained.class_names =
+          header.config.at("classes").get<std::string>() == "fine" ? fine_action_names() : coarse_action_names();
     trained.holdout_subjects = header.config.at("holdout_subjects").get<std::vector<int>>();
   } catch (const nlohmann::json::exception& e) {
     fail(path, std::string("checkpoint config incomplete: ") + e.what());

@@ -47,49 +47,30 @@ torch::Tensor interpolate_initial_latent(TrainedGenerator& generator, int label,
   return sample_joints_with_noise(generator, labels, noise, bone_lengths);
 }
 
-std::string default_labels_path(const std::string& output) {
-  const std::string stem = output.size() > 4 && output.substr(output.size() - 4) == ".npy"
-                               ? output.substr(0, output.size() - 4)
-                               : output;
-  return stem + "_labels.npy";
-}
-
-SampledMotions sample_action_motions(const GenerateOptions& options) {
-  TrainedGenerator generator = load_generator_or_default(options.model_dir, parse_device(options.device));
-  return sample_action_motions(generator, options);
-}
-
-SampledMotions sample_action_motions(TrainedGenerator& generator, const GenerateOptions& options) {
-  if (options.count < 1) fail("--count", "must be at least 1");
-  if (options.frames < 2) fail("--frames", "must be at least 2");
+SampledMotions sample_action_motions(TrainedGenerator& generator, const SamplingRequest& request) {
+  if (request.count < 1) fail("--count", "must be at least 1");
+  if (request.frames < 2) fail("--frames", "must be at least 2");
   const std::vector<std::string> actions = generator.model_config.action_names();
-  const int label = class_index(options.action, actions);
+  const int label = class_index(request.action, actions);
   if (label >= generator.model_config.num_classes)
-    fail("--action " + options.action, "model has only " + std::to_string(generator.model_config.num_classes) + " classes");
-  torch::Tensor lengths;
-  if (!options.bones_from.empty()) lengths = bone_lengths_from_clip(options.bones_from, generator.skeleton, 0).to(torch::kFloat32);
+    fail("--action " + request.action, "model has only " + std::to_string(generator.model_config.num_classes) + " classes");
+  const torch::Tensor& lengths = request.bone_lengths;
+  if (lengths.defined() && (lengths.dim() != 1 || lengths.size(0) != generator.skeleton.num_joints()))
+    fail("bone lengths", "shape " + shape_string(lengths.sizes()) + ", expected (" +
+                             std::to_string(generator.skeleton.num_joints()) + ",) for the model's skeleton");
   SampledMotions sampled;
-  if (!options.interpolate.empty()) {
-    if (options.interpolate.size() != 2) fail("--interpolate", "needs two seeds: SEED_A SEED_B");
-    sampled.joints = interpolate_initial_latent(generator, label, options.frames, options.interpolate[0],
-                                                options.interpolate[1], options.steps, lengths);
+  if (!request.interpolate.empty()) {
+    if (request.interpolate.size() != 2) fail("--interpolate", "needs two seeds: SEED_A SEED_B");
+    sampled.joints = interpolate_initial_latent(generator, label, request.frames, request.interpolate[0],
+                                                request.interpolate[1], request.steps, lengths);
   } else {
     sampled.joints =
-        sample_joints(generator, torch::full({options.count}, label, torch::kLong), options.frames, options.seed, lengths);
+        sample_joints(generator, torch::full({request.count}, label, torch::kLong), request.frames, request.seed, lengths);
   }
   sampled.skeleton = generator.skeleton;
   sampled.labels = torch::full({sampled.joints.size(0)}, label, torch::kLong);
   sampled.action = actions[label];
   return sampled;
-}
-
-std::string generate_motions(const GenerateOptions& options) {
-  const SampledMotions sampled = sample_action_motions(options);
-  auto joints = sampled.joints.flatten(-2).to(torch::kFloat32);  // (N, T, 3J)
-  write_npy(options.output, joints);
-  const std::string labels_path = options.labels_output.empty() ? default_labels_path(options.output) : options.labels_output;
-  write_npy(labels_path, sampled.labels);
-  return "wrote " + options.output + " " + shape_string(joints.sizes()) + " (" + sampled.action + ") and " + labels_path;
 }
 
 }  // namespace posegen

@@ -1,7 +1,8 @@
 // Owns sampling motions from a trained generator: noise from a seed, FK with
-// chosen bone lengths, and the files `posegen generate` writes.
+// chosen bone lengths, interpolation of the initial-frame latent.
 #pragma once
 #include <string>
+#include <vector>
 
 #include <torch/torch.h>
 
@@ -23,20 +24,16 @@ torch::Tensor sample_joints_with_noise(TrainedGenerator& generator, const torch:
 torch::Tensor interpolate_initial_latent(TrainedGenerator& generator, int label, int frames, uint64_t seed_a,
                                          uint64_t seed_b, int steps, const torch::Tensor& bone_lengths = torch::Tensor());
 
-struct GenerateOptions {
-  std::string model_dir;  // empty: default_model_dir(), the bundled model
+// What to sample from a generator: one of its actions, how many sequences, how long, from which seed.
+struct SamplingRequest {
   std::string action;  // name or index
   int count = 1;
-  int frames = 60;
+  int frames = 60;     // may exceed the training crop
   uint64_t seed = 0;
-  std::string output;         // joints (N, T, 3J) float32
-  std::string labels_output;  // (N,) int64; default: <output>_labels.npy
-  std::string bones_from;     // optional reference clip (frame 0)
-  std::string device = "cpu";
-  std::vector<uint64_t> interpolate;  // empty, or {SEED_A, SEED_B}
-  int steps = 8;
+  torch::Tensor bone_lengths;         // (J,); undefined: the training set's mean
+  std::vector<uint64_t> interpolate;  // empty, or {SEED_A, SEED_B}: z_f moves between two seeds
+  int steps = 8;                      // sequences along the interpolation
 };
-std::string default_labels_path(const std::string& output);
 
 struct SampledMotions {
   Skeleton skeleton;
@@ -44,11 +41,8 @@ struct SampledMotions {
   torch::Tensor labels;  // (N,) int64
   std::string action;    // the action's name
 };
-// What `generate` samples, without writing it (render uses it too); options.model_dir and
-// options.device are not used by the first form, which samples a generator already loaded.
-SampledMotions sample_action_motions(TrainedGenerator& generator, const GenerateOptions& options);
-SampledMotions sample_action_motions(const GenerateOptions& options);
-// Returns a one-line description of what was written.
-std::string generate_motions(const GenerateOptions& options);
+// Samples `request` from `generator`: what `posegen generate` writes, `render --action` draws
+// and the Python module returns.
+SampledMotions sample_action_motions(TrainedGenerator& generator, const SamplingRequest& request);
 
 }  // namespace posegen

@@ -60,35 +60,3 @@ bool ffmpeg_available();
 std::array<double, 3> side_colour(const std::string& side);
 
 }  // namespace posegen
-
-namespace posegen {
-
-// `posegen render` and `posegen export`: read a motions file, draw or export it.
-struct MotionFileOptions {
-  std::string input;
-  std::string labels;  // optional: action labels for captions
-  std::string skeleton = "humanact12";
-  int index = 0;
-};
-struct RenderFileOptions : MotionFileOptions {
-  std::string output;  // .png / .svg / .pdf
-  std::string gif;
-  std::string mp4;
-  std::string up;      // empty: inferred
-  bool overview = false;
-  int every = 4;
-  double fps = 20;
-};
-std::string render_motion_file(const RenderFileOptions& options);
-// The same for motions already in memory (N, T, J, 3), e.g. freshly sampled;
-// `options.input` and `options.labels` are not read.
-std::string render_motions(const RenderFileOptions& options, const Skeleton& skeleton, const torch::Tensor& joints,
-                           const std::vector<std::string>& captions);
-
-struct ExportFileOptions : MotionFileOptions {
-  std::string bvh, json, npy;
-  double fps = 20;
-};
-std::string export_motion_file(const ExportFileOptions& options);
-
-}  // namespace posegen

@@ -111,31 +111,31 @@ class Model {
 
   py::array generate(const py::handle& action, int count, int frames, uint64_t seed,
                      const std::optional<std::string>& bones_from) {
-    posegen::GenerateOptions options;
-    options.action = action_argument(action);
-    options.count = count;
-    options.frames = frames;
-    options.seed = seed;
-    options.bones_from = bones_from.value_or("");
-    return sample(options);
+    posegen::SamplingRequest request;
+    request.action = action_argument(action);
+    request.count = count;
+    request.frames = frames;
+    request.seed = seed;
+    if (bones_from) request.bone_lengths = posegen::bone_lengths_from_clip(*bones_from, generator_.skeleton, 0);
+    return sample(request);
   }
 
   py::array interpolate(const py::handle& action, uint64_t seed_a, uint64_t seed_b, int steps, int frames) {
-    posegen::GenerateOptions options;
-    options.action = action_argument(action);
-    options.frames = frames;
-    options.interpolate = {seed_a, seed_b};
-    options.steps = steps;
-    return sample(options);
+    posegen::SamplingRequest request;
+    request.action = action_argument(action);
+    request.frames = frames;
+    request.interpolate = {seed_a, seed_b};
+    request.steps = steps;
+    return sample(request);
   }
 
  private:
-  py::array sample(const posegen::GenerateOptions& options) {
+  py::array sample(const posegen::SamplingRequest& request) {
     torch::Tensor joints;
     {
       py::gil_scoped_release release;
       // float32, as `posegen generate` writes it, so the two agree bit for bit.
-      joints = posegen::sample_action_motions(generator_, options).joints.to(torch::kFloat32);  // (N, T, J, 3)
+      joints = posegen::sample_action_motions(generator_, request).joints.to(torch::kFloat32);  // (N, T, J, 3)
     }
     return array_from_tensor(joints);
   }

@@ -86,28 +86,9 @@ class GeneratorTrainingTask : public TrainingTask {
   torch::Tensor mean_bone_lengths_;
 };
 
-}  // namespace posegen
-
-namespace posegen {
-
-struct TrainOptions {
-  std::string preset;       // a built-in preset, or ...
-  std::string config_file;  // ... a config file
-  std::vector<std::string> overrides;  // --set model.KEY=VALUE | training.KEY=VALUE, applied in order
-  std::string data_dir;          // HumanAct12, or ...
-  std::string dataset_manifest;  // ... any dataset's manifest (data/dataset.h)
-  std::string device = "cpu";
-  LoopConfig loop;
-  DistributedConfig distributed;
-  // With --workers N: the command line that starts worker r, less its rank flags (program path first).
-  std::vector<std::string> worker_command;
-};
 // The config overrides that fit a model to `dataset`: its class count and names, skeleton and
 // crop length, each only where it differs from HumanAct12's (so HumanAct12 runs' configs are as
 // before). `posegen train` applies them before the user's --set overrides.
 std::vector<std::string> dataset_overrides(const MotionDataset& dataset);
-// `posegen train`: builds the preset, loads the data set, runs (or resumes) the loop; with
-// --workers or --world-size, as one worker of a data-parallel group.
-void train_generator(const TrainOptions& options);
 
 }  // namespace posegen

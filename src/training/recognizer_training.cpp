@@ -19,7 +19,7 @@ class RecognizerTrainingTask : public TrainingTask {
  public:
   RecognizerTrainingTask(const RecognizerConfig& config, const RecognizerTrainOptions& options,
                          const MotionDataset& training)
-      : config_(config), options_(options), training_(training), device_(parse_device(options.device)),
+      : config_(config), options_(options), training_(training), device_(options.device),
         sampler_(training, options.frames, options.seed),
         augmentation_(at::detail::createCPUGenerator(options.seed + 1)),
         mirror_joints_(torch::tensor(training.skeleton.mirror_permutation(), torch::kLong)) {
@@ -157,12 +157,6 @@ class RecognizerTrainingTask : public TrainingTask {
   int64_t step_ = 0;
 };
 
-LabelLevel parse_level(const std::string& classes) {
-  if (classes == "coarse") return LabelLevel::coarse;
-  if (classes == "fine") return LabelLevel::fine;
-  fail("--classes " + classes, "use coarse or fine");
-}
-
 }  // namespace
 
 std::pair<MotionDataset, MotionDataset> split_by_subject(const MotionDataset& dataset, const std::vector<int>& holdout) {
@@ -208,12 +202,7 @@ double recognizer_accuracy(TrainedRecognizer& recognizer, const MotionDataset& c
   return score_recognizer(recognizer, clips, frames).clip_accuracy;
 }
 
-std::string train_recognizer(const RecognizerTrainOptions& options) {
-  const LabelLevel level = options.dataset_manifest.empty() ? parse_level(options.classes) : LabelLevel::coarse;
-  return train_recognizer_on(load_dataset_from(options.data_dir, options.dataset_manifest, level), options);
-}
-
-std::string train_recognizer_on(const MotionDataset& dataset, const RecognizerTrainOptions& options) {
+std::string train_recognizer(const MotionDataset& dataset, const RecognizerTrainOptions& options) {
   auto [training, held_out] = split_by_subject(dataset, options.holdout_subjects);
   if (training.clips.empty() || (held_out.clips.empty() && !options.holdout_subjects.empty()))
     fail("--holdout-subjects", "the split leaves no training or no held-out clips");

@@ -12,9 +12,7 @@
 namespace posegen {
 
 struct RecognizerTrainOptions {
-  std::string data_dir;          // HumanAct12, or ...
-  std::string dataset_manifest;  // ... any dataset's manifest (data/dataset.h); its classes, not --classes
-  std::string classes = "coarse";            // coarse | fine
+  std::string classes = "coarse";  // HumanAct12's level, coarse | fine, as recorded in the run's results
   std::vector<int> holdout_subjects = {11, 12};
   int batch_size = 64;
   int frames = 60;
@@ -36,7 +34,7 @@ struct RecognizerTrainOptions {
   bool normalize_view = false;       // RecognizerConfig::normalize_view (the vertical is inferred from the data)
   bool canonical_bones = false;      // RecognizerConfig::canonical_bones (reference: the training clips' mean)
   uint64_t seed = 0;
-  std::string device = "cpu";
+  torch::Device device = torch::kCPU;
   LoopConfig loop;
 };
 
@@ -58,10 +56,8 @@ RecognizerScores score_recognizer(TrainedRecognizer& recognizer, const MotionDat
 // score_recognizer(...).clip_accuracy.
 double recognizer_accuracy(TrainedRecognizer& recognizer, const MotionDataset& clips, int frames = 60);
 
-// `posegen train-recognizer`: trains (or resumes), then measures held-out accuracy
-// and writes it to RUN_DIR/heldout.json. Returns the summary line.
-std::string train_recognizer(const RecognizerTrainOptions& options);
-// The same on clips already loaded (options.data_dir and options.classes are not read).
-std::string train_recognizer_on(const MotionDataset& dataset, const RecognizerTrainOptions& options);
+// `posegen train-recognizer` on loaded clips: trains (or resumes), then measures held-out
+// accuracy and writes it to RUN_DIR/heldout.json. Returns the summary line.
+std::string train_recognizer(const MotionDataset& dataset, const RecognizerTrainOptions& options);
 
 }  // namespace posegen

@@ -1,0 +1,34 @@
+#include "cli/motion_files.h"
+
+#include <filesystem>
+
+#include "data/humanact12.h"
+#include "data/motion_file.h"
+#include "util/error.h"
+
+namespace posegen::cli {
+
+void add_motion_file_options(CLI::App* command, MotionFileOptions& options) {
+  command->add_option("motions", options.input, "motions .npy: (N, T, 72), (T, 72) or (T, 24, 3)")->required();
+  command->add_option("--index", options.index, "which sequence")->capture_default_str();
+  command->add_option("--labels", options.labels, "labels .npy, for captions");
+  command->add_option("--skeleton", options.skeleton, "built-in skeleton name or skeleton JSON file")->capture_default_str();
+}
+
+LoadedMotions load_motions(const MotionFileOptions& options) {
+  LoadedMotions loaded;
+  loaded.skeleton = skeleton_by_name(options.skeleton);
+  loaded.joints = read_motion_array(options.input, loaded.skeleton).values;
+  if (options.index < 0 || options.index >= loaded.joints.size(0))
+    fail("--index " + std::to_string(options.index),
+         "out of range: " + options.input + " has " + std::to_string(loaded.joints.size(0)) + " sequences");
+  if (!options.labels.empty()) loaded.captions = read_action_labels(options.labels, loaded.joints.size(0));
+  return loaded;
+}
+
+void check_writable(const std::string& path) {
+  const auto parent = std::filesystem::path(path).parent_path();
+  if (!parent.empty() && !std::filesystem::is_directory(parent)) fail(path, "cannot write: directory does not exist");
+}
+
+}  // namespace posegen::cli

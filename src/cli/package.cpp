@@ -1,0 +1,18 @@
+// `posegen package`: a trained generator run, less its optimiser state, ready to ship (models/checkpoint).
+#include <iostream>
+#include <memory>
+
+#include "cli/commands.h"
+#include "models/checkpoint.h"
+
+namespace posegen::cli {
+
+void add_package_command(CLI::App& app, Action& selected) {
+  auto* command = app.add_subcommand("package", "Copy a trained generator run into a folder to ship (no optimiser state)");
+  auto run = std::make_shared<std::string>(), out = std::make_shared<std::string>();
+  command->add_option("--run", *run, "training run directory")->required();
+  command->add_option("--out", *out, "folder to write (e.g. models/default)")->required();
+  command->callback([=, &selected] { selected = [=] { std::cout << package_generator(*run, *out) << "\n"; }; });
+}
+
+}  // namespace posegen::cli
