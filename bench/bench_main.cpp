@@ -111,12 +111,12 @@ void BM_EvaluateRow(benchmark::State& state) {
     state.SkipWithError("../shared not found (set POSEGEN_SHARED)");
     return;
   }
-  EvaluationOptions options;
-  options.model_dir = std::string(POSEGEN_SOURCE_DIR) + "/models/default";
-  options.recognizer_dir = std::string(POSEGEN_SOURCE_DIR) + "/models/recognizer/humanact12_coarse_all_subjects";
-  options.data_dir = shared + "/data/HumanAct12";
-  options.classifier = shared + "/models/action2motion/action_recognition_model_humanact12.tar";
-  for (auto _ : state) benchmark::DoNotOptimize(evaluate(options).metrics.size());
+  EvaluationSources sources;
+  sources.model_dir = std::string(POSEGEN_SOURCE_DIR) + "/models/default";
+  sources.recognizer_dir = std::string(POSEGEN_SOURCE_DIR) + "/models/recognizer/humanact12_coarse_all_subjects";
+  sources.data_dir = shared + "/data/HumanAct12";
+  sources.classifier = shared + "/models/action2motion/action_recognition_model_humanact12.tar";
+  for (auto _ : state) benchmark::DoNotOptimize(evaluate(sources, EvaluationConfig()).metrics.size());
   state.counters["peak_rss_MiB"] = peak_rss_mib();
 }
 

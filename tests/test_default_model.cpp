@@ -63,19 +63,20 @@ TEST(RealData, BundledModelSamplesClassifyAtTheCommittedAccuracy) {
   POSEGEN_REQUIRE_SHARED(shared);
   const auto committed = nlohmann::json::parse(read_file(kBundled + "/metrics.json"));
   const double committed_accuracy = committed.at("metrics").at("accuracy").at("mean").get<double>();
-  EvaluationOptions options;
-  options.model_dir = kBundled;
-  options.data_dir = test::humanact12_dir();
-  options.classifier = shared + "/models/action2motion/action_recognition_model_humanact12.tar";
+  EvaluationSources sources;
+  sources.model_dir = kBundled;
+  sources.data_dir = test::humanact12_dir();
+  sources.classifier = shared + "/models/action2motion/action_recognition_model_humanact12.tar";
+  EvaluationConfig config;
   // The committed figures' own protocol (files from before protocols existed were a2m-uniform).
-  options.protocol = parse_protocol(committed.at("settings").value("protocol", "a2m-uniform"));
-  options.samples = 600;  // reduced from the committed 3000 x 20
-  options.replications = 1;
-  options.seed = 11;
-  const EvaluationResult result = evaluate(options);
+  config.protocol = parse_protocol(committed.at("settings").value("protocol", "a2m-uniform"));
+  config.samples = 600;  // reduced from the committed 3000 x 20
+  config.replications = 1;
+  config.seed = 11;
+  const EvaluationResult result = evaluate(sources, config);
   const double accuracy = result.metrics.at("accuracy").mean;
   // Three binomial standard deviations at 600 samples, plus the committed figure's own ci95.
-  const double tolerance = 3 * std::sqrt(committed_accuracy * (1 - committed_accuracy) / options.samples) +
+  const double tolerance = 3 * std::sqrt(committed_accuracy * (1 - committed_accuracy) / config.samples) +
                            committed.at("metrics").at("accuracy").at("ci95").get<double>();
   std::cout << "bundled model accuracy " << accuracy << " (committed " << committed_accuracy << " +- " << tolerance << ")\n";
   EXPECT_NEAR(accuracy, committed_accuracy, tolerance);

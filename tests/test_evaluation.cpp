@@ -181,13 +181,14 @@ TEST(RealData, ClassifierRecognisesTheRealClips) {
 
 TEST(RealData, RealVersusRealFidIsSmall) {
   POSEGEN_REQUIRE_SHARED(shared);
-  EvaluationOptions options;
-  options.real = true;
-  options.data_dir = test::humanact12_dir();
-  options.classifier = classifier_path(shared);
-  options.samples = 1500;
-  options.replications = 2;
-  const EvaluationResult result = evaluate(options);
+  EvaluationSources sources;
+  sources.real = true;
+  sources.data_dir = test::humanact12_dir();
+  sources.classifier = classifier_path(shared);
+  EvaluationConfig config;
+  config.samples = 1500;
+  config.replications = 2;
+  const EvaluationResult result = evaluate(sources, config);
   std::cout << format_table(result);
   EXPECT_LT(result.metrics.at("fid").mean, 0.3);
   EXPECT_GT(result.metrics.at("accuracy").mean, 0.98);
@@ -262,12 +263,17 @@ void write_uniform_label_real_crops(const MotionDataset& dataset, int count, uin
   write_npy(labels, torch::tensor(chosen, torch::kLong));
 }
 
-EvaluationOptions real_data_options(const std::string& shared) {
-  EvaluationOptions options;
-  options.data_dir = test::humanact12_dir();
-  options.classifier = classifier_path(shared);
-  options.replications = 1;
-  return options;
+EvaluationSources real_data_sources(const std::string& shared) {
+  EvaluationSources sources;
+  sources.data_dir = test::humanact12_dir();
+  sources.classifier = classifier_path(shared);
+  return sources;
+}
+
+EvaluationConfig one_replication() {
+  EvaluationConfig config;
+  config.replications = 1;
+  return config;
 }
 
 }  // namespace
@@ -281,7 +287,7 @@ TEST(Protocols, NamesRoundTripAndUnknownOnesAreRefused) {
   } catch (const Error& e) {
     EXPECT_EQ(std::string(e.what()), "--protocol uniform: unknown evaluation protocol (use matched, a2m-uniform or actor)");
   }
-  EXPECT_EQ(EvaluationOptions().protocol, EvaluationProtocol::matched);
+  EXPECT_EQ(EvaluationConfig().protocol, EvaluationProtocol::matched);
 }
 
 // The flaw the matched protocol fixes: a perfect generator asked for uniform labels scores
@@ -291,15 +297,16 @@ TEST(RealData, UniformLabelRealCropsScoreAsRealOnlyWhenTheRealSetIsLabelMatched)
   const MotionDataset dataset = load_humanact12(test::humanact12_dir());
   const std::string motions = test::temp_path("uniform_real.npy"), labels = test::temp_path("uniform_real_labels.npy");
   write_uniform_label_real_crops(dataset, 3000, 5, motions, labels);
-  EvaluationOptions options = real_data_options(shared);
-  options.motions = motions;
-  options.labels = labels;
-  options.samples = 3000;
+  EvaluationSources sources = real_data_sources(shared);
+  sources.motions = motions;
+  sources.labels = labels;
+  EvaluationConfig config = one_replication();
+  config.samples = 3000;
 
-  options.protocol = EvaluationProtocol::matched;
-  const EvaluationResult matched = evaluate(options);
-  options.protocol = EvaluationProtocol::a2m_uniform;
-  const EvaluationResult uniform = evaluate(options);
+  config.protocol = EvaluationProtocol::matched;
+  const EvaluationResult matched = evaluate(sources, config);
+  config.protocol = EvaluationProtocol::a2m_uniform;
+  const EvaluationResult uniform = evaluate(sources, config);
   std::cout << "uniform-label real crops: FID " << matched.metrics.at("fid").mean << " (matched), "
             << uniform.metrics.at("fid").mean << " (a2m-uniform)\n";
   EXPECT_LT(matched.metrics.at("fid").mean, 0.2);
@@ -316,24 +323,25 @@ TEST(RealData, EachProtocolDrawsTheClassCountsItPromises) {
   POSEGEN_REQUIRE_SHARED(shared);
   const MotionDataset dataset = load_humanact12(test::humanact12_dir());
   const std::vector<int64_t> dataset_counts = dataset_class_counts(dataset);
-  EvaluationOptions options = real_data_options(shared);
-  options.model_dir = std::string(POSEGEN_SOURCE_DIR) + "/models/default";
-  options.samples = 600;
+  EvaluationSources sources = real_data_sources(shared);
+  sources.model_dir = std::string(POSEGEN_SOURCE_DIR) + "/models/default";
+  EvaluationConfig config = one_replication();
+  config.samples = 600;
 
-  options.protocol = EvaluationProtocol::matched;
-  const EvaluationResult matched = evaluate(options);
+  config.protocol = EvaluationProtocol::matched;
+  const EvaluationResult matched = evaluate(sources, config);
   EXPECT_EQ(as_counts(matched.scored_class_counts), as_counts(matched.real_class_counts));
   EXPECT_EQ(matched.real_class_counts.sum().item<int64_t>(), 600);
 
-  options.protocol = EvaluationProtocol::actor;
-  const EvaluationResult actor = evaluate(options);
+  config.protocol = EvaluationProtocol::actor;
+  const EvaluationResult actor = evaluate(sources, config);
   EXPECT_EQ(as_counts(actor.real_class_counts), dataset_counts);  // every clip once
   EXPECT_EQ(as_counts(actor.scored_class_counts), dataset_counts);
   EXPECT_EQ(actor.settings["samples"], 1191);
 
-  options.protocol = EvaluationProtocol::a2m_uniform;
-  options.samples = 1200;
-  const EvaluationResult uniform = evaluate(options);
+  config.protocol = EvaluationProtocol::a2m_uniform;
+  config.samples = 1200;
+  const EvaluationResult uniform = evaluate(sources, config);
   const auto scored = as_counts(uniform.scored_class_counts), real = as_counts(uniform.real_class_counts);
   // Uniform: 100 expected per class, binomial sd about 9.6; the real set follows the data set's mix,
   // where walk has 47 of 1191 clips (about 47 expected) and lift_dumbbell 218 (about 220).
@@ -344,12 +352,13 @@ TEST(RealData, EachProtocolDrawsTheClassCountsItPromises) {
 
 TEST(RealData, RealVersusRealUnderEveryProtocolIsNearZero) {
   POSEGEN_REQUIRE_SHARED(shared);
-  EvaluationOptions options = real_data_options(shared);
-  options.real = true;
-  options.samples = 3000;
+  EvaluationSources sources = real_data_sources(shared);
+  sources.real = true;
+  EvaluationConfig config = one_replication();
+  config.samples = 3000;
   for (auto protocol : {EvaluationProtocol::matched, EvaluationProtocol::actor}) {
-    options.protocol = protocol;
-    const EvaluationResult result = evaluate(options);
+    config.protocol = protocol;
+    const EvaluationResult result = evaluate(sources, config);
     std::cout << protocol_name(protocol) << " real vs real FID " << result.metrics.at("fid").mean << "\n";
     EXPECT_LT(result.metrics.at("fid").mean, protocol == EvaluationProtocol::actor ? 0.3 : 0.15);
     if (protocol == EvaluationProtocol::matched)

@@ -2,6 +2,7 @@
 // implementation of Action2Motion's forward kinematics (scripts/make_lie_golden.py).
 #include <gtest/gtest.h>
 
+#include "cli/convert.h"
 #include "data/motion_file.h"
 #include "data/npy.h"
 #include "skeleton/kinematics.h"
@@ -29,11 +30,11 @@ TEST(Action2MotionLie, GeneratedJointsSurviveLieAndBack) {
   // with its own per-frame bone lengths comes back to within float32 precision.
   const Skeleton& skeleton = humanact12_skeleton();
   const std::string input = shared + "/data/action2motion-samples/joints_motion_joints500000.npy";
-  ConvertOptions options;
+  cli::ConvertOptions options;
   options.input = input;
   options.output = test::temp_path("a2m_joints_lie.npy");
   options.to = "lie";
-  convert_motion_file(options, skeleton);
+  cli::convert_motion_file(options, skeleton);
   auto joints = read_motion_array(input, skeleton).values;
   auto lie = read_motion_array(options.output, skeleton).values;
   ASSERT_EQ(lie.sizes(), joints.sizes());

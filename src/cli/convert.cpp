@@ -1,12 +1,57 @@
-// `posegen convert`: joints files to Lie parameters and back (data/motion_file).
+// `posegen convert`: joints files to Lie parameters and back.
+#include "cli/convert.h"
+
 #include <iostream>
 #include <memory>
 
 #include "cli/commands.h"
+#include "data/humanact12.h"
 #include "data/motion_file.h"
+#include "data/npy.h"
+#include "skeleton/kinematics.h"
 #include "skeleton/skeleton.h"
+#include "util/error.h"
 
 namespace posegen::cli {
+
+std::string convert_motion_file(const ConvertOptions& options, const Skeleton& skeleton) {
+  auto motion = read_motion_array(options.input, skeleton);
+  torch::Tensor result;
+  if (options.to == "lie") {
+    result = inverse_kinematics(skeleton, motion.values);
+  } else if (options.to == "joints") {
+    torch::Tensor lengths;
+    const int sources = !options.bones_from_clip.empty() + !options.bones_mean_data.empty() +
+                        !options.bones_per_frame_clip.empty();
+    if (sources > 1) fail(options.input, "give one of --bones-from, --bones-mean and --bones-per-frame");
+    if (!options.bones_per_frame_clip.empty()) {
+      const auto clip = read_motion_array(options.bones_per_frame_clip, skeleton).values;  // (1, T, J, 3)
+      if (clip.size(0) != 1 || clip.size(1) != motion.values.size(1))
+        fail(options.bones_per_frame_clip, "has " + std::to_string(clip.size(1)) + " frames" +
+                                               (clip.size(0) != 1 ? " in " + std::to_string(clip.size(0)) + " clips" : "") +
+                                               "; --bones-per-frame needs one clip of the input's " +
+                                               std::to_string(motion.values.size(1)) + " frames");
+      lengths = bone_lengths(skeleton, clip);  // (1, T, J): broadcast over the input's motions
+    } else if (!options.bones_from_clip.empty()) {
+      lengths = bone_lengths_from_clip(options.bones_from_clip, skeleton, options.bones_frame);
+    } else if (!options.bones_mean_data.empty()) {
+      lengths = load_humanact12(options.bones_mean_data).mean_bone_lengths();
+    } else {
+      fail(options.input, "converting to joints needs bone lengths: give --bones-from CLIP.npy, --bones-per-frame CLIP.npy "
+                          "or --bones-mean DIR");
+    }
+    result = forward_kinematics(skeleton, motion.values, lengths);
+  } else if (options.to == "ntu25") {
+    if (skeleton.num_joints() != 24) fail("--to ntu25", "converts from the SMPL-24 (humanact12) skeleton only");
+    result = smpl24_to_ntu25(motion.values);
+  } else {
+    fail("--to " + options.to, "unknown target (use lie, joints or ntu25)");
+  }
+  // Lie parameters are always stored flat (Action2Motion's 72-value layout).
+  write_motion_array(options.output, result, options.to == "lie" || motion.flat, motion.batched);
+  return "wrote " + options.output + " " + shape_string(read_npy(options.output).sizes()) + " as " + options.to;
+}
+
 
 void add_convert_command(CLI::App& app, Action& selected) {
   auto* command = app.add_subcommand("convert", "Convert joints files to Lie parameters and back");

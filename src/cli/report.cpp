@@ -1,11 +1,85 @@
-// `posegen report`: one self-contained HTML file with a 3D viewer (output/report).
+// `posegen report`: reads a motions file, its labels, an evaluation's metrics and a run's loss
+// log, and writes one self-contained HTML page with a 3D viewer (output/report).
+#include <cstdlib>
+#include <filesystem>
 #include <iostream>
 #include <memory>
+#include <sstream>
 
 #include "cli/commands.h"
+#include "data/humanact12.h"
+#include "data/motion_file.h"
 #include "output/report.h"
+#include "util/error.h"
+#include "util/files.h"
 
 namespace posegen::cli {
+namespace {
+
+struct ReportOptions {
+  std::string motions, labels, metrics, run_dir, output;
+  std::string skeleton = "humanact12";
+  double fps = 20;
+};
+
+// The training losses of a run directory, from its log.csv.
+nlohmann::json read_losses(const std::string& run_dir) {
+  const std::string path = (std::filesystem::path(run_dir) / "log.csv").string();
+  if (!std::filesystem::is_regular_file(path)) fail(run_dir, "no log.csv in this run directory");
+  std::istringstream in(read_file(path));
+  std::string header;
+  std::getline(in, header);
+  std::vector<std::string> columns;
+  std::stringstream names(header);
+  for (std::string name; std::getline(names, name, ',');) columns.push_back(name);
+  if (columns.size() < 3 || columns[0] != "iteration") fail(path, "not a posegen training log");
+  nlohmann::json iterations = nlohmann::json::array(), series;
+  for (std::string line; std::getline(in, line);) {
+    std::stringstream fields(line);
+    std::vector<double> row;
+    for (std::string field; std::getline(fields, field, ',');) row.push_back(std::stod(field));
+    if (row.size() != columns.size()) fail(path, "malformed row: " + line);
+    iterations.push_back(row[0]);
+    for (size_t c = 1; c + 1 < columns.size(); ++c) series[columns[c]].push_back(row[c]);
+  }
+  return {{"iterations", iterations}, {"series", series}};
+}
+
+// The bundle scripts/setup.sh builds: $POSEGEN_THREE_JS, else the source tree's web/dist.
+std::string three_js_bundle_path() {
+  if (const char* env = std::getenv("POSEGEN_THREE_JS"); env && *env) return env;
+  return std::string(POSEGEN_SOURCE_DIR) + "/web/dist/three.iife.js";
+}
+
+std::string write_report(const ReportOptions& options) {
+  ReportContent content;
+  content.skeleton = skeleton_by_name(options.skeleton);
+  content.joints = read_motion_array(options.motions, content.skeleton).values;  // (N, T, J, 3)
+  if (!options.labels.empty()) content.names = read_action_labels(options.labels, content.joints.size(0));
+  content.source = options.motions;
+  if (!options.metrics.empty()) {
+    if (!std::filesystem::is_regular_file(options.metrics)) fail(options.metrics, "metrics file not found");
+    try {
+      content.metrics = nlohmann::json::parse(read_file(options.metrics));
+    } catch (const nlohmann::json::parse_error&) {
+      fail(options.metrics, "not valid JSON");
+    }
+  }
+  if (!options.run_dir.empty()) content.losses = read_losses(options.run_dir);
+  content.fps = options.fps;
+  const std::string bundle_path = three_js_bundle_path();
+  if (!std::filesystem::is_regular_file(bundle_path))
+    fail(bundle_path, "three.js bundle not found (scripts/setup.sh builds it: npm ci and esbuild in web/)");
+  content.three_js = read_file(bundle_path);
+  const std::string html = report_html(content);
+  write_text_atomically(options.output, html);
+  std::ostringstream out;
+  out << "wrote " << options.output << " (" << content.joints.size(0) << " motions, " << (html.size() + 512) / 1024
+      << " KiB)";
+  return out.str();
+}
+
+}  // namespace
 
 void add_report_command(CLI::App& app, Action& selected) {
   auto* command = app.add_subcommand("report", "Write a self-contained HTML report with a 3D viewer");

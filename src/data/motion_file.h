@@ -1,6 +1,6 @@
 // Owns motion files on disk: joints or Lie-parameter arrays in the shapes
-// users bring ((N, T, 3J), (T, 3J), (T, J, 3)), bone lengths taken from a
-// reference clip, and the joints <-> Lie conversion behind `posegen convert`.
+// users bring ((N, T, 3J), (T, 3J), (T, J, 3)), and bone lengths taken from a
+// reference clip.
 #pragma once
 #include <string>
 
@@ -26,17 +26,5 @@ void write_motion_array(const std::string& path, const torch::Tensor& values, bo
 
 // Bone lengths (J,) from one frame of a joints clip ((T, J, 3) or (T, 3J)).
 torch::Tensor bone_lengths_from_clip(const std::string& path, const Skeleton& skeleton, int frame = 0);
-
-struct ConvertOptions {
-  std::string input, output;
-  std::string to;               // "lie", "joints" or "ntu25" (SMPL-24 joints -> NTU-25 joints)
-  std::string bones_from_clip;  // for lie -> joints: a reference clip ...
-  int bones_frame = 0;          // ... and which of its frames
-  std::string bones_mean_data;  // ... or the mean over a HumanAct12 folder
-  std::string bones_per_frame_clip;  // ... or every frame's own lengths from a clip of as many frames:
-                                     // rebuilds a clip whose bones change length exactly
-};
-// Returns a one-line description of what was written.
-std::string convert_motion_file(const ConvertOptions& options, const Skeleton& skeleton);
 
 }  // namespace posegen

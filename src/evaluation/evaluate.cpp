@@ -97,21 +97,21 @@ MotionSet actor_real_set(const MotionDataset& dataset, int frames, std::mt19937_
 }
 
 // The real set a replication scores against, and for --real the second, independent real set.
-MotionSet draw_real_set(const MotionDataset& dataset, const EvaluationOptions& options, int count,
+MotionSet draw_real_set(const MotionDataset& dataset, const EvaluationConfig& config, int count,
                         std::mt19937_64& rng) {
-  return options.protocol == EvaluationProtocol::actor ? actor_real_set(dataset, options.frames, rng)
-                                                       : a2m_real_set(dataset, count, options.frames, rng);
+  return config.protocol == EvaluationProtocol::actor ? actor_real_set(dataset, config.frames, rng)
+                                                      : a2m_real_set(dataset, count, config.frames, rng);
 }
 
 // Generated motions with the given labels. Bone lengths: the dataset mean (--mean-bones), the
 // first frame of the paired real crop's clip (`body_clips`, so both sets have the same bodies),
 // or, where there is no pairing (a2m-uniform), the first frame of a random real clip.
-MotionSet generated_motions(TrainedGenerator& generator, const MotionDataset& dataset, const EvaluationOptions& options,
+MotionSet generated_motions(TrainedGenerator& generator, const MotionDataset& dataset, const EvaluationConfig& config,
                             int replication, const torch::Tensor& label_tensor, const std::vector<size_t>& body_clips,
                             std::mt19937_64& rng) {
   const int count = static_cast<int>(label_tensor.size(0));
   torch::Tensor lengths;
-  if (!options.mean_bone_lengths) {
+  if (!config.mean_bone_lengths) {
     std::uniform_int_distribution<size_t> pick_clip(0, dataset.clips.size() - 1);
     std::vector<torch::Tensor> per_sample;
     for (int i = 0; i < count; ++i) {
@@ -124,8 +124,8 @@ MotionSet generated_motions(TrainedGenerator& generator, const MotionDataset& da
   const int chunk = 1000;  // bounds memory for large sample counts
   for (int start = 0; start < count; start += chunk) {
     const int size = std::min(chunk, count - start);
-    const uint64_t seed = options.seed * 1000003ull + replication * 1009ull + start;
-    chunks.push_back(sample_joints(generator, label_tensor.narrow(0, start, size), options.frames, seed,
+    const uint64_t seed = config.seed * 1000003ull + replication * 1009ull + start;
+    chunks.push_back(sample_joints(generator, label_tensor.narrow(0, start, size), config.frames, seed,
                                    lengths.defined() ? lengths.narrow(0, start, size) : torch::Tensor()));
   }
   return {torch::cat(chunks), label_tensor, {}, {}};
@@ -221,111 +221,132 @@ MetricSummary summarise(const std::vector<double>& values) {
   return summary;
 }
 
-EvaluationResult evaluate(const EvaluationOptions& options) {
-  const auto started = std::chrono::steady_clock::now();
-  const int sources = !options.model_dir.empty() + !options.motions.empty() + options.real;
-  if (sources != 1) fail("posegen evaluate", "give exactly one of --model, --motions or --real");
-  if (options.samples < 2) fail("--samples", "must be at least 2");
-  if (options.replications < 1) fail("--replications", "must be at least 1");
-  if (options.data_dir.empty() && options.dataset_manifest.empty())
+EvaluationInputs load_evaluation_inputs(const EvaluationSources& sources) {
+  const int given = !sources.model_dir.empty() + !sources.motions.empty() + sources.real;
+  if (given != 1) fail("posegen evaluate", "give exactly one of --model, --motions or --real");
+  if (sources.data_dir.empty() && sources.dataset_manifest.empty())
     fail("posegen evaluate", "--data is required (the real motions: a HumanAct12 folder, or --dataset MANIFEST)");
-  if (options.classifier.empty() && options.recognizer_dir.empty())
+  if (sources.classifier.empty() && sources.recognizer_dir.empty())
     fail("posegen evaluate", "--classifier (Action2Motion's, HumanAct12) or --recognizer (one trained on the data) is required");
 
-  // The features every metric is measured in: Action2Motion's classifier, or without one the
-  // recognizer's (then fid_gcn would repeat fid and is not reported).
-  std::optional<ActionClassifier> classifier;
+  EvaluationInputs inputs;
   LabelLevel level = LabelLevel::coarse;
-  if (!options.classifier.empty()) {
-    classifier = load_action_classifier(options.classifier);
-    level = classifier->num_classes == static_cast<int>(fine_action_names().size()) ? LabelLevel::fine : LabelLevel::coarse;
+  if (!sources.classifier.empty()) {
+    inputs.classifier = load_action_classifier(sources.classifier);
+    inputs.classifier_name = sources.classifier;
+    level = inputs.classifier->num_classes == static_cast<int>(fine_action_names().size()) ? LabelLevel::fine
+                                                                                            : LabelLevel::coarse;
   }
-  const MotionDataset dataset = load_dataset_from(options.data_dir, options.dataset_manifest, level);
+  inputs.real = load_dataset_from(sources.data_dir, sources.dataset_manifest, level);
+  const MotionDataset& dataset = inputs.real;
   const int classes = dataset.num_classes();
-  if (classifier && classifier->num_classes != classes)
-    fail(options.classifier, "has " + std::to_string(classifier->num_classes) + " classes; the data set " +
+  if (inputs.classifier && inputs.classifier->num_classes != classes)
+    fail(sources.classifier, "has " + std::to_string(inputs.classifier->num_classes) + " classes; the data set " +
                                  std::to_string(classes));
 
-  EvaluationResult result;
-  result.class_names = dataset.class_names;
-  std::optional<TrainedGenerator> generator;
-  MotionSet given;
-  if (!options.model_dir.empty()) {
-    generator = load_generator(options.model_dir, parse_device(options.device));
-    if (generator->model_config.num_classes != classes)
-      fail(options.model_dir, "model has " + std::to_string(generator->model_config.num_classes) +
+  if (!sources.model_dir.empty()) {
+    inputs.generator = load_generator(sources.model_dir, sources.device);
+    if (inputs.generator->model_config.num_classes != classes)
+      fail(sources.model_dir, "model has " + std::to_string(inputs.generator->model_config.num_classes) +
                                   " classes, the data set " + std::to_string(classes));
-    if (generator->skeleton.num_joints() != dataset.skeleton.num_joints())
-      fail(options.model_dir, "model has " + std::to_string(generator->skeleton.num_joints()) +
+    if (inputs.generator->skeleton.num_joints() != dataset.skeleton.num_joints())
+      fail(sources.model_dir, "model has " + std::to_string(inputs.generator->skeleton.num_joints()) +
                                   " joints, the data set's skeleton " + std::to_string(dataset.skeleton.num_joints()));
-    result.source = "model " + options.model_dir;
-  } else if (!options.motions.empty()) {
-    if (options.labels.empty()) fail("--motions " + options.motions, "needs --labels");
-    const torch::Tensor joints = options.motions_array.defined() ? options.motions_array : read_npy(options.motions);
-    given.joints = motion_array_from_tensor(joints, options.motions, dataset.skeleton).values.to(torch::kFloat32);
-    given.labels = options.labels_array.defined() ? options.labels_array : read_npy(options.labels);
-    if (given.labels.scalar_type() != torch::kInt64 && given.labels.scalar_type() != torch::kInt32)
-      fail(options.labels, "labels must be integers");
-    given.labels = given.labels.to(torch::kLong).flatten();
-    if (given.labels.size(0) != given.joints.size(0))
-      fail(options.labels, std::to_string(given.labels.size(0)) + " labels for " + std::to_string(given.joints.size(0)) +
-                               " motions");
-    if (given.labels.min().item<int64_t>() < 0 || given.labels.max().item<int64_t>() >= classes)
-      fail(options.labels, "labels must lie in 0.." + std::to_string(classes - 1));
-    if (!torch::isfinite(given.joints).all().item<bool>()) fail(options.motions, "contains NaN or Inf");
+    inputs.source = "model " + sources.model_dir;
+  } else if (!sources.motions.empty()) {
+    if (sources.labels.empty()) fail("--motions " + sources.motions, "needs --labels");
+    const torch::Tensor joints = sources.motions_array.defined() ? sources.motions_array : read_npy(sources.motions);
+    inputs.motions = motion_array_from_tensor(joints, sources.motions, dataset.skeleton).values.to(torch::kFloat32);
+    torch::Tensor labels = sources.labels_array.defined() ? sources.labels_array : read_npy(sources.labels);
+    if (labels.scalar_type() != torch::kInt64 && labels.scalar_type() != torch::kInt32)
+      fail(sources.labels, "labels must be integers");
+    inputs.labels = labels.to(torch::kLong).flatten();
+    if (inputs.labels.size(0) != inputs.motions.size(0))
+      fail(sources.labels, std::to_string(inputs.labels.size(0)) + " labels for " +
+                               std::to_string(inputs.motions.size(0)) + " motions");
+    if (inputs.labels.min().item<int64_t>() < 0 || inputs.labels.max().item<int64_t>() >= classes)
+      fail(sources.labels, "labels must lie in 0.." + std::to_string(classes - 1));
+    if (!torch::isfinite(inputs.motions).all().item<bool>()) fail(sources.motions, "contains NaN or Inf");
+    inputs.source = "motions " + sources.motions;
+  } else {
+    inputs.source = "real";
+  }
+
+  if (!sources.recognizer_dir.empty()) {
+    inputs.recognizer = load_recognizer(sources.recognizer_dir);
+    inputs.recognizer_name = sources.recognizer_dir;
+    if (inputs.recognizer->config.num_classes != classes)
+      fail(sources.recognizer_dir, "recognizer has " + std::to_string(inputs.recognizer->config.num_classes) +
+                                       " classes, the data set " + std::to_string(classes));
+    if (inputs.recognizer->skeleton.num_joints() != dataset.skeleton.num_joints())
+      fail(sources.recognizer_dir, "recognizer has " + std::to_string(inputs.recognizer->skeleton.num_joints()) +
+                                       " joints, the data set's skeleton " + std::to_string(dataset.skeleton.num_joints()));
+  }
+  return inputs;
+}
+
+EvaluationResult evaluate(const EvaluationSources& sources, const EvaluationConfig& config) {
+  EvaluationInputs inputs = load_evaluation_inputs(sources);
+  return evaluate(inputs, config);
+}
+
+EvaluationResult evaluate(EvaluationInputs& inputs, const EvaluationConfig& config) {
+  const auto started = std::chrono::steady_clock::now();
+  if (config.samples < 2) fail("--samples", "must be at least 2");
+  if (config.replications < 1) fail("--replications", "must be at least 1");
+  if (!inputs.classifier && !inputs.recognizer) fail("evaluation", "needs a classifier or a recognizer for its features");
+  const MotionDataset& dataset = inputs.real;
+  const int classes = dataset.num_classes();
+  const std::optional<ActionClassifier>& classifier = inputs.classifier;
+  std::optional<TrainedGenerator>& generator = inputs.generator;
+  std::optional<TrainedRecognizer>& recognizer = inputs.recognizer;
+  const bool motions_given = inputs.motions.defined();
+  MotionSet given;
+  if (motions_given) {
+    given.joints = inputs.motions;
+    given.labels = inputs.labels;
     // Scored as given, as Action2Motion's evaluator scores generated motions; the classifier was
     // trained with frame 0's root at the origin, so --recenter moves it there first.
-    if (options.recenter_motions)
+    if (config.recenter_motions)
       given.joints = given.joints - given.joints.select(1, 0).select(1, 0).unsqueeze(1).unsqueeze(1);
-    result.source = "motions " + options.motions;
-  } else {
-    result.source = "real";
   }
-
-  std::optional<TrainedRecognizer> recognizer;
+  EvaluationResult result;
+  result.source = inputs.source;
+  result.class_names = dataset.class_names;
   std::optional<RecognizerFeatures> recognizer_features;
-  if (!options.recognizer_dir.empty()) {
-    recognizer = load_recognizer(options.recognizer_dir);
-    if (recognizer->config.num_classes != classes)
-      fail(options.recognizer_dir, "recognizer has " + std::to_string(recognizer->config.num_classes) +
-                                       " classes, the data set " + std::to_string(classes));
-    if (recognizer->skeleton.num_joints() != dataset.skeleton.num_joints())
-      fail(options.recognizer_dir, "recognizer has " + std::to_string(recognizer->skeleton.num_joints()) +
-                                       " joints, the data set's skeleton " + std::to_string(dataset.skeleton.num_joints()));
-    recognizer_features.emplace(*recognizer);
-  }
+  if (recognizer) recognizer_features.emplace(*recognizer);
 
-  std::mt19937_64 rng(options.seed);
-  auto classifier_rng = at::detail::createCPUGenerator(options.seed + 7);
+  std::mt19937_64 rng(config.seed);
+  auto classifier_rng = at::detail::createCPUGenerator(config.seed + 7);
   std::map<std::string, std::vector<double>> values;
   std::vector<std::vector<double>> d_per_class(classes), accuracy_per_class(classes);
   result.confusion = torch::zeros({classes, classes}, torch::kLong);
-  const bool actor = options.protocol == EvaluationProtocol::actor;
-  for (int replication = 0; replication < options.replications; ++replication) {
+  const bool actor = config.protocol == EvaluationProtocol::actor;
+  for (int replication = 0; replication < config.replications; ++replication) {
     MotionSet reference, candidate;
-    if (!options.motions.empty() && options.protocol == EvaluationProtocol::matched) {
-      reference = class_matched_real_set(dataset, given.labels, options.frames, rng);
+    if (motions_given && config.protocol == EvaluationProtocol::matched) {
+      reference = class_matched_real_set(dataset, given.labels, config.frames, rng);
     } else {
-      reference = draw_real_set(dataset, options, options.samples, rng);
+      reference = draw_real_set(dataset, config, config.samples, rng);
     }
     if (generator) {
       // a2m-uniform draws labels (and bodies) independently of the real set; matched and
       // actor give generated motion i real crop i's label and body.
-      const bool uniform = options.protocol == EvaluationProtocol::a2m_uniform;
-      const torch::Tensor labels = uniform ? uniform_labels(classes, options.samples, rng) : reference.labels;
-      candidate = generated_motions(*generator, dataset, options, replication, labels,
+      const bool uniform = config.protocol == EvaluationProtocol::a2m_uniform;
+      const torch::Tensor labels = uniform ? uniform_labels(classes, config.samples, rng) : reference.labels;
+      candidate = generated_motions(*generator, dataset, config, replication, labels,
                                     uniform ? std::vector<size_t>() : reference.clips, rng);
-    } else if (options.real) {
-      candidate = options.protocol == EvaluationProtocol::matched
-                      ? class_matched_real_set(dataset, reference.labels, options.frames, rng)
-                      : draw_real_set(dataset, options, options.samples, rng);
+    } else if (!motions_given) {  // real against real
+      candidate = config.protocol == EvaluationProtocol::matched
+                      ? class_matched_real_set(dataset, reference.labels, config.frames, rng)
+                      : draw_real_set(dataset, config, config.samples, rng);
     } else {
       candidate = given;
     }
     result.real_class_counts = torch::bincount(reference.labels, {}, classes);
     result.scored_class_counts = torch::bincount(candidate.labels, {}, classes);
     const auto features_of = [&](const MotionSet& set) {
-      if (classifier) return classify(*classifier, set.joints, options.initial_hidden, classifier_rng);
+      if (classifier) return classify(*classifier, set.joints, config.initial_hidden, classifier_rng);
       const auto recognized = recognizer_features->run(set);
       return Classified{recognized.features, recognized.logits.argmax(1)};
     };
@@ -364,33 +385,33 @@ EvaluationResult evaluate(const EvaluationOptions& options) {
   const int64_t real_count = result.real_class_counts.sum().item<int64_t>();
   std::string real_set;
   if (actor)
-    real_set = "every clip once (" + std::to_string(real_count) + "), a random " + std::to_string(options.frames) +
+    real_set = "every clip once (" + std::to_string(real_count) + "), a random " + std::to_string(config.frames) +
                "-frame window of each";
-  else if (!options.motions.empty() && options.protocol == EvaluationProtocol::matched)
+  else if (motions_given && config.protocol == EvaluationProtocol::matched)
     real_set = std::to_string(real_count) + " crops, one per given label (the labels' class mix)";
   else
     real_set = std::to_string(real_count) + " crops of clips drawn with replacement (the data set's class mix)";
   std::string bodies = "given";
   if (generator)
-    bodies = options.mean_bone_lengths ? "dataset mean"
-             : options.protocol == EvaluationProtocol::a2m_uniform ? "first frame of a random real clip"
+    bodies = config.mean_bone_lengths ? "dataset mean"
+             : config.protocol == EvaluationProtocol::a2m_uniform ? "first frame of a random real clip"
                                                                     : "first frame of the paired real crop's clip";
-  result.settings = {{"protocol", protocol_name(options.protocol)},
+  result.settings = {{"protocol", protocol_name(config.protocol)},
                      {"samples", scored},
                      {"real_samples", real_count},
                      {"real_set", real_set},
-                     {"replications", options.replications},
-                     {"frames", options.frames},
-                     {"seed", options.seed},
-                     {"h0", options.initial_hidden == InitialHidden::randn ? "randn" : "zero"},
+                     {"replications", config.replications},
+                     {"frames", config.frames},
+                     {"seed", config.seed},
+                     {"h0", config.initial_hidden == InitialHidden::randn ? "randn" : "zero"},
                      {"bone_lengths", bodies},
-                     {"classifier", classifier ? options.classifier : "none: the recognizer's features"},
+                     {"classifier", classifier ? inputs.classifier_name : "none: the recognizer's features"},
                      {"dataset", dataset.name},
                      {"classes", classes},
                      {"interval", "mean +- 1.96 * std / sqrt(replications) (ACTOR reports 1.96 * variance instead)"}};
-  if (!options.motions.empty()) result.settings["recentered"] = options.recenter_motions;
+  if (motions_given) result.settings["recentered"] = config.recenter_motions;
   if (generator) result.settings["model_iteration"] = generator->iteration;
-  if (recognizer) result.settings["recognizer"] = options.recognizer_dir;
+  if (recognizer) result.settings["recognizer"] = inputs.recognizer_name;
   result.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
   return result;
 }
@@ -444,13 +465,6 @@ std::string format_table(const EvaluationResult& result) {
         << result.first_frame_diversity_per_class[c].mean << "\n";
   out << std::setprecision(1) << "evaluated in " << result.seconds << " s\n";
   return out.str();
-}
-
-std::string run_evaluation(const EvaluationOptions& options) {
-  const EvaluationResult result = evaluate(options);
-  if (!options.json_output.empty()) write_text_atomically(options.json_output, to_json(result).dump(2) + "\n");
-  if (!options.predictions_output.empty()) write_npy(options.predictions_output, result.predictions);
-  return format_table(result);
 }
 
 }  // namespace posegen

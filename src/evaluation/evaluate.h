@@ -1,6 +1,6 @@
 // Owns the evaluation protocol of Action2Motion's final_evaluation: real and
 // generated motion sets, classifier features, the metrics over replications
-// (mean and 95% interval), and the JSON and table that `posegen evaluate` writes.
+// (mean and 95% interval), and the JSON and table of a result.
 #pragma once
 #include <map>
 #include <optional>
@@ -10,7 +10,9 @@
 #include <nlohmann/json.hpp>
 #include <torch/torch.h>
 
+#include "data/dataset.h"
 #include "evaluation/classifier.h"
+#include "models/checkpoint.h"
 
 namespace posegen {
 
@@ -29,31 +31,51 @@ enum class EvaluationProtocol {
 EvaluationProtocol parse_protocol(const std::string& name);  // matched | a2m-uniform | actor
 std::string protocol_name(EvaluationProtocol protocol);
 
-struct EvaluationOptions {
-  // Exactly one source: a model, a motions file, or real-vs-real.
+// How the real and scored sets are drawn and scored: everything but where the inputs come from.
+struct EvaluationConfig {
+  EvaluationProtocol protocol = EvaluationProtocol::matched;
+  bool recenter_motions = false;  // given motions: move frame 0's root to the origin before scoring
+  int samples = 3000;
+  int replications = 20;
+  int frames = 60;
+  uint64_t seed = 0;
+  InitialHidden initial_hidden = InitialHidden::randn;
+  bool mean_bone_lengths = false;  // generated FK: dataset mean instead of a real clip's first frame
+};
+
+// What is scored and in which features, loaded and checked against each other.
+struct EvaluationInputs {
+  MotionDataset real;  // the real motions
+  // The features every metric is measured in: Action2Motion's classifier, or without one the
+  // recognizer's. With both, the recognizer adds fid_gcn and accuracy_gcn.
+  std::optional<ActionClassifier> classifier;
+  std::optional<TrainedRecognizer> recognizer;
+  // What is scored: a generator's samples, given motions, or neither (real against real).
+  std::optional<TrainedGenerator> generator;
+  torch::Tensor motions;  // (N, T, J, 3) float32 metres, when motions are given
+  torch::Tensor labels;   // (N,) int64 in 0..C-1
+  // For the result: "model DIR", "motions FILE" or "real", and where the feature networks came from.
+  std::string source, classifier_name, recognizer_name;
+};
+
+// Where the inputs come from: the paths `posegen evaluate` and the Python module take.
+struct EvaluationSources {
+  // Exactly one: a model, a motions file, or real-vs-real.
   std::string model_dir;
   std::string motions, labels;
   // Or the motions and labels in memory (the Python module): then `motions` and `labels` only name
   // them in messages. Joints in any shape a motions file may have, labels (N,) integers.
   torch::Tensor motions_array, labels_array;
   bool real = false;
-
-  EvaluationProtocol protocol = EvaluationProtocol::matched;
-  bool recenter_motions = false;  // --motions: move frame 0's root to the origin before scoring
-
   std::string data_dir;          // HumanAct12, or ...
   std::string dataset_manifest;  // ... any dataset's manifest (data/dataset.h)
   std::string classifier;        // Action2Motion's; without it, the recognizer's features score everything
-  int samples = 3000;
-  int replications = 20;
-  int frames = 60;
-  uint64_t seed = 0;
-  InitialHidden initial_hidden = InitialHidden::randn;
-  bool mean_bone_lengths = false;  // generated FK: dataset mean instead of a random real clip's first frame
-  std::string device = "cpu";
-  std::string json_output, predictions_output;
-  std::string recognizer_dir;  // optional: adds fid_gcn and accuracy_gcn (the paper's metric)
+  std::string recognizer_dir;    // optional beside a classifier: adds fid_gcn and accuracy_gcn (the paper's metric)
+  torch::Device device = torch::kCPU;  // the generator's
 };
+// Loads what `sources` names; a missing, malformed or disagreeing input (classes, joints,
+// labels) is an error naming its file.
+EvaluationInputs load_evaluation_inputs(const EvaluationSources& sources);
 
 struct MetricSummary {
   std::vector<double> values;  // one per replication
@@ -75,10 +97,13 @@ struct EvaluationResult {
   double seconds = 0;
 };
 
-EvaluationResult evaluate(const EvaluationOptions& options);
+// The metrics over config.replications (the recognizer's feature cache and the generator's
+// state are why the inputs are not const).
+EvaluationResult evaluate(EvaluationInputs& inputs, const EvaluationConfig& config);
+// load_evaluation_inputs, then evaluate.
+EvaluationResult evaluate(const EvaluationSources& sources, const EvaluationConfig& config);
 nlohmann::json to_json(const EvaluationResult& result);
+// The table `posegen evaluate` prints.
 std::string format_table(const EvaluationResult& result);
-// Runs evaluate(), prints the table, writes the JSON and predictions if asked.
-std::string run_evaluation(const EvaluationOptions& options);
 
 }  // namespace posegen

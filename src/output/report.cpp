@@ -1,19 +1,12 @@
 #include "output/report.h"
 
-#include <cstdlib>
-#include <filesystem>
-#include <fstream>
-#include <sstream>
+#include <string>
 
 #include <nlohmann/json.hpp>
 
-#include "data/humanact12.h"
-#include "data/motion_file.h"
-#include "data/npy.h"
-#include "output/render.h"
 #include "output/report_page.h"
+#include "skeleton/axes.h"
 #include "util/error.h"
-#include "util/files.h"
 
 namespace posegen {
 namespace {
@@ -38,29 +31,6 @@ std::string base64(const std::string& bytes) {
   return out;
 }
 
-// The training losses of a run directory, from its log.csv.
-nlohmann::json read_losses(const std::string& run_dir) {
-  const std::string path = (std::filesystem::path(run_dir) / "log.csv").string();
-  if (!std::filesystem::is_regular_file(path)) fail(run_dir, "no log.csv in this run directory");
-  std::istringstream in(read_file(path));
-  std::string header;
-  std::getline(in, header);
-  std::vector<std::string> columns;
-  std::stringstream names(header);
-  for (std::string name; std::getline(names, name, ',');) columns.push_back(name);
-  if (columns.size() < 3 || columns[0] != "iteration") fail(path, "not a posegen training log");
-  nlohmann::json iterations = nlohmann::json::array(), series;
-  for (std::string line; std::getline(in, line);) {
-    std::stringstream fields(line);
-    std::vector<double> row;
-    for (std::string field; std::getline(fields, field, ',');) row.push_back(std::stod(field));
-    if (row.size() != columns.size()) fail(path, "malformed row: " + line);
-    iterations.push_back(row[0]);
-    for (size_t c = 1; c + 1 < columns.size(); ++c) series[columns[c]].push_back(row[c]);
-  }
-  return {{"iterations", iterations}, {"series", series}};
-}
-
 // A script body must not contain "</script" (it would end the element early).
 std::string script_safe(std::string text) {
   for (size_t at = text.find("</script"); at != std::string::npos; at = text.find("</script", at + 2))
@@ -70,34 +40,14 @@ std::string script_safe(std::string text) {
 
 }  // namespace
 
-std::string three_js_bundle_path(const ReportOptions& options) {
-  if (!options.three_js.empty()) return options.three_js;
-  if (const char* env = std::getenv("POSEGEN_THREE_JS"); env && *env) return env;
-  return std::string(POSEGEN_SOURCE_DIR) + "/web/dist/three.iife.js";
-}
-
-std::string write_report(const ReportOptions& options) {
-  const Skeleton skeleton = skeleton_by_name(options.skeleton);
-  const MotionArray motion = read_motion_array(options.motions, skeleton);
-  const torch::Tensor joints = motion.values;  // (N, T, J, 3)
+std::string report_html(const ReportContent& content) {
+  const Skeleton& skeleton = content.skeleton;
+  const torch::Tensor& joints = content.joints;  // (N, T, J, 3)
   const int64_t count = joints.size(0), frames = joints.size(1);
-  const std::vector<std::string> names =
-      options.labels.empty() ? std::vector<std::string>(count) : read_action_labels(options.labels, count);
-  if (joints.abs().max().item<double>() > 32767 * kQuantum)
-    fail(options.motions, "joints exceed +-3.2 m; is it in metres?");
-  nlohmann::json metrics;
-  if (!options.metrics.empty()) {
-    if (!std::filesystem::is_regular_file(options.metrics)) fail(options.metrics, "metrics file not found");
-    try {
-      metrics = nlohmann::json::parse(read_file(options.metrics));
-    } catch (const nlohmann::json::parse_error&) {
-      fail(options.metrics, "not valid JSON");
-    }
-  }
-  const std::string bundle_path = three_js_bundle_path(options);
-  if (!std::filesystem::is_regular_file(bundle_path))
-    fail(bundle_path, "three.js bundle not found (scripts/setup.sh builds it: npm ci and esbuild in web/)");
-
+  if (!content.names.empty() && static_cast<int64_t>(content.names.size()) != count)
+    fail(content.source, std::to_string(content.names.size()) + " names for " + std::to_string(count) + " motions");
+  const std::vector<std::string> names = content.names.empty() ? std::vector<std::string>(count) : content.names;
+  if (joints.abs().max().item<double>() > 32767 * kQuantum) fail(content.source, "joints exceed +-3.2 m; is it in metres?");
   auto quantised = (joints / kQuantum).round().to(torch::kInt16).contiguous();
   const std::string packed(static_cast<const char*>(quantised.data_ptr()), quantised.nbytes());
   const auto up = infer_up_axis(skeleton, joints);
@@ -108,7 +58,7 @@ std::string write_report(const ReportOptions& options) {
   nlohmann::json data = {
       {"count", count},
       {"frames", frames},
-      {"fps", options.fps},
+      {"fps", content.fps},
       {"scale", kQuantum},
       {"skeleton", skeleton_to_json(skeleton)},
       {"names", names},
@@ -117,17 +67,14 @@ std::string write_report(const ReportOptions& options) {
       {"centre", {centre[0].item<double>(), centre[1].item<double>(), centre[2].item<double>()}},
       {"radius", std::max(0.5, ((high - low) / 2).norm().item<double>() / 2)},
       {"joints", base64(packed)},
-      {"metrics", metrics.is_null() ? nlohmann::json() : metrics},
-      {"losses", options.run_dir.empty() ? nlohmann::json() : read_losses(options.run_dir)}};
+      {"metrics", content.metrics},
+      {"losses", content.losses}};
 
   std::string html = report_page::kHead;
-  html += "<script>\n" + script_safe(read_file(bundle_path)) + "\n</script>\n";
+  html += "<script>\n" + script_safe(content.three_js) + "\n</script>\n";
   html += "<script>window.POSEGEN = " + script_safe(data.dump()) + ";</script>\n";
   html += "<script>" + std::string(report_page::kApp) + "</script>\n</body></html>\n";
-  write_text_atomically(options.output, html);
-  std::ostringstream out;
-  out << "wrote " << options.output << " (" << count << " motions, " << (html.size() + 512) / 1024 << " KiB)";
-  return out.str();
+  return html;
 }
 
 }  // namespace posegen

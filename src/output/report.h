@@ -1,20 +1,28 @@
-// Owns `posegen report`: one self-contained HTML file (no server, no network)
-// with an orbitable, playable three.js view of every motion, the metrics
-// table and the training loss curves. three.js comes from web/ (npm, pinned),
-// bundled once by esbuild and inlined into each report.
+// Owns the HTML report: one self-contained page (no server, no network) with an orbitable,
+// playable three.js view of every motion, the metrics table and the training loss curves.
+// three.js comes from web/ (npm, pinned), bundled once by esbuild and inlined into each report.
 #pragma once
 #include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+#include <torch/torch.h>
+
+#include "skeleton/skeleton.h"
 
 namespace posegen {
 
-struct ReportOptions {
-  std::string motions, labels, metrics, run_dir, output;
-  std::string skeleton = "humanact12";
-  std::string three_js;  // bundle path; default $POSEGEN_THREE_JS or <source>/web/dist/three.iife.js
+struct ReportContent {
+  Skeleton skeleton;
+  torch::Tensor joints;            // (N, T, J, 3) metres
+  std::vector<std::string> names;  // a caption per motion, or empty
+  nlohmann::json metrics;          // `posegen evaluate --json`'s object, or null
+  nlohmann::json losses;           // {"iterations": [...], "series": {"NAME": [...]}}, or null
   double fps = 20;
+  std::string three_js;            // the three.js bundle's source, inlined
+  std::string source = "report";   // names the motions in messages (their file)
 };
-std::string three_js_bundle_path(const ReportOptions& options);
-// Returns a one-line description (path and size) of what was written.
-std::string write_report(const ReportOptions& options);
+// The page, as one string.
+std::string report_html(const ReportContent& content);
 
 }  // namespace posegen

@@ -152,59 +152,60 @@ class Evaluator {
             const std::string& device) {
     if (!std::filesystem::is_directory(data)) fail(data, "not a directory (the HumanAct12 folder)");
     posegen::load_action_classifier(classifier);  // a bad classifier fails here, not at the first evaluate
-    options_.data_dir = data;
-    options_.classifier = classifier;
-    options_.recognizer_dir = recognizer.value_or("");
-    options_.device = device;
+    sources_.data_dir = data;
+    sources_.classifier = classifier;
+    sources_.recognizer_dir = recognizer.value_or("");
+    sources_.device = posegen::parse_device(device);
   }
 
   py::object evaluate(const py::handle& motions, const py::handle& labels, const std::string& protocol,
                       int replications, int samples, uint64_t seed, bool recenter, const std::string& h0) {
-    posegen::EvaluationOptions options = with_protocol(protocol, replications, samples, seed, h0);
-    options.motions = "motions";
-    options.labels = "labels";
-    options.motions_array = float_tensor(motions, "motions");
-    options.labels_array = label_tensor(labels, "labels");
-    options.recenter_motions = recenter;
-    return run(options);
+    posegen::EvaluationSources sources = sources_;
+    sources.motions = "motions";
+    sources.labels = "labels";
+    sources.motions_array = float_tensor(motions, "motions");
+    sources.labels_array = label_tensor(labels, "labels");
+    posegen::EvaluationConfig config = with_protocol(protocol, replications, samples, seed, h0);
+    config.recenter_motions = recenter;
+    return run(sources, config);
   }
 
   py::object evaluate_model(const std::optional<std::string>& model, const std::string& protocol, int replications,
                             int samples, uint64_t seed, const std::string& h0) {
-    posegen::EvaluationOptions options = with_protocol(protocol, replications, samples, seed, h0);
-    options.model_dir = model.value_or(posegen::default_model_dir());
-    return run(options);
+    posegen::EvaluationSources sources = sources_;
+    sources.model_dir = model.value_or(posegen::default_model_dir());
+    return run(sources, with_protocol(protocol, replications, samples, seed, h0));
   }
 
   py::object evaluate_real(const std::string& protocol, int replications, int samples, uint64_t seed,
                            const std::string& h0) {
-    posegen::EvaluationOptions options = with_protocol(protocol, replications, samples, seed, h0);
-    options.real = true;
-    return run(options);
+    posegen::EvaluationSources sources = sources_;
+    sources.real = true;
+    return run(sources, with_protocol(protocol, replications, samples, seed, h0));
   }
 
  private:
-  posegen::EvaluationOptions with_protocol(const std::string& protocol, int replications, int samples, uint64_t seed,
-                                           const std::string& h0) const {
-    posegen::EvaluationOptions options = options_;
-    options.protocol = posegen::parse_protocol(protocol);
-    options.replications = replications;
-    options.samples = samples;
-    options.seed = seed;
-    options.initial_hidden = posegen::parse_initial_hidden(h0);
-    return options;
+  static posegen::EvaluationConfig with_protocol(const std::string& protocol, int replications, int samples,
+                                                 uint64_t seed, const std::string& h0) {
+    posegen::EvaluationConfig config;
+    config.protocol = posegen::parse_protocol(protocol);
+    config.replications = replications;
+    config.samples = samples;
+    config.seed = seed;
+    config.initial_hidden = posegen::parse_initial_hidden(h0);
+    return config;
   }
 
-  static py::object run(const posegen::EvaluationOptions& options) {
+  static py::object run(const posegen::EvaluationSources& sources, const posegen::EvaluationConfig& config) {
     nlohmann::json json;
     {
       py::gil_scoped_release release;
-      json = posegen::to_json(posegen::evaluate(options));
+      json = posegen::to_json(posegen::evaluate(sources, config));
     }
     return dict_from_json(json);
   }
 
-  posegen::EvaluationOptions options_;
+  posegen::EvaluationSources sources_;
 };
 
 // (..., J, 3) with J the skeleton's joint count, or an error naming the argument.
