@@ -9,7 +9,7 @@
 #include "data/humanact12.h"
 #include "data/npy.h"
 #include "output/bvh.h"
-#include "output/plot.h"
+#include "cli/plot_logs.h"
 #include "util/chart.h"
 #include "output/render.h"
 #include "skeleton/kinematics.h"
@@ -355,7 +355,7 @@ TEST(PlotLogs, OverlaysRunsAndRefusesBadLogs) {
   write_text_atomically(second, "iteration,total,recon,iterations_per_second\n1,3.1,2.1,4\n2,2.2,1.4,4\n3,1.2,0.9,4\n");
   const std::string png = test::temp_path("plot.png");
   std::filesystem::remove(png);
-  EXPECT_EQ(plot_training_logs({first, second}, {"fp32", "bf16"}, png), "wrote " + png + " (2 panels, 2 runs)");
+  EXPECT_EQ(cli::plot_training_logs({first, second}, {"fp32", "bf16"}, png), "wrote " + png + " (2 panels, 2 runs)");
   EXPECT_EQ(read_file(png).substr(1, 3), "PNG");
   auto result = test::run_posegen("plot-logs " + first + " " + second + " --labels one --out " + png);
   EXPECT_EQ(result.exit_code, 1);
@@ -367,5 +367,5 @@ TEST(PlotLogs, OverlaysRunsAndRefusesBadLogs) {
   EXPECT_NE(result.output.find(ragged + ": row 2 has 3 of 4 columns"), std::string::npos) << result.output;
   const std::string missing = test::temp_path("plot_missing.csv");
   write_text_atomically(missing, "iteration,total,iterations_per_second\n1,3,2\n");
-  EXPECT_THROW(plot_training_logs({first, missing}, {}, png), Error);
+  EXPECT_THROW(cli::plot_training_logs({first, missing}, {}, png), Error);
 }

@@ -5,11 +5,13 @@
 #include <iostream>
 #include <memory>
 #include <sstream>
+#include <vector>
 
 #include "cli/commands.h"
 #include "data/humanact12.h"
 #include "data/motion_file.h"
 #include "output/report.h"
+#include "training/train_loop.h"
 #include "util/error.h"
 #include "util/files.h"
 
@@ -22,27 +24,15 @@ struct ReportOptions {
   double fps = 20;
 };
 
-// The training losses of a run directory, from its log.csv.
+// The training losses of a run directory, from its log.csv, as the page's script reads them.
 nlohmann::json read_losses(const std::string& run_dir) {
   const std::string path = (std::filesystem::path(run_dir) / "log.csv").string();
   if (!std::filesystem::is_regular_file(path)) fail(run_dir, "no log.csv in this run directory");
-  std::istringstream in(read_file(path));
-  std::string header;
-  std::getline(in, header);
-  std::vector<std::string> columns;
-  std::stringstream names(header);
-  for (std::string name; std::getline(names, name, ',');) columns.push_back(name);
-  if (columns.size() < 3 || columns[0] != "iteration") fail(path, "not a posegen training log");
-  nlohmann::json iterations = nlohmann::json::array(), series;
-  for (std::string line; std::getline(in, line);) {
-    std::stringstream fields(line);
-    std::vector<double> row;
-    for (std::string field; std::getline(fields, field, ',');) row.push_back(std::stod(field));
-    if (row.size() != columns.size()) fail(path, "malformed row: " + line);
-    iterations.push_back(row[0]);
-    for (size_t c = 1; c + 1 < columns.size(); ++c) series[columns[c]].push_back(row[c]);
-  }
-  return {{"iterations", iterations}, {"series", series}};
+  const TrainingLog log = read_training_log(path);
+  if (log.names.size() < 3) fail(path, "not a posegen training log");
+  nlohmann::json series = nlohmann::json::object();
+  for (size_t c = 1; c + 1 < log.names.size(); ++c) series[log.names[c]] = log.columns[c];  // the losses
+  return {{"iterations", log.columns[0]}, {"series", series}};
 }
 
 // The bundle scripts/setup.sh builds: $POSEGEN_THREE_JS, else the source tree's web/dist.

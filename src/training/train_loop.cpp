@@ -17,6 +17,36 @@
 namespace posegen {
 namespace fs = std::filesystem;
 
+TrainingLog read_training_log(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) fail(path, "cannot be read");
+  TrainingLog log;
+  std::string line;
+  if (!std::getline(in, line)) fail(path, "is empty, not a training log");
+  std::stringstream header(line);
+  for (std::string name; std::getline(header, name, ',');) log.names.push_back(name);
+  if (log.names.empty() || log.names.front() != "iteration") fail(path, "is not a training log (no iteration column)");
+  log.columns.resize(log.names.size());
+  int row = 1;
+  while (std::getline(in, line)) {
+    ++row;
+    std::stringstream cells(line);
+    size_t column = 0;
+    for (std::string cell; std::getline(cells, cell, ','); ++column) {
+      char* end = nullptr;
+      const double value = std::strtod(cell.c_str(), &end);
+      if (column >= log.names.size() || end == cell.c_str() || *end != '\0')
+        fail(path, "row " + std::to_string(row) + " is not " + std::to_string(log.names.size()) + " numbers");
+      log.columns[column].push_back(value);
+    }
+    if (column != log.names.size())
+      fail(path, "row " + std::to_string(row) + " has " + std::to_string(column) + " of " +
+                     std::to_string(log.names.size()) + " columns");
+  }
+  return log;
+}
+
+
 nlohmann::json to_json(const LoopConfig& config) {
   return {{"iterations", config.iterations},
           {"checkpoint_every", config.checkpoint_every},

@@ -45,6 +45,14 @@ struct LoopConfig {
 };
 nlohmann::json to_json(const LoopConfig& config);
 
+// A run's log.csv: its column names ("iteration", the losses..., "iterations_per_second") and
+// the values of each column. A file that is not such a table is an error naming it and the row.
+struct TrainingLog {
+  std::vector<std::string> names;
+  std::vector<std::vector<double>> columns;  // one per name, a value per logged iteration
+};
+TrainingLog read_training_log(const std::string& path);
+
 // Runs (or resumes) training to `iterations`. Writes into out_dir:
 // checkpoint.pt, config.json, log.csv and loss.png.
 void run_training(TrainingTask& task, const LoopConfig& config);
