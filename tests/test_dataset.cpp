@@ -178,6 +178,10 @@ TEST(DatasetManifest, SecondDatasetEndToEndFromTheCommandLine) {
   EXPECT_EQ(config["model"]["num_joints"], 20);
   EXPECT_EQ(config["model"]["actions"], nlohmann::json({"walking", "running", "jumping"}));
   EXPECT_EQ(config["training"]["frames"], 40);  // the manifest's crop length
+  // --print-config shows the same fitted config, without training.
+  const auto printed = nlohmann::json::parse(run("train --preset proposed-plus --dataset " + manifest + " --print-config"));
+  EXPECT_EQ(printed["model"], config["model"]);
+  EXPECT_EQ(printed["training"]["frames"], 40);
 
   run("generate --model " + dir + "/run --action running --count 3 --frames 30 --out " + dir + "/samples.npy");
   EXPECT_EQ(read_npy(dir + "/samples.npy").sizes(), (std::vector<int64_t>{3, 30, 60}));
@@ -198,6 +202,7 @@ TEST(DatasetManifest, SecondDatasetEndToEndFromTheCommandLine) {
   const auto evaluation = nlohmann::json::parse(read_file(dir + "/evaluation.json"));
   EXPECT_EQ(evaluation["settings"]["dataset"], "cmu20_dataset");
   EXPECT_EQ(evaluation["settings"]["classes"], 3);
+  EXPECT_EQ(evaluation["settings"]["frames"], 40);  // the manifest's crop length, as training used
   for (const char* metric : {"fid", "accuracy", "diversity", "multimodality", "first_frame_diversity"})
     EXPECT_TRUE(evaluation["metrics"].contains(metric)) << metric;
   EXPECT_FALSE(evaluation["metrics"].contains("fid_gcn"));  // would repeat fid: the recognizer is the extractor

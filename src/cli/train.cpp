@@ -47,16 +47,32 @@ std::vector<std::string> worker_command_line(const std::vector<std::string>& com
   return command;
 }
 
+// The config a run trains: the preset or file, then what fits it to `dataset` (when one is
+// given; data/dataset.h dataset_overrides), then every --set in order.
+GeneratorConfigs resolved_configs(const TrainOptions& options, const MotionDataset* dataset) {
+  std::vector<std::string> overrides = dataset ? dataset_overrides(*dataset) : std::vector<std::string>();
+  overrides.insert(overrides.end(), options.overrides.begin(), options.overrides.end());
+  return resolve_generator_configs(options.preset, options.config_file, overrides);
+}
+
+// `--print-config`: what a run with these options would train, its dataset's overrides included.
+void print_resolved_config(const TrainOptions& options) {
+  GeneratorConfigs configs = resolved_configs(options, nullptr);
+  if (!options.data_dir.empty() || !options.dataset_manifest.empty()) {
+    const MotionDataset dataset = load_dataset_from(options.data_dir, options.dataset_manifest);
+    configs = resolved_configs(options, &dataset);
+  }
+  std::cout << nlohmann::json{{"model", to_json(configs.model)}, {"training", to_json(configs.training)}}.dump(2) << "\n";
+}
+
 // Builds the config, loads the data set, runs (or resumes) the loop; with --workers or
 // --world-size, as one worker of a data-parallel group.
 void train_generator(const TrainOptions& options) {
   // Config errors first: they are cheaper to find than loading the data.
-  resolve_generator_configs(options.preset, options.config_file, options.overrides);
+  resolved_configs(options, nullptr);
   if (options.loop.out_dir.empty()) fail("posegen train", "--out is required (the run directory)");
   const MotionDataset dataset = load_dataset_from(options.data_dir, options.dataset_manifest);
-  std::vector<std::string> overrides = dataset_overrides(dataset);
-  overrides.insert(overrides.end(), options.overrides.begin(), options.overrides.end());
-  const GeneratorConfigs configs = resolve_generator_configs(options.preset, options.config_file, overrides);
+  const GeneratorConfigs configs = resolved_configs(options, &dataset);
   const torch::Device device = parse_device(options.device);
   GeneratorTrainingTask task(configs.model, configs.training, dataset, device);
   const DistributedConfig& group = options.distributed;
@@ -136,15 +152,8 @@ void add_train_command(CLI::App& app, Action& selected, const std::vector<std::s
                                            std::tuple{"--precision", "precision", precision}})
       if (command->count(flag) > 0) options->overrides.push_back(std::string("training.") + key + "=" + *value);
     options->worker_command = worker_command_line(command_line);
-    if (*print_config) {
-      selected = [=] {
-        const GeneratorConfigs configs = resolve_generator_configs(options->preset, options->config_file, options->overrides);
-        std::cout << nlohmann::json{{"model", to_json(configs.model)}, {"training", to_json(configs.training)}}.dump(2)
-                  << "\n";
-      };
-      return;
-    }
-    selected = [=] { train_generator(*options); };
+    if (*print_config) selected = [=] { print_resolved_config(*options); };
+    else selected = [=] { train_generator(*options); };
   });
 }
 

@@ -290,8 +290,10 @@ EvaluationResult evaluate(const EvaluationSources& sources, const EvaluationConf
   return evaluate(inputs, config);
 }
 
-EvaluationResult evaluate(EvaluationInputs& inputs, const EvaluationConfig& config) {
+EvaluationResult evaluate(EvaluationInputs& inputs, const EvaluationConfig& requested) {
   const auto started = std::chrono::steady_clock::now();
+  EvaluationConfig config = requested;
+  if (config.frames <= 0) config.frames = inputs.real.crop_length;
   if (config.samples < 2) fail("--samples", "must be at least 2");
   if (config.replications < 1) fail("--replications", "must be at least 1");
   if (!inputs.classifier && !inputs.recognizer) fail("evaluation", "needs a classifier or a recognizer for its features");
