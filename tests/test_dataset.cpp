@@ -194,6 +194,10 @@ TEST(DatasetManifest, SecondDatasetEndToEndFromTheCommandLine) {
   EXPECT_EQ(read_file(dir + "/jumping.png").substr(1, 3), "PNG");
   run("export " + dir + "/samples.npy --skeleton " + kCmuSkeleton + " --bvh " + dir + "/samples.bvh");
   EXPECT_NE(read_file(dir + "/samples.bvh").find("left_forearm"), std::string::npos);
+  // Captions in this dataset's class names, not HumanAct12's.
+  run("report --motions " + dir + "/samples.npy --labels " + dir + "/samples_labels.npy --dataset " + manifest +
+      " --out " + dir + "/report.html");
+  EXPECT_NE(read_file(dir + "/report.html").find("\"names\":[\"running\",\"running\",\"running\"]"), std::string::npos);
 
   run("train-recognizer --dataset " + manifest + " --out " + dir + "/recognizer --iters 3 --batch-size 8 "
       "--holdout-subjects none");

@@ -2,6 +2,7 @@
 
 #include <filesystem>
 
+#include "data/dataset.h"
 #include "data/humanact12.h"
 #include "data/motion_file.h"
 #include "util/error.h"
@@ -13,16 +14,24 @@ void add_motion_file_options(CLI::App* command, MotionFileOptions& options) {
   command->add_option("--index", options.index, "which sequence")->capture_default_str();
   command->add_option("--labels", options.labels, "labels .npy, for captions");
   command->add_option("--skeleton", options.skeleton, "built-in skeleton name or skeleton JSON file")->capture_default_str();
+  command->add_option("--dataset", options.dataset, "dataset manifest: its skeleton, and its class names for --labels");
+}
+
+MotionVocabulary motion_vocabulary(const std::string& skeleton, const std::string& dataset) {
+  if (dataset.empty()) return {skeleton_by_name(skeleton), coarse_action_names()};
+  const DatasetManifest manifest = read_dataset_manifest(dataset);
+  return {manifest_skeleton(manifest), manifest_class_names(manifest)};
 }
 
 LoadedMotions load_motions(const MotionFileOptions& options) {
   LoadedMotions loaded;
-  loaded.skeleton = skeleton_by_name(options.skeleton);
+  const MotionVocabulary vocabulary = motion_vocabulary(options.skeleton, options.dataset);
+  loaded.skeleton = vocabulary.skeleton;
   loaded.joints = read_motion_array(options.input, loaded.skeleton).values;
   if (options.index < 0 || options.index >= loaded.joints.size(0))
     fail("--index " + std::to_string(options.index),
          "out of range: " + options.input + " has " + std::to_string(loaded.joints.size(0)) + " sequences");
-  if (!options.labels.empty()) loaded.captions = read_action_labels(options.labels, loaded.joints.size(0));
+  if (!options.labels.empty()) loaded.captions = read_action_labels(options.labels, loaded.joints.size(0), vocabulary.class_names);
   return loaded;
 }
 

@@ -15,8 +15,16 @@ struct MotionFileOptions {
   std::string input;
   std::string labels;  // optional: action labels for captions
   std::string skeleton = "humanact12";
+  std::string dataset;  // optional manifest: its skeleton and class names replace --skeleton's and HumanAct12's
   int index = 0;
 };
+// The skeleton and the caption of each label: a manifest's (`dataset` non-empty), else `skeleton`'s
+// and HumanAct12's 12 coarse class names. Shared with `report`.
+struct MotionVocabulary {
+  Skeleton skeleton;
+  std::vector<std::string> class_names;
+};
+MotionVocabulary motion_vocabulary(const std::string& skeleton, const std::string& dataset);
 // Registers the options above (the motions file as the positional argument).
 void add_motion_file_options(CLI::App* command, MotionFileOptions& options);
 

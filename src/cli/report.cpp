@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "cli/commands.h"
+#include "cli/motion_files.h"
 #include "data/humanact12.h"
 #include "data/motion_file.h"
 #include "output/report.h"
@@ -21,6 +22,7 @@ namespace {
 struct ReportOptions {
   std::string motions, labels, metrics, run_dir, output;
   std::string skeleton = "humanact12";
+  std::string dataset;  // optional manifest: its skeleton and class names
   double fps = 20;
 };
 
@@ -43,9 +45,10 @@ std::string three_js_bundle_path() {
 
 std::string write_report(const ReportOptions& options) {
   ReportContent content;
-  content.skeleton = skeleton_by_name(options.skeleton);
+  const MotionVocabulary vocabulary = motion_vocabulary(options.skeleton, options.dataset);
+  content.skeleton = vocabulary.skeleton;
   content.joints = read_motion_array(options.motions, content.skeleton).values;  // (N, T, J, 3)
-  if (!options.labels.empty()) content.names = read_action_labels(options.labels, content.joints.size(0));
+  if (!options.labels.empty()) content.names = read_action_labels(options.labels, content.joints.size(0), vocabulary.class_names);
   content.source = options.motions;
   if (!options.metrics.empty()) {
     if (!std::filesystem::is_regular_file(options.metrics)) fail(options.metrics, "metrics file not found");
@@ -80,6 +83,7 @@ void add_report_command(CLI::App& app, Action& selected) {
   command->add_option("--run", options->run_dir, "training run directory (for its loss curves)");
   command->add_option("--out", options->output, "report .html")->required();
   command->add_option("--skeleton", options->skeleton, "built-in skeleton name or skeleton JSON file")->capture_default_str();
+  command->add_option("--dataset", options->dataset, "dataset manifest: its skeleton, and its class names for --labels");
   command->add_option("--fps", options->fps, "playback frame rate")->capture_default_str();
   command->callback([=, &selected] { selected = [=] { std::cout << write_report(*options) << "\n"; }; });
 }

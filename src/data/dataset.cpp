@@ -137,6 +137,22 @@ DatasetManifest humanact12_manifest(const std::string& directory, LabelLevel lev
   return manifest;
 }
 
+Skeleton manifest_skeleton(const DatasetManifest& manifest) {
+  // A built-in skeleton by name ("humanact12", "ntu25"), or a JSON file beside the manifest.
+  const bool skeleton_file = fs::path(manifest.skeleton).extension() == ".json";
+  return skeleton_by_name(skeleton_file ? resolve(manifest, manifest.skeleton) : manifest.skeleton);
+}
+
+std::vector<std::string> manifest_class_names(const DatasetManifest& manifest) {
+  if (!file_name_labels(manifest)) return manifest.classes;
+  const auto& humanact12 = action_names(manifest.labels == "file-names-fine" ? LabelLevel::fine : LabelLevel::coarse);
+  if (manifest.classes.empty()) return humanact12;
+  if (manifest.classes.size() != humanact12.size())
+    fail(manifest.name, "names " + std::to_string(manifest.classes.size()) + " classes; HumanAct12's " +
+                            manifest.labels + " labels have " + std::to_string(humanact12.size()));
+  return manifest.classes;
+}
+
 MotionDataset load_dataset(const DatasetManifest& manifest) {
   const std::string directory = resolve(manifest, manifest.clips);
   if (!fs::is_directory(directory)) fail(directory, "not a directory");
@@ -148,20 +164,12 @@ MotionDataset load_dataset(const DatasetManifest& manifest) {
 
   MotionDataset dataset;
   dataset.name = manifest.name;
-  // A built-in skeleton by name ("humanact12", "ntu25"), or a JSON file beside the manifest.
-  const bool skeleton_file = fs::path(manifest.skeleton).extension() == ".json";
-  dataset.skeleton = skeleton_by_name(skeleton_file ? resolve(manifest, manifest.skeleton) : manifest.skeleton);
+  dataset.skeleton = manifest_skeleton(manifest);
   dataset.level = manifest.labels == "file-names-fine" ? LabelLevel::fine : LabelLevel::coarse;
   dataset.crop_length = manifest.crop_length;
+  dataset.class_names = manifest_class_names(manifest);
   std::map<std::string, CsvLabel> csv_labels;
-  if (file_name_labels(manifest)) {
-    dataset.class_names = action_names(dataset.level);
-    if (!manifest.classes.empty() && manifest.classes.size() != dataset.class_names.size())
-      fail(manifest.name, "names " + std::to_string(manifest.classes.size()) + " classes; HumanAct12's " +
-                              manifest.labels + " labels have " + std::to_string(dataset.class_names.size()));
-    if (!manifest.classes.empty()) dataset.class_names = manifest.classes;
-  } else {
-    dataset.class_names = manifest.classes;
+  if (!file_name_labels(manifest)) {
     csv_labels = read_label_csv(resolve(manifest, manifest.labels), manifest.classes);
   }
   const auto rotation = axes_to_humanact12(manifest.up_axis, manifest.name);

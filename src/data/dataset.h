@@ -68,6 +68,10 @@ nlohmann::json to_json(const DatasetManifest& manifest);  // without base_dir
 DatasetManifest read_dataset_manifest(const std::string& path);
 // HumanAct12 in Action2Motion's layout in `directory` (what --data DIR means).
 DatasetManifest humanact12_manifest(const std::string& directory, LabelLevel level = LabelLevel::coarse);
+// The manifest's skeleton (a built-in name, or a JSON file beside the manifest) and class names
+// in label order, without reading its clips: what render, export and report need.
+Skeleton manifest_skeleton(const DatasetManifest& manifest);
+std::vector<std::string> manifest_class_names(const DatasetManifest& manifest);
 // Loads every clip, in file-name order, into metres and HumanAct12's axes (y down), frame 0's
 // root at the origin. A clip of the wrong shape, with NaN or Inf, or without a label is an
 // error naming the file.

@@ -48,12 +48,12 @@ int action_index(const std::string& name_or_index, LabelLevel level) {
   return class_index(name_or_index, action_names(level));
 }
 
-std::vector<std::string> read_action_labels(const std::string& labels_path, int64_t count) {
+std::vector<std::string> read_action_labels(const std::string& labels_path, int64_t count,
+                                            const std::vector<std::string>& names) {
   auto labels = read_npy(labels_path).flatten();
   if (labels.is_floating_point()) fail(labels_path, "labels must be integers");
   if (labels.size(0) != count)
     fail(labels_path, std::to_string(labels.size(0)) + " labels for " + std::to_string(count) + " motions");
-  const auto& names = coarse_action_names();
   std::vector<std::string> result;
   for (int64_t i = 0; i < count; ++i) {
     const int64_t label = labels[i].item<int64_t>();

@@ -21,7 +21,8 @@ int action_index(const std::string& name_or_index, LabelLevel level);
 
 // Reads a labels file ((N,) integers) for `count` motions and returns each
 // label's coarse action name; a wrong length, dtype or label is a clear error.
-std::vector<std::string> read_action_labels(const std::string& labels_path, int64_t count);
+std::vector<std::string> read_action_labels(const std::string& labels_path, int64_t count,
+                                            const std::vector<std::string>& names = coarse_action_names());
 
 // Parses "P01G01R01F0001T0064A0101.npy"; throws posegen::Error on any other name.
 ClipInfo parse_clip_name(const std::string& file_name);
