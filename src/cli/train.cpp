@@ -48,7 +48,7 @@ std::vector<std::string> worker_command_line(const std::vector<std::string>& com
 }
 
 // The config a run trains: the preset or file, then what fits it to `dataset` (when one is
-// given; data/dataset.h dataset_overrides), then every --set in order.
+// given; training/generator_training.h dataset_overrides), then every --set in order.
 GeneratorConfigs resolved_configs(const TrainOptions& options, const MotionDataset* dataset) {
   std::vector<std::string> overrides = dataset ? dataset_overrides(*dataset) : std::vector<std::string>();
   overrides.insert(overrides.end(), options.overrides.begin(), options.overrides.end());
