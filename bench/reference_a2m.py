@@ -52,13 +52,13 @@ def forward_kinematics(pose, lengths):
     return torch.stack(positions, -2)
 
 
-class GaussianGRU(nn.Module):
-    def __init__(self, inputs, hidden, latent, layers):
+class GRUStack(nn.Module):
+    """Linear embedding then stacked GRUCells, stepped one frame at a time (Action2Motion's loop)."""
+
+    def __init__(self, inputs, hidden, layers):
         super().__init__()
         self.embed = nn.Linear(inputs, hidden)
         self.gru = nn.ModuleList([nn.GRUCell(hidden, hidden) for _ in range(layers)])
-        self.mu = nn.Linear(hidden, latent)
-        self.logvar = nn.Linear(hidden, latent)
 
     def init_hidden(self, batch):
         self.hidden = [torch.zeros(batch, cell.hidden_size) for cell in self.gru]
@@ -68,27 +68,29 @@ class GaussianGRU(nn.Module):
         for i, cell in enumerate(self.gru):
             self.hidden[i] = cell(h, self.hidden[i])
             h = self.hidden[i]
+        return h
+
+
+class GaussianGRU(GRUStack):
+    def __init__(self, inputs, hidden, latent, layers):
+        super().__init__(inputs, hidden, layers)
+        self.mu = nn.Linear(hidden, latent)
+        self.logvar = nn.Linear(hidden, latent)
+
+    def forward(self, x):
+        h = super().forward(x)
         mu, logvar = self.mu(h), self.logvar(h)
         return mu + (0.5 * logvar).exp() * torch.randn_like(mu), mu, logvar
 
 
-class DecoderGRULie(nn.Module):
+class DecoderGRULie(GRUStack):
     def __init__(self, inputs, hidden, layers, pose=72):
-        super().__init__()
-        self.embed = nn.Linear(inputs, hidden)
-        self.gru = nn.ModuleList([nn.GRUCell(hidden, hidden) for _ in range(layers)])
+        super().__init__(inputs, hidden, layers)
         self.output = nn.Linear(hidden, pose)
         self.output_lie = nn.Linear(pose - 3, pose - 3)
 
-    def init_hidden(self, batch):
-        self.hidden = [torch.zeros(batch, cell.hidden_size) for cell in self.gru]
-
     def forward(self, x):
-        h = self.embed(x)
-        for i, cell in enumerate(self.gru):
-            self.hidden[i] = cell(h, self.hidden[i])
-            h = self.hidden[i]
-        out = self.output(h)
+        out = self.output(super().forward(x))
         lie = torch.tanh(self.output_lie(torch.tanh(out[:, 3:]))) * math.pi
         return torch.cat([out[:, :3], lie], -1)
 
