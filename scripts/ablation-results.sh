@@ -3,7 +3,9 @@
 # protocol (3000 motions, 20 replications, randn h0, the published classifier,
 # plus the GCN recognizer's fid_gcn unless RECOGNIZER is empty), renders the paper-style figures for "eat"
 # and "run" from proposed and a2m, copies each run's log, loss curve and config,
-# and writes ablation.json and table.md (posegen ablation) from the per-row evaluation files.
+# and writes ablation-PROTOCOL.json and table-PROTOCOL.md (posegen ablation) from the per-row evaluation
+# files, and a report of how they were made, ablation-PROTOCOL.md. It never touches OUT_DIR/README.md,
+# which is written by hand from these files.
 #
 #   scripts/ablation-results.sh RUNS_DIR [OUT_DIR]   (default OUT_DIR: results/humanact12)
 # PROTOCOL picks the evaluation protocol (matched, the default; actor; a2m-uniform): evaluations go
@@ -56,7 +58,7 @@ for variant in "${variants[@]}"; do
   cp "$runs/$variant/log.csv" "$runs/$variant/loss.png" "$runs/$variant/config.json" "$out/runs/$variant/"
 done
 [ -z "${EVALUATIONS_ONLY:-}" ] || { echo "evaluated ${variants[*]} into $evaluations"; exit 0; }
-# Each budget's evaluations are kept (history/PROTOCOL/ITERATIONS/), so the README can show how the
+# Each budget's evaluations are kept (history/PROTOCOL/ITERATIONS/), so the report can show how the
 # variants move as training goes on; a rerun at the same budget replaces that budget's copy.
 mkdir -p "$out/history/$protocol_name/$iterations"
 for variant in "${variants[@]}"; do cp "$evaluations/$variant.json" "$out/history/$protocol_name/$iterations/"; done
@@ -68,7 +70,7 @@ for variant in proposed a2m; do
 done
 # The table, the published rows and a verdict on each of the paper's claims, from the files above.
 "$bin" ablation --evaluations "$evaluations" --json "$out/ablation-$protocol_name.json" --markdown "$out/table-$protocol_name.md"
-# The README: how every number was made, the table with its verdicts, and the figures.
+# The report: how every number was made, the table with its verdicts, and the figures.
 {
   cat <<EOF_README
 # HumanAct12 ablation: Action2Motion, (1) initial frame, (2) GCN decoder, (1)+(2)
@@ -79,8 +81,7 @@ $([ "$iterations" -lt 20000 ] && printf '\n**Interim: %s iterations per variant,
 
 The runs were trained by
 
-    PRESETS="a2m gcn" scripts/train-ablation.sh $runs $iterations 500 1
-    PRESETS="init proposed" scripts/train-ablation.sh $runs $iterations 500 1
+    scripts/train-ablation.sh $runs $iterations   (or one preset at a time: PRESETS=gcn ...)
 
 (seed 1, batch 128, 12 coarse classes, 60-frame crops; see \`runs/*/config.json\`). Every row below
 was evaluated by
@@ -125,5 +126,5 @@ for budget in budgets:
 EOF_PY
   echo
   echo "Training logs and loss curves: \`runs/VARIANT/log.csv\`, \`runs/VARIANT/loss.png\`."
-} > "$out/README.md.tmp" && mv "$out/README.md.tmp" "$out/README.md"
-echo "wrote $out/README.md, $out/ablation-$protocol_name.json, $out/table-$protocol_name.md, $evaluations/, $out/figures/ and $out/runs/"
+} > "$out/ablation-$protocol_name.md.tmp" && mv "$out/ablation-$protocol_name.md.tmp" "$out/ablation-$protocol_name.md"
+echo "wrote $out/ablation-$protocol_name.md, $out/ablation-$protocol_name.json, $out/table-$protocol_name.md, $evaluations/, $out/figures/ and $out/runs/"

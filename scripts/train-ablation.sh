@@ -6,10 +6,10 @@
 #
 #   scripts/train-ablation.sh RUNS_DIR TOTAL_ITERATIONS [CHUNK] [THREADS]
 # POSEGEN_BIN overrides the binary (use a copy, so rebuilding during a run is safe).
-# PRESETS picks a subset, so that two single-threaded lanes can share the work
-# (one thread per process uses a core better than two threads in one process):
-#   PRESETS="a2m gcn" nohup scripts/train-ablation.sh /work/runs/humanact12 20000 500 1 > a.log 2>&1 &
-#   PRESETS="init proposed" nohup scripts/train-ablation.sh /work/runs/humanact12 20000 500 1 > b.log 2>&1 &
+# PRESETS picks a subset. On the 2-core machine one run at 2 threads now goes faster than two
+# single-threaded lanes side by side (session 15, gcn: 2.6-2.7 it/s alone at 2 threads, 1.9-2.0
+# alone at 1 thread, 1.2 beside a second run), so train one preset at a time:
+#   PRESETS="gcn" nohup scripts/train-ablation.sh runs/humanact12 20000 20000 2 > gcn.log 2>&1 &
 set -euo pipefail
 cd "$(dirname "$0")/.."
 runs=${1:?runs directory}
