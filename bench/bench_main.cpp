@@ -103,8 +103,9 @@ void BM_DenseGemm(benchmark::State& state) {
   state.counters["GFLOP/s"] = benchmark::Counter(2.0 * m * k * n * 1e-9, benchmark::Counter::kIsIterationInvariantRate);
 }
 
-// One row of the ablation table as `posegen evaluate` makes it: the bundled model, 20 x 3000,
-// matched protocol, the published classifier and the GCN recognizer's fid_gcn.
+// One row of the ablation table as `posegen evaluate` makes it: the bundled paper's model
+// (models/proposed; its GCN decoder samples slower than a2m's), 20 x 3000, matched protocol, the
+// published classifier and the GCN recognizer's fid_gcn.
 void BM_EvaluateRow(benchmark::State& state) {
   const std::string shared = shared_dir();
   if (shared.empty()) {
@@ -112,7 +113,7 @@ void BM_EvaluateRow(benchmark::State& state) {
     return;
   }
   EvaluationSources sources;
-  sources.model_dir = std::string(POSEGEN_SOURCE_DIR) + "/models/default";
+  sources.model_dir = std::string(POSEGEN_SOURCE_DIR) + "/models/proposed";
   sources.recognizer_dir = std::string(POSEGEN_SOURCE_DIR) + "/models/recognizer/humanact12_coarse_all_subjects";
   sources.data_dir = shared + "/data/HumanAct12";
   sources.classifier = shared + "/models/action2motion/action_recognition_model_humanact12.tar";

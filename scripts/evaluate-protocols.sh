@@ -7,8 +7,10 @@
 #
 # PROTOCOLS (default "matched actor a2m-uniform"), SAMPLES (3000; actor scores every clip once
 # instead), REPLICATIONS (20), THREADS (0: all cores), RECOGNIZER (empty: no fid_gcn).
-# A file already made with the same protocol, sample count, replications and fid_gcn choice,
-# and newer than its model's checkpoint, is kept (REEVALUATE=1 redoes it).
+# A file already made with the same protocol, sample count, replications and fid_gcn choice, of
+# the same weights, is kept (REEVALUATE=1 redoes it). Same weights: the file's source model is
+# another folder whose checkpoint.pt is byte-identical to this one (a copy, or a packaging of the
+# same run), or it is this folder and the file is newer than its checkpoint.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out=${1:?output folder}
@@ -22,6 +24,13 @@ common=(--data "$shared/data/HumanAct12"
         --classifier "$shared/models/action2motion/action_recognition_model_humanact12.tar"
         --samples "$samples" --replications "$replications")
 [ -z "$recognizer" ] || common+=(--recognizer "$recognizer")
+same_weights() {  # EVALUATION.json MODEL_DIR
+  local evaluated
+  evaluated=$(python3 -c 'import json,sys; s=json.load(open(sys.argv[1]))["source"]; print(s[6:] if s.startswith("model ") else "")' "$1")
+  [ -n "$evaluated" ] || return 1
+  if [ "$(realpath -m "$evaluated")" = "$(realpath -m "$2")" ]; then [ "$1" -nt "$2/checkpoint.pt" ]
+  else cmp -s "$evaluated/checkpoint.pt" "$2/checkpoint.pt"; fi
+}
 rows=("real=")
 for row in "$@"; do
   [[ $row == *=* ]] || { echo "scripts/evaluate-protocols.sh: '$row' is not ROW=MODEL_DIR" >&2; exit 1; }
@@ -32,7 +41,7 @@ for protocol in ${PROTOCOLS:-matched actor a2m-uniform}; do
   mkdir -p "$out/$protocol"
   for row in "${rows[@]}"; do
     name=${row%%=*} model=${row#*=} json="$out/$protocol/${row%%=*}.json"
-    if [ -z "${REEVALUATE:-}" ] && [ -f "$json" ] && { [ -z "$model" ] || [ "$json" -nt "$model/checkpoint.pt" ]; } &&
+    if [ -z "${REEVALUATE:-}" ] && [ -f "$json" ] && { [ -z "$model" ] || same_weights "$json" "$model"; } &&
        python3 scripts/evaluation-matches.py "$json" --protocol "$protocol" --samples "$samples" \
          --replications "$replications" --fid-gcn "$([ -n "$recognizer" ] && echo yes || echo no)" 2>/dev/null; then
       echo "$json: kept (same protocol)"

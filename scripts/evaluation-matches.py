@@ -9,7 +9,7 @@ count is the data set's clip count, so --samples is not compared there.
 
 Exit 0 when every given setting matches; otherwise exit 1 with one line naming the file and the
 first difference. Shared by ablation-results.sh (which evaluations to keep) and
-package-default.sh (which evaluation may ship as metrics.json), so both judge alike.
+ship-model.sh (which evaluation may ship as metrics.json), so both judge alike.
 """
 import argparse
 import json

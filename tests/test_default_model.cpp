@@ -1,5 +1,6 @@
-// The model bundled under models/default: it loads, samples without the dataset,
-// and (where ../shared is present) still scores what its committed metrics say.
+// The models bundled under models/: models/default (what generate and render use without
+// --model) and models/proposed (the paper's model). Each loads, samples without the dataset, and
+// (where ../shared is present) still scores what its committed metrics say.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -17,25 +18,49 @@ using namespace posegen;
 namespace fs = std::filesystem;
 
 namespace {
-const std::string kBundled = std::string(POSEGEN_SOURCE_DIR) + "/models/default";
-}
+const std::string kModels = std::string(POSEGEN_SOURCE_DIR) + "/models/";
 
-TEST(DefaultModel, BundledProposedModelLoadsAndGenerates) {
-  ASSERT_TRUE(fs::exists(kBundled + "/checkpoint.pt")) << kBundled;
-  ASSERT_TRUE(fs::exists(kBundled + "/config.json"));
-  ASSERT_TRUE(fs::exists(kBundled + "/metrics.json"));
-  TrainedGenerator generator = load_generator(kBundled, torch::kCPU, "proposed");
+class BundledModel : public ::testing::TestWithParam<std::pair<std::string, std::string>> {
+ protected:
+  std::string dir() const { return kModels + GetParam().first; }
+};
+
+// Each bundled folder and the variant it must hold ("": any, as its own config says).
+const auto kShippedModels = ::testing::Values(std::make_pair("default", ""), std::make_pair("proposed", "proposed"));
+
+std::string bundled_name(const ::testing::TestParamInfo<std::pair<std::string, std::string>>& info) {
+  return info.param.first;
+}
+}  // namespace
+
+INSTANTIATE_TEST_SUITE_P(Shipped, BundledModel,
+                         kShippedModels,
+                         bundled_name);
+
+TEST_P(BundledModel, LoadsAndGenerates) {
+  ASSERT_TRUE(fs::exists(dir() + "/checkpoint.pt")) << dir();
+  ASSERT_TRUE(fs::exists(dir() + "/config.json"));
+  ASSERT_TRUE(fs::exists(dir() + "/metrics.json"));
+  ASSERT_TRUE(fs::exists(dir() + "/README.md"));
+  TrainedGenerator generator = load_generator(dir(), torch::kCPU, GetParam().second);
   EXPECT_EQ(generator.model_config.num_classes, 12);
-  EXPECT_LT(fs::file_size(kBundled + "/checkpoint.pt"), 8u << 20);  // a few MB: no optimiser state
+  EXPECT_LT(fs::file_size(dir() + "/checkpoint.pt"), 8u << 20);  // a few MB: no optimiser state
   auto joints = sample_joints(generator, torch::arange(12, torch::kLong), 80, 3);  // (12, 80, 24, 3)
   EXPECT_EQ(joints.sizes(), (std::vector<int64_t>{12, 80, 24, 3}));
   EXPECT_TRUE(torch::isfinite(joints).all().item<bool>());
   // Forward kinematics over the stored mean bone lengths keeps them in every frame.
   auto lengths = bone_lengths(generator.skeleton, joints.flatten(0, 1)).slice(1, 1);  // (12 * 80, 23)
   EXPECT_TRUE(torch::allclose(lengths, generator.mean_bone_lengths.slice(0, 1).expand_as(lengths), 1e-4, 1e-4));
-  // The initial-frame VAE: first poses differ between seeds.
+  // First poses differ between seeds (drawn from z_f, or from the first frame's prior).
   auto other = sample_joints(generator, torch::arange(12, torch::kLong), 2, 4);
   EXPECT_GT((joints.select(1, 0) - other.select(1, 0)).abs().max().item<double>(), 1e-3);
+}
+
+TEST_P(BundledModel, MetricsAreOfTheShippedIterationUnderTheFairProtocol) {
+  const auto config = nlohmann::json::parse(read_file(dir() + "/config.json"));
+  const auto metrics = nlohmann::json::parse(read_file(dir() + "/metrics.json"));
+  EXPECT_EQ(metrics.at("settings").at("protocol"), "matched");
+  EXPECT_EQ(metrics.at("settings").at("model_iteration"), config.at("iteration"));
 }
 
 TEST(CommandLine, GenerateAndRenderUseTheBundledModelWithoutModelOption) {
@@ -59,12 +84,18 @@ TEST(CommandLine, GenerateAndRenderUseTheBundledModelWithoutModelOption) {
   EXPECT_NE(missing.output.find("/nonexistent/model"), std::string::npos) << missing.output;
 }
 
-TEST(RealData, BundledModelSamplesClassifyAtTheCommittedAccuracy) {
+// Tests that need ../shared live in suites named RealData*.
+using RealDataBundledModel = BundledModel;
+INSTANTIATE_TEST_SUITE_P(Shipped, RealDataBundledModel,
+                         kShippedModels,
+                         bundled_name);
+
+TEST_P(RealDataBundledModel, SamplesClassifyAtTheCommittedAccuracy) {
   POSEGEN_REQUIRE_SHARED(shared);
-  const auto committed = nlohmann::json::parse(read_file(kBundled + "/metrics.json"));
+  const auto committed = nlohmann::json::parse(read_file(dir() + "/metrics.json"));
   const double committed_accuracy = committed.at("metrics").at("accuracy").at("mean").get<double>();
   EvaluationSources sources;
-  sources.model_dir = kBundled;
+  sources.model_dir = dir();
   sources.data_dir = test::humanact12_dir();
   sources.classifier = shared + "/models/action2motion/action_recognition_model_humanact12.tar";
   EvaluationConfig config;

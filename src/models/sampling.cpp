@@ -34,7 +34,9 @@ torch::Tensor sample_joints(TrainedGenerator& generator, const torch::Tensor& la
 torch::Tensor interpolate_initial_latent(TrainedGenerator& generator, int label, int frames, uint64_t seed_a,
                                          uint64_t seed_b, int steps, const torch::Tensor& bone_lengths) {
   if (!generator.model_config.initial_frame_vae)
-    fail("--interpolate", "the '" + generator.model_config.variant + "' model has no initial-frame latent z_f (use init or proposed)");
+    fail("--interpolate", "the '" + generator.model_config.variant +
+                              "' model has no initial-frame latent z_f (use init, proposed or proposed-plus, "
+                              "e.g. --model models/proposed)");
   if (steps < 2) fail("--steps", "must be at least 2");
   const int latent = generator.model_config.latent_size;
   auto rng_a = at::detail::createCPUGenerator(seed_a), rng_b = at::detail::createCPUGenerator(seed_b);

@@ -292,7 +292,7 @@ PYBIND11_MODULE(posegen, m) {
            "`posegen generate` with the same seed. bones_from: a clip (.npy) whose frame 0 gives the bone lengths.")
       .def("interpolate", &Model::interpolate, py::arg("action"), py::arg("seed_a"), py::arg("seed_b"),
            py::arg("steps") = 8, py::arg("frames") = 60,
-           "Joints (steps, frames, J, 3): z_f moved linearly from seed_a's to seed_b's (init and proposed models).");
+           "Joints (steps, frames, J, 3): z_f moved linearly from seed_a's to seed_b's (models with an initial-frame VAE: init, proposed, proposed-plus).");
 
   py::class_<Evaluator>(m, "Evaluator", "The standard HumanAct12 evaluator of `posegen evaluate`.")
       .def(py::init<const std::string&, const std::string&, const std::optional<std::string>&, const std::string&>(),

@@ -72,7 +72,7 @@ class ModuleTest(unittest.TestCase):
     def test_model_describes_itself(self):
         self.assertEqual(self.model.actions, posegen.actions())
         self.assertEqual(len(self.model.actions), 12)
-        self.assertIn(self.model.variant, ("a2m", "init", "gcn", "proposed"))
+        self.assertIn(self.model.variant, ("a2m", "init", "gcn", "proposed", "proposed-plus"))
         self.assertGreater(self.model.iterations, 0)
         self.assertEqual(self.model.config["variant"], self.model.variant)
 
@@ -93,14 +93,18 @@ class ModuleTest(unittest.TestCase):
         self.assertFalse(np.array_equal(by_name, self.model.generate("run", 2, seed=4)))
 
     def test_interpolate_matches_the_cli(self):
-        if self.model.variant not in ("init", "proposed"):
+        # The paper's model has an initial-frame latent to move; the default may not.
+        proposed_dir = os.path.join(REPO, "models", "proposed")
+        proposed = posegen.Model(proposed_dir)
+        self.assertEqual(proposed.variant, "proposed")
+        out = os.path.join(self.scratch.name, "interpolated.npy")
+        cli("generate", "--model", proposed_dir, "--action", "walk", "--interpolate", "1", "2", "--steps", "5",
+            "--out", out)
+        from_python = proposed.interpolate("walk", 1, 2, steps=5)
+        self.assertTrue(np.array_equal(from_python.reshape(5, 60, 72), np.load(out)))
+        if self.model.variant not in ("init", "proposed", "proposed-plus"):
             with self.assertRaisesRegex(posegen.Error, "no initial-frame latent"):
                 self.model.interpolate("walk", 1, 2)
-            return
-        out = os.path.join(self.scratch.name, "interpolated.npy")
-        cli("generate", "--action", "walk", "--interpolate", "1", "2", "--steps", "5", "--out", out)
-        from_python = self.model.interpolate("walk", 1, 2, steps=5)
-        self.assertTrue(np.array_equal(from_python.reshape(5, 60, 72), np.load(out)))
 
     def test_ik_then_fk_reproduces_generated_joints(self):
         joints = self.model.generate("jump", 3, seed=2).astype(np.float64)

@@ -1,0 +1,82 @@
+#!/usr/bin/env bash
+# Ships a trained generator as a bundled model folder (models/default, models/proposed): the
+# checkpoint without optimiser state (posegen package), its evaluations under the fair protocols
+# and a README written from them, so that a model, its numbers and their provenance cannot drift
+# apart.
+#
+#   scripts/ship-model.sh SOURCE OUT_DIR ROW [EVALUATIONS_DIR]
+# SOURCE: a training run or an already packaged model (packaging one again gives the same bytes).
+# ROW: its row name in EVALUATIONS_DIR/PROTOCOL/ROW.json (default folder results/humanact12/evaluations);
+# an evaluation there of the same weights is kept, otherwise scripts/evaluate-protocols.sh makes it.
+# PROTOCOLS (default "matched actor") picks what ships: metrics.json is matched, metrics-PROTOCOL.json
+# the others. WHY, if set, is a Markdown paragraph for the README saying why this model ships here.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+source_dir=${1:?SOURCE (a run or a packaged model)}
+out=${2:?OUT_DIR (e.g. models/default)}
+row=${3:?ROW (its name in the evaluations folder)}
+evaluations=${4:-results/humanact12/evaluations}
+protocols=${PROTOCOLS:-matched actor}
+bin="${POSEGEN_BIN:-./build/posegen}"
+[ "$(realpath -m "$source_dir")" = "$(realpath -m "$out")" ] || "$bin" package --run "$source_dir" --out "$out"
+PROTOCOLS="$protocols" scripts/evaluate-protocols.sh "$evaluations" "$row=$out"
+rm -f "$out"/metrics*.json  # a model shipped here before may have had other protocols
+iterations=$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["iteration"])' "$out/config.json")
+shipped=()
+for protocol in $protocols; do
+  evaluation="$evaluations/$protocol/$row.json"
+  python3 scripts/evaluation-matches.py "$evaluation" --protocol "$protocol" --samples 3000 --replications 20 \
+    --h0 randn --iteration "$iterations"
+  target="$out/metrics-$protocol.json"; [ "$protocol" = matched ] && target="$out/metrics.json"
+  cp "$evaluation" "$target.tmp" && mv "$target.tmp" "$target"
+  shipped+=("$protocol=$(basename "$target")")
+done
+python3 - "$out" "$source_dir" "$row" "$evaluations" "$(date -u +%F)" "${WHY:-}" "${shipped[@]}" \
+  > "$out/README.md.tmp" <<'EOF_PY'
+import json, sys
+out, source, row, evaluations, day, why = sys.argv[1:7]
+files = dict(item.split("=", 1) for item in sys.argv[7:])
+checkpoint = json.load(open(f"{out}/config.json"))
+config, iterations = checkpoint["config"], checkpoint["iteration"]
+variant, training = config["model"]["variant"], config["training"]
+what = {
+    "a2m": "Action2Motion's model (GRU prior, posterior and decoder, the Lie pose head; no initial-frame VAE)",
+    "init": "the paper's change (1) alone: the initial-frame VAE on Action2Motion's GRU decoder",
+    "gcn": "the paper's change (2) alone: the MS-GCN decoder, no initial-frame VAE",
+    "proposed": "the paper's model: (1) the initial-frame VAE and (2) the MS-GCN decoder",
+    "proposed-plus": "this project's extension of the paper's model: `proposed` with a class-conditional prior for z_f",
+}.get(variant, f"the `{variant}` variant")
+results = {p: json.load(open(f"{out}/{f}")) for p, f in files.items()}
+def cell(m, name, digits):
+    return f"{m[name]['mean']:.{digits}f} ± {m[name]['ci95']:.{digits}f}" if name in m else "-"
+print(f"# `{out}`: {what}\n")
+if why:
+    print(why.strip() + "\n")
+print(f"Trained {iterations} iterations with the `{variant}` preset (seed {training['seed']}, batch "
+      f"{training['batch_size']}, {training.get('precision', 'fp32')}, {training['frames']}-frame crops of HumanAct12), as\n\n"
+      f"    posegen train --preset {variant} --data ../shared/data/HumanAct12 --out RUN --iters {iterations} "
+      f"--seed {training['seed']}\n\n"
+      f"does (`scripts/train-ablation.sh` runs that line, resuming from checkpoints), and shipped by\n\n"
+      f"    scripts/ship-model.sh {source} {out} {row}\n\n"
+      "`checkpoint.pt` holds the model, its full config and the training set's mean bone lengths, but no\n"
+      "optimiser state (it samples; it cannot be resumed). `config.json`, `log.csv` and `loss.png` are the\n"
+      f"run's. Use it with `--model {out}` (`posegen generate`, `render`, `evaluate`) or `posegen.Model(\"{out}\")`.\n")
+print(f"## How it scores (written on {day} by `scripts/ship-model.sh`)\n")
+recognizer = next(iter(results.values()))["settings"].get("recognizer")
+print("The published Action2Motion classifier with randn h0, 20 replications, mean ± 95% interval;\n"
+      + (f"`fid_gcn` from the GCN recognizer `{recognizer}`.\n" if recognizer else "no `fid_gcn`.\n"))
+print("| protocol | file | scored per replication | FID | accuracy | diversity | multimodality | first-frame D | fid_gcn |")
+print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+for protocol, result in results.items():
+    m, s = result["metrics"], result["settings"]
+    print(f"| `{protocol}` | `{files[protocol]}` | {s['samples']} | {cell(m, 'fid', 3)} | {cell(m, 'accuracy', 3)} | "
+          f"{cell(m, 'diversity', 3)} | {cell(m, 'multimodality', 3)} | {cell(m, 'first_frame_diversity', 4)} | "
+          f"{cell(m, 'fid_gcn', 3)} |")
+print("\n`matched` (the default) gives every generated motion the label and body of one real crop, so both sets\n"
+      "share HumanAct12's class mix; `actor` is ACTOR's protocol (every clip once, a 60-frame window).\n"
+      "Real vs real scores FID 0.026 (`matched`) and 0.022 (`actor`).\n\n"
+      "Each file was made, or kept as already made of the same weights under the same protocol, by\n\n"
+      f"    scripts/evaluate-protocols.sh {evaluations} {row}={out}\n")
+EOF_PY
+mv "$out/README.md.tmp" "$out/README.md"
+echo "shipped $out (iteration $iterations): ${shipped[*]}"
