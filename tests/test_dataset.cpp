@@ -201,6 +201,9 @@ TEST(DatasetManifest, SecondDatasetEndToEndFromTheCommandLine) {
 
   run("train-recognizer --dataset " + manifest + " --out " + dir + "/recognizer --iters 3 --batch-size 8 "
       "--holdout-subjects none");
+  // The recognizer trains and scores on the manifest's crop length, as evaluation feeds it.
+  const auto recognizer = nlohmann::json::parse(read_file(dir + "/recognizer/config.json")).at("config");
+  EXPECT_EQ(recognizer["training"]["frames"], 40);
   run("evaluate --model " + dir + "/run --dataset " + manifest + " --recognizer " + dir +
       "/recognizer --samples 12 --replications 2 --json " + dir + "/evaluation.json");
   const auto evaluation = nlohmann::json::parse(read_file(dir + "/evaluation.json"));

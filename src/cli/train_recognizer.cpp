@@ -29,6 +29,8 @@ void add_train_recognizer_command(CLI::App& app, Action& selected) {
                       "scripts/recognizer-folds.sh)")->capture_default_str();
   command->add_option("--iters", options->loop.iterations, "iterations")->capture_default_str();
   command->add_option("--batch-size", options->batch_size, "clips per batch")->capture_default_str();
+  command->add_option("--frames", options->frames,
+                      "crop length in frames (default: the dataset's crop length, HumanAct12's 60)");
   command->add_option("--lr", options->learning_rate, "peak learning rate (cosine decay)")->capture_default_str();
   command->add_option("--max-rotation", options->max_rotation_degrees, "augmentation: degrees about the vertical")
       ->capture_default_str();

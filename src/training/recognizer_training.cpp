@@ -215,6 +215,7 @@ std::string train_recognizer(const MotionDataset& dataset, const RecognizerTrain
     fail("--channels", "give " + std::to_string(config.strides.size()) + " widths, one per block");
   config.channels = options.channels;
   RecognizerTrainOptions effective = options;
+  if (effective.frames <= 0) effective.frames = dataset.crop_length;
   effective.classes = dataset.name != "humanact12" ? "manifest " + dataset.name
                       : dataset.level == LabelLevel::coarse ? "coarse" : "fine";
   if (effective.schedule_iterations <= 0) effective.schedule_iterations = options.loop.iterations;
@@ -231,7 +232,7 @@ std::string train_recognizer(const MotionDataset& dataset, const RecognizerTrain
     run_training(task, options.loop);
   }
   TrainedRecognizer recognizer = load_recognizer(options.loop.out_dir);
-  const RecognizerScores training_scores = score_recognizer(recognizer, training);
+  const RecognizerScores training_scores = score_recognizer(recognizer, training, effective.frames);
   if (held_out.clips.empty()) {
     // Every subject trained on: no held-out figure exists for this run, only for its recipe.
     const nlohmann::json result = {
@@ -250,7 +251,7 @@ std::string train_recognizer(const MotionDataset& dataset, const RecognizerTrain
         << training_scores.clip_accuracy;
     return out.str();
   }
-  const RecognizerScores scores = score_recognizer(recognizer, held_out);
+  const RecognizerScores scores = score_recognizer(recognizer, held_out, effective.frames);
   const auto& confusion = scores.confusion;
   nlohmann::json per_class = nlohmann::json::object(), rows = nlohmann::json::array();
   const auto& names = dataset.class_names;
@@ -275,15 +276,17 @@ std::string train_recognizer(const MotionDataset& dataset, const RecognizerTrain
       {"heldout_confusion_matrix", rows},
       {"iterations", recognizer.iteration},
       {"protocol",
-       "60-frame crops (padded with the last pose when a clip is shorter), frame 0's root at the origin, as the "
-       "evaluator feeds them; a clip's label is the argmax of the mean logits of its crops at starts 5 frames apart "
-       "plus the last (heldout_accuracy); heldout_crop_accuracy scores every crop alone, "
-       "heldout_first_crop_accuracy only the first 60 frames"}};
+       std::to_string(effective.frames) +
+           "-frame crops (padded with the last pose when a clip is shorter), frame 0's root at the origin, as the "
+           "evaluator feeds them; a clip's label is the argmax of the mean logits of its crops at starts 5 frames "
+           "apart plus the last (heldout_accuracy); heldout_crop_accuracy scores every crop alone, "
+           "heldout_first_crop_accuracy only the first " + std::to_string(effective.frames) + " frames"}};
   write_text_atomically((std::filesystem::path(options.loop.out_dir) / "heldout.json").string(), result.dump(2) + "\n");
   std::ostringstream out;
   out << "held-out accuracy " << scores.clip_accuracy << " on " << held_out.clips.size() << " clips of subjects";
   for (const auto& s : held) out << " " << s;
-  out << " (single crops " << scores.crop_accuracy << ", first 60 frames " << scores.first_crop_accuracy
+  out << " (single crops " << scores.crop_accuracy << ", first " << effective.frames << " frames "
+      << scores.first_crop_accuracy
       << "; training clips " << training_scores.clip_accuracy << ")";
   return out.str();
 }

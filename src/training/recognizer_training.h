@@ -15,7 +15,7 @@ struct RecognizerTrainOptions {
   std::string classes = "coarse";  // HumanAct12's level, coarse | fine, as recorded in the run's results
   std::vector<int> holdout_subjects = {11, 12};
   int batch_size = 64;
-  int frames = 60;
+  int frames = 0;                  // crop length; 0: the dataset's crop_length (HumanAct12's 60)
   double learning_rate = 1e-3;   // peak; decays along a cosine to 1% at schedule_iterations
   int schedule_iterations = 0;   // 0: the first run's --iters (a resumed run keeps its saved schedule)
   double label_smoothing = 0.1;
@@ -41,15 +41,15 @@ struct RecognizerTrainOptions {
 // Splits clips by subject: (training, held out).
 std::pair<MotionDataset, MotionDataset> split_by_subject(const MotionDataset& dataset, const std::vector<int>& holdout);
 
-// How well the recognizer labels whole clips. The evaluator feeds it 60-frame crops
-// at random starts (padded when a clip is shorter), so a clip is scored on all its
-// crops: every start `stride` frames apart, plus the last one.
+// How well the recognizer labels whole clips. The evaluator feeds it crops of the dataset's crop
+// length at random starts (padded when a clip is shorter), so a clip is scored on all its crops:
+// every start `stride` frames apart, plus the last one.
 struct RecognizerScores {
   torch::Tensor confusion;       // (C, C) clip counts, rows the true class; a clip's label is
                                  // the argmax of its crops' mean logits
   double clip_accuracy = 0;      // from `confusion`
   double crop_accuracy = 0;      // over all crops, each on its own
-  double first_crop_accuracy = 0;  // the first 60 frames only
+  double first_crop_accuracy = 0;  // the first crop only
 };
 RecognizerScores score_recognizer(TrainedRecognizer& recognizer, const MotionDataset& clips, int frames = 60,
                                   int stride = 5);
