@@ -72,9 +72,10 @@ for protocol, result in results.items():
     print(f"| `{protocol}` | `{files[protocol]}` | {s['samples']} | {cell(m, 'fid', 3)} | {cell(m, 'accuracy', 3)} | "
           f"{cell(m, 'diversity', 3)} | {cell(m, 'multimodality', 3)} | {cell(m, 'first_frame_diversity', 4)} | "
           f"{cell(m, 'fid_gcn', 3)} |")
+real = {p: json.load(open(f"{evaluations}/{p}/real.json"))["metrics"]["fid"]["mean"] for p in files}
 print("\n`matched` (the default) gives every generated motion the label and body of one real crop, so both sets\n"
       "share HumanAct12's class mix; `actor` is ACTOR's protocol (every clip once, a 60-frame window).\n"
-      "Real vs real scores FID 0.026 (`matched`) and 0.022 (`actor`).\n\n"
+      "Real vs real scores FID " + " and ".join(f"{fid:.3f} (`{p}`)" for p, fid in real.items()) + ".\n\n"
       "Each file was made, or kept as already made of the same weights under the same protocol, by\n\n"
       f"    scripts/evaluate-protocols.sh {evaluations} {row}={out}\n")
 EOF_PY

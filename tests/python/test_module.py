@@ -102,7 +102,7 @@ class ModuleTest(unittest.TestCase):
             "--out", out)
         from_python = proposed.interpolate("walk", 1, 2, steps=5)
         self.assertTrue(np.array_equal(from_python.reshape(5, 60, 72), np.load(out)))
-        if self.model.variant not in ("init", "proposed", "proposed-plus"):
+        if not self.model.config["initial_frame_vae"]:
             with self.assertRaisesRegex(posegen.Error, "no initial-frame latent"):
                 self.model.interpolate("walk", 1, 2)
 
