@@ -25,15 +25,15 @@ iterations=$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["it
 shipped=()
 for protocol in $protocols; do
   evaluation="$evaluations/$protocol/$row.json"
-  python3 scripts/evaluation-matches.py "$evaluation" --protocol "$protocol" --samples 3000 --replications 20 \
-    --h0 randn --iteration "$iterations"
+  python3 scripts/evaluation-matches.py "$evaluation" --protocol "$protocol" --samples "${SAMPLES:-3000}" \
+    --replications "${REPLICATIONS:-20}" --h0 randn --iteration "$iterations"
   target="$out/metrics-$protocol.json"; [ "$protocol" = matched ] && target="$out/metrics.json"
   cp "$evaluation" "$target.tmp" && mv "$target.tmp" "$target"
   shipped+=("$protocol=$(basename "$target")")
 done
 python3 - "$out" "$source_dir" "$row" "$evaluations" "$(date -u +%F)" "${WHY:-}" "${shipped[@]}" \
   > "$out/README.md.tmp" <<'EOF_PY'
-import json, sys
+import json, os, sys
 out, source, row, evaluations, day, why = sys.argv[1:7]
 files = dict(item.split("=", 1) for item in sys.argv[7:])
 checkpoint = json.load(open(f"{out}/config.json"))
@@ -52,18 +52,25 @@ def cell(m, name, digits):
 print(f"# `{out}`: {what}\n")
 if why:
     print(why.strip() + "\n")
-print(f"Trained {iterations} iterations with the `{variant}` preset (seed {training['seed']}, batch "
+# A variant made with --set model.variant=NAME has no preset of its name: the "config" object of its
+# config.json, saved as a file, is the recipe.
+preset = os.path.exists(f"configs/{variant}.json")
+recipe = f"--preset {variant}" if preset else "--config RECIPE.json"
+print(f"Trained {iterations} iterations with the `{variant}` {'preset' if preset else 'config'} (seed {training['seed']}, batch "
       f"{training['batch_size']}, {training.get('precision', 'fp32')}, {training['frames']}-frame crops of HumanAct12), as\n\n"
-      f"    posegen train --preset {variant} --data ../shared/data/HumanAct12 --out RUN --iters {iterations} "
+      f"    posegen train {recipe} --data ../shared/data/HumanAct12 --out RUN --iters {iterations} "
       f"--seed {training['seed']}\n\n"
-      f"does (`scripts/train-ablation.sh` runs that line, resuming from checkpoints), and shipped by\n\n"
+      + ("does (`scripts/train-ablation.sh` runs that line, resuming from checkpoints)," if preset else
+         "does, with RECIPE.json the `config` object of `config.json` here,") +
+      " and shipped by\n\n"
       f"    scripts/ship-model.sh {source} {out} {row}\n\n"
       "`checkpoint.pt` holds the model, its full config and the training set's mean bone lengths, but no\n"
       "optimiser state (it samples; it cannot be resumed). `config.json`, `log.csv` and `loss.png` are the\n"
       f"run's. Use it with `--model {out}` (`posegen generate`, `render`, `evaluate`) or `posegen.Model(\"{out}\")`.\n")
 print(f"## How it scores (written on {day} by `scripts/ship-model.sh`)\n")
 recognizer = next(iter(results.values()))["settings"].get("recognizer")
-print("The published Action2Motion classifier with randn h0, 20 replications, mean ± 95% interval;\n"
+replications = next(iter(results.values()))["settings"]["replications"]
+print(f"The published Action2Motion classifier with randn h0, {replications} replications, mean ± 95% interval;\n"
       + (f"`fid_gcn` from the GCN recognizer `{recognizer}`.\n" if recognizer else "no `fid_gcn`.\n"))
 print("| protocol | file | scored per replication | FID | accuracy | diversity | multimodality | first-frame D | fid_gcn |")
 print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
