@@ -7,7 +7,7 @@ root-relative joints; the share whose nearest neighbour has the requested class 
 of the action the first pose carries. Uses the posegen Python module (Debian's python3).
 
   /usr/bin/python3 scripts/first-frame-nearest.py --data ../shared/data/HumanAct12 \
-      --model proposed=models/default [--model a2m=RUN ...] [--count 100] [--seed 0] [--json OUT.json]
+      --model proposed=models/proposed [--model a2m=RUN ...] [--count 100] [--seed 0] [--json OUT.json]
 """
 import argparse
 import json
