@@ -53,6 +53,12 @@ target_include_directories(posegen_core PRIVATE ${DNNL_INCLUDE_DIR} ${GLOO_INCLU
 target_link_libraries(posegen_core PUBLIC ${TORCH_LIBRARIES} nlohmann_json::nlohmann_json
                       PkgConfig::CAIRO GIF::GIF ${DNNL_LIBRARY})
 target_compile_options(posegen_core PRIVATE -Wall -Wextra)
+# Nearly every source includes libtorch's headers, and parsing them was most of a clean build
+# (about 17 of the 22 minutes of a fresh-clone test run on 2 cores): parse them once per target.
+option(POSEGEN_PRECOMPILED_HEADERS "Precompile libtorch's headers" ON)
+if(POSEGEN_PRECOMPILED_HEADERS)
+  target_precompile_headers(posegen_core PRIVATE <torch/torch.h> <nlohmann/json.hpp>)
+endif()
 target_compile_definitions(posegen_core PUBLIC
   POSEGEN_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 
