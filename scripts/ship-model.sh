@@ -9,7 +9,8 @@
 # ROW: its row name in EVALUATIONS_DIR/PROTOCOL/ROW.json (default folder results/humanact12/evaluations);
 # an evaluation there of the same weights is kept, otherwise scripts/evaluate-protocols.sh makes it.
 # PROTOCOLS (default "matched actor") picks what ships: metrics.json is matched, metrics-PROTOCOL.json
-# the others. WHY, if set, is a Markdown paragraph for the README saying why this model ships here.
+# the others. WHY, if set, is a Markdown paragraph for the README saying why this model ships here;
+# unset, the paragraph of the README already in OUT_DIR is kept.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 source_dir=${1:?SOURCE (a run or a packaged model)}
@@ -50,6 +51,9 @@ results = {p: json.load(open(f"{out}/{f}")) for p, f in files.items()}
 def cell(m, name, digits):
     return f"{m[name]['mean']:.{digits}f} ± {m[name]['ci95']:.{digits}f}" if name in m else "-"
 print(f"# `{out}`: {what}\n")
+if not why and os.path.exists(f"{out}/README.md"):  # reshipping keeps the folder's paragraph
+    kept = open(f"{out}/README.md").read().split("\n\n")[1:]
+    why = "\n\n".join(kept[:next((i for i, p in enumerate(kept) if p.startswith("Trained ")), 0)])
 if why:
     print(why.strip() + "\n")
 # A variant made with --set model.variant=NAME has no preset of its name: the "config" object of its
