@@ -57,7 +57,8 @@ target_compile_options(posegen_core PRIVATE -Wall -Wextra)
 # (about 17 of the 22 minutes of a fresh-clone test run on 2 cores): parse them once per target.
 option(POSEGEN_PRECOMPILED_HEADERS "Precompile libtorch's headers" ON)
 if(POSEGEN_PRECOMPILED_HEADERS)
-  target_precompile_headers(posegen_core PRIVATE <torch/torch.h> <nlohmann/json.hpp>)
+  set(POSEGEN_PRECOMPILED <torch/torch.h> <nlohmann/json.hpp>)  # the tests add gtest's
+  target_precompile_headers(posegen_core PRIVATE ${POSEGEN_PRECOMPILED})
 endif()
 target_compile_definitions(posegen_core PUBLIC
   POSEGEN_SOURCE_DIR="${CMAKE_SOURCE_DIR}")

@@ -72,8 +72,8 @@ print(f"Trained {iterations} iterations with the `{variant}` {'preset' if preset
       "optimiser state (it samples; it cannot be resumed). `config.json`, `log.csv` and `loss.png` are the\n"
       f"run's. Use it with `--model {out}` (`posegen generate`, `render`, `evaluate`) or `posegen.Model(\"{out}\")`.\n")
 print(f"## How it scores (written on {day} by `scripts/ship-model.sh`)\n")
-recognizer = next(iter(results.values()))["settings"].get("recognizer")
-replications = next(iter(results.values()))["settings"]["replications"]
+settings = next(iter(results.values()))["settings"]
+recognizer, replications = settings.get("recognizer"), settings["replications"]
 print(f"The published Action2Motion classifier with randn h0, {replications} replications, mean ± 95% interval;\n"
       + (f"`fid_gcn` from the GCN recognizer `{recognizer}`.\n" if recognizer else "no `fid_gcn`.\n"))
 print("| protocol | file | scored per replication | FID | accuracy | diversity | multimodality | first-frame D | fid_gcn |")

@@ -8,7 +8,7 @@ target_compile_definitions(posegen_tests PRIVATE
   POSEGEN_BINARY="$<TARGET_FILE:posegen>")
 add_dependencies(posegen_tests posegen)
 if(POSEGEN_PRECOMPILED_HEADERS)
-  target_precompile_headers(posegen_tests PRIVATE <torch/torch.h> <nlohmann/json.hpp> <gtest/gtest.h>)
+  target_precompile_headers(posegen_tests PRIVATE ${POSEGEN_PRECOMPILED} <gtest/gtest.h>)
 endif()
 include(GoogleTest)
 gtest_discover_tests(posegen_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 900)
