@@ -20,6 +20,9 @@ find_library(DNNL_LIBRARY dnnl REQUIRED)
 # Gloo's headers (Debian's libgloo-dev): libtorch's c10d ProcessGroupGloo includes them; the
 # library itself comes with libtorch. For `train --workers` (src/training/distributed.h).
 find_path(GLOO_INCLUDE_DIR gloo/algorithm.h REQUIRED)
+# glibc's vector maths library (libc6-dev): AVX-512 exp and tanh for the fused GRU gates
+# (src/models/dense.cpp); optional, without it the gates run as libtorch's ops.
+find_library(MVEC_LIBRARY mvec)
 
 # The built-in skeletons are JSON files compiled into the binary, so the
 # JSON stays the single source of truth.
@@ -52,6 +55,10 @@ target_include_directories(posegen_core PUBLIC src ${CMAKE_BINARY_DIR}/generated
 target_include_directories(posegen_core PRIVATE ${DNNL_INCLUDE_DIR} ${GLOO_INCLUDE_DIR})
 target_link_libraries(posegen_core PUBLIC ${TORCH_LIBRARIES} nlohmann_json::nlohmann_json
                       PkgConfig::CAIRO GIF::GIF ${DNNL_LIBRARY})
+if(MVEC_LIBRARY AND CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
+  target_link_libraries(posegen_core PUBLIC ${MVEC_LIBRARY})
+  target_compile_definitions(posegen_core PRIVATE POSEGEN_HAVE_MVEC)
+endif()
 target_compile_options(posegen_core PRIVATE -Wall -Wextra)
 # Nearly every source includes libtorch's headers, and parsing them was most of a clean build
 # (about 17 of the 22 minutes of a fresh-clone test run on 2 cores): parse them once per target.

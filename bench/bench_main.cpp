@@ -13,6 +13,7 @@
 #include <sys/resource.h>
 
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -55,7 +56,10 @@ const MotionDataset& bench_dataset() {
   return dataset;
 }
 
-void BM_TrainIteration(benchmark::State& state, const std::string& preset, const std::string& precision) {
+// fused_gates: false times the step with the GRU gates as libtorch's elementwise ops.
+void BM_TrainIteration(benchmark::State& state, const std::string& preset, const std::string& precision,
+                       bool fused_gates) {
+  FusedGatesScope gates(fused_gates);
   TrainConfig train;
   train.precision = precision;
   GeneratorTrainingTask task(model_preset(preset), train, bench_dataset(), torch::kCPU);
@@ -78,6 +82,23 @@ void BM_Sample3000(benchmark::State& state, const std::string& preset) {
     benchmark::DoNotOptimize(model->sample(labels, noise));
   }
   state.counters["peak_rss_MiB"] = peak_rss_mib();
+}
+
+// One GRU layer, 60 frames x batch 128 x H 128, forward and backward from precomputed input
+// gates: the recurrence every variant runs, with the fused gate pass or libtorch's ops.
+void BM_GRULayer(benchmark::State& state, bool fused_gates) {
+  FusedGatesScope gates(fused_gates);
+  torch::manual_seed(0);
+  const double bound = 1.0 / std::sqrt(128.0);
+  auto input_gates = torch::randn({60, 128, 384}).requires_grad_(true);
+  auto initial = torch::zeros({128, 128}).requires_grad_(true);
+  auto weight = torch::empty({384, 128}).uniform_(-bound, bound).requires_grad_(true);
+  auto bias = torch::empty({384}).uniform_(-bound, bound).requires_grad_(true);
+  const auto upstream = torch::randn({60, 128, 128});
+  for (auto _ : state) {
+    auto states = gru_layer_from_gates(input_gates, initial, weight, bias);
+    benchmark::DoNotOptimize(torch::autograd::grad({states}, {input_gates, initial, weight, bias}, {upstream}));
+  }
 }
 
 // The machine's float32 matrix-multiply rate through libtorch's BLAS, at the
@@ -169,13 +190,23 @@ int main(int argc, char** argv) {
   for (const auto& preset : model_preset_names()) {
     for (const std::string precision : {"fp32", "bf16"})
       benchmark::RegisterBenchmark(("train_iteration/" + preset + "/" + precision).c_str(), BM_TrainIteration, preset,
-                                   precision)
+                                   precision, true)
           ->Unit(benchmark::kMillisecond)
           ->Iterations(20);  // a fixed count: the same seeded mix of fed-back and teacher-forced batches every run
+    if (fused_gates_available())
+      benchmark::RegisterBenchmark(("train_iteration/" + preset + "/fp32-libtorch-gates").c_str(), BM_TrainIteration,
+                                   preset, "fp32", false)
+          ->Unit(benchmark::kMillisecond)
+          ->Iterations(20);
     benchmark::RegisterBenchmark(("sample_3000x60/" + preset).c_str(), BM_Sample3000, preset)
         ->Unit(benchmark::kMillisecond)
         ->Iterations(3);
   }
+  for (const bool fused : {true, false})
+    benchmark::RegisterBenchmark(fused ? "gru_layer_60x128x128/fused-gates" : "gru_layer_60x128x128/libtorch-gates",
+                                 BM_GRULayer, fused)
+        ->Unit(benchmark::kMillisecond)
+        ->MinTime(1.0);
   // A GRU cell's gates for one frame of the batch; the same over all 60 frames at
   // once (the teacher-forced path); and a large square product (the BLAS's best case).
   for (const auto& shape : std::vector<std::vector<int64_t>>{{128, 128, 384}, {7680, 128, 384}, {1024, 1024, 1024}}) {

@@ -529,6 +529,46 @@ TEST(DenseKernels, GradientsMatchLibtorchAutograd) {
   }
 }
 
+// The fused gate pass (AVX-512 CPUs) computes what libtorch's elementwise ops compute, forward and
+// backward, for one cell and a whole layer; H = 20 is not a multiple of the 16 lanes, so the
+// masked tail runs too.
+TEST(DenseKernels, FusedGatesMatchLibtorchOps) {
+  if (!fused_gates_available()) GTEST_SKIP() << "no AVX-512 (or no libmvec): the gates always run as libtorch's ops";
+  torch::manual_seed(8);
+  const int64_t frames = 7, batch = 9, in = 12, h = 20;
+  // x (T, B, in), h0 (B, H), w_ih, w_hh, b_ih, b_hh
+  const auto inputs = leaves({torch::randn({frames, batch, in}), torch::randn({batch, h}),
+                              torch::randn({3 * h, in}) * 0.4, torch::randn({3 * h, h}) * 0.4, torch::randn({3 * h}),
+                              torch::randn({3 * h})});
+  const auto run = [&](bool fused, bool whole_layer) {
+    FusedGatesScope scope(fused);
+    auto copies = leaves(inputs);
+    auto gates = dense_linear(copies[0], copies[2], copies[4]);  // (T, B, 3H)
+    auto out = whole_layer ? gru_layer_from_gates(gates, copies[1], copies[3], copies[5])
+                           : gru_cell_from_gates(gates[0], copies[1], copies[3], copies[5]);
+    std::vector<torch::Tensor> result{out.detach()};
+    for (auto& g : gradients(out, copies)) result.push_back(g);
+    return result;
+  };
+  for (const bool whole_layer : {false, true}) {
+    SCOPED_TRACE(whole_layer ? "layer" : "cell");
+    const auto fused = run(true, whole_layer), libtorch = run(false, whole_layer);
+    // fp32 rounding only: within 1e-5 of each tensor's largest entry (gradients of the weights are
+    // sums over frames and rows, so an element-wise relative bound would measure cancellation).
+    bool any_difference = false;
+    for (size_t i = 0; i < fused.size(); ++i) {
+      ASSERT_EQ(fused[i].sizes(), libtorch[i].sizes()) << "output " << i;
+      const double scale = libtorch[i].abs().max().item<double>();
+      const double difference = (fused[i] - libtorch[i]).abs().max().item<double>();
+      EXPECT_LE(difference, 1e-5 * scale) << "output " << i << " (0: the states; then the inputs' gradients)";
+      any_difference |= difference > 0.0;
+    }
+    // Different exp and tanh kernels round differently somewhere: equal bits would mean the
+    // fused pass did not run.
+    EXPECT_TRUE(any_difference);
+  }
+}
+
 // bf16 rounds only the GEMM operands: results stay within bf16's relative precision of fp32's,
 // gradients included, and the scope ends where it is closed.
 TEST(DenseKernels, Bf16OperandsStayNearFp32) {

@@ -12,6 +12,19 @@ extern "C" dnnl_status_t dnnl_gemm_bf16bf16f32(char transa, char transb, dnnl_di
                                                float alpha, const uint16_t* A, dnnl_dim_t lda, const uint16_t* B,
                                                dnnl_dim_t ldb, float beta, float* C, dnnl_dim_t ldc);
 
+#if defined(POSEGEN_HAVE_MVEC) && defined(__x86_64__) && defined(__GNUC__)
+#include <immintrin.h>
+#define POSEGEN_FUSED_GATES 1
+// glibc's libmvec (libc6, linked as -lmvec): expf and tanhf on 16 lanes, the AVX-512 variants of
+// the x86-64 vector function ABI. Declared by hand because glibc's header only declares them
+// under -ffast-math, which this project does not use.
+#pragma GCC push_options
+#pragma GCC target("avx512f")
+extern "C" __m512 _ZGVeN16v_expf(__m512);
+extern "C" __m512 _ZGVeN16v_tanhf(__m512);
+#pragma GCC pop_options
+#endif
+
 namespace posegen {
 namespace {
 
@@ -20,6 +33,7 @@ using torch::autograd::AutogradContext;
 using torch::autograd::variable_list;
 
 thread_local GemmPrecision current_precision = GemmPrecision::fp32;
+thread_local bool fused_gates_wanted = true;
 
 // c (M, N) = op(a) op(b) + beta c, row-major; a and b contiguous, both float or both bf16;
 // c float with unit column stride (it may be a slice of a larger buffer).
@@ -115,8 +129,105 @@ struct GateBuffers {
   Tensor hidden_gates;  // (B, 3H): h W_hh^T + b_hh
 };
 
+#ifdef POSEGEN_FUSED_GATES
+// The same arithmetic as the libtorch ops below, one pass per batch row instead of a dozen
+// (B, H)-sized ops per frame: a row's gates (3H floats) stay in L1 between the steps. Every
+// pointer is a contiguous (B, .) block, of which rows [row_begin, row_end) are done. Compiled for
+// AVX-512 and called only where the CPU has it.
+enum class Transcendental { exp, tanh };
+
+__attribute__((target("avx512f"))) inline __m512 transcendental16(__m512 lanes, Transcendental function) {
+  return function == Transcendental::exp ? _ZGVeN16v_expf(lanes) : _ZGVeN16v_tanhf(lanes);
+}
+
+__attribute__((target("avx512f"))) void apply_in_place(float* values, int64_t count, Transcendental function) {
+  int64_t i = 0;
+  for (; i + 16 <= count; i += 16) _mm512_storeu_ps(values + i, transcendental16(_mm512_loadu_ps(values + i), function));
+  if (i < count) {
+    const __mmask16 tail = static_cast<__mmask16>((1u << (count - i)) - 1);
+    _mm512_mask_storeu_ps(values + i, tail, transcendental16(_mm512_maskz_loadu_ps(tail, values + i), function));
+  }
+}
+
+__attribute__((target("avx512f"))) void fused_gates_forward(int64_t row_begin, int64_t row_end, int64_t h,
+                                                            const float* __restrict input_gates,
+                                                            const float* __restrict hidden_gates,
+                                                            const float* __restrict hidden,
+                                                            float* __restrict reset_update,
+                                                            float* __restrict candidate,
+                                                            float* __restrict next_hidden) {
+  for (int64_t b = row_begin; b < row_end; ++b) {
+    const float *gi = input_gates + b * 3 * h, *gh = hidden_gates + b * 3 * h, *previous = hidden + b * h;
+    float *rz = reset_update + b * 2 * h, *n = candidate + b * h, *next = next_hidden + b * h;
+    for (int64_t j = 0; j < 2 * h; ++j) rz[j] = -(gi[j] + gh[j]);
+    apply_in_place(rz, 2 * h, Transcendental::exp);
+    for (int64_t j = 0; j < 2 * h; ++j) rz[j] = 1.0f / (1.0f + rz[j]);  // sigmoid
+    for (int64_t j = 0; j < h; ++j) n[j] = gi[2 * h + j] + rz[j] * gh[2 * h + j];
+    apply_in_place(n, h, Transcendental::tanh);
+    for (int64_t j = 0; j < h; ++j) next[j] = (previous[j] - n[j]) * rz[h + j] + n[j];
+  }
+}
+
+// d h' is d_next, plus d_carry where that is not null (the gradient through the later frames).
+__attribute__((target("avx512f"))) void fused_gates_backward(int64_t row_begin, int64_t row_end, int64_t h,
+                                                             const float* __restrict d_next,
+                                                             const float* __restrict d_carry,
+                                                             const float* __restrict reset_update,
+                                                             const float* __restrict candidate,
+                                                             const float* __restrict hidden_gates,
+                                                             const float* __restrict hidden,
+                                                             float* __restrict d_input_gates,
+                                                             float* __restrict d_hidden_gates,
+                                                             float* __restrict d_hidden) {
+  for (int64_t b = row_begin; b < row_end; ++b) {
+    const float *upstream = d_next + b * h, *carry = d_carry ? d_carry + b * h : nullptr;
+    const float *rz = reset_update + b * 2 * h, *n = candidate + b * h, *gh_n = hidden_gates + b * 3 * h + 2 * h;
+    const float* previous = hidden + b * h;
+    float *d_gi = d_input_gates + b * 3 * h, *d_gh = d_hidden_gates + b * 3 * h, *d_h = d_hidden + b * h;
+    for (int64_t j = 0; j < h; ++j) {
+      const float dh = carry ? upstream[j] + carry[j] : upstream[j];
+      const float r = rz[j], z = rz[h + j];
+      d_h[j] = dh * z;
+      const float d_candidate = dh - dh * z;                   // d n = d h' (1 - z)
+      const float d_n = d_candidate - d_candidate * n[j] * n[j];  // d n (1 - n^2)
+      const float d_r = d_n * gh_n[j] * (r - r * r), d_z = (previous[j] - n[j]) * dh * (z - z * z);
+      d_gi[j] = d_gh[j] = d_r;
+      d_gi[h + j] = d_gh[h + j] = d_z;
+      d_gi[2 * h + j] = d_n;
+      d_gh[2 * h + j] = d_n * r;
+    }
+  }
+}
+
+bool fused_gates_serve(std::initializer_list<const Tensor*> tensors) {
+  if (!fused_gates_available() || !fused_gates_wanted) return false;
+  for (const Tensor* tensor : tensors)
+    if (!tensor->device().is_cpu() || !tensor->is_contiguous() || tensor->scalar_type() != torch::kFloat32)
+      return false;
+  return true;
+}
+
+// A frame's rows are independent: split them between libtorch's threads (the second of two
+// would otherwise wait through the gates of every frame).
+template <typename Body>
+void for_rows(int64_t batch, const Body& body) {
+  at::parallel_for(0, batch, /*grain_size=*/32, body);
+}
+#endif
+
 void gates_forward(const Tensor& input_gates, GateBuffers& gates, const Tensor& hidden, Tensor& next_hidden) {
   const int64_t h = hidden.size(1);
+#ifdef POSEGEN_FUSED_GATES
+  if (fused_gates_serve({&input_gates, &gates.reset_update, &gates.candidate, &gates.hidden_gates, &hidden,
+                         &next_hidden})) {
+    for_rows(hidden.size(0), [&](int64_t begin, int64_t end) {
+      fused_gates_forward(begin, end, h, input_gates.data_ptr<float>(), gates.hidden_gates.data_ptr<float>(),
+                          hidden.data_ptr<float>(), gates.reset_update.data_ptr<float>(),
+                          gates.candidate.data_ptr<float>(), next_hidden.data_ptr<float>());
+    });
+    return;
+  }
+#endif
   at::add_out(gates.reset_update, input_gates.narrow(1, 0, 2 * h), gates.hidden_gates.narrow(1, 0, 2 * h));
   gates.reset_update.sigmoid_();
   const auto reset = gates.reset_update.narrow(1, 0, h), update = gates.reset_update.narrow(1, h, h);
@@ -126,15 +237,31 @@ void gates_forward(const Tensor& input_gates, GateBuffers& gates, const Tensor& 
   next_hidden.mul_(update).add_(gates.candidate);
 }
 
-// From d h' (B, H): writes d gi and d gh (B, 3H each); returns d h' * z, the direct part of d h.
-Tensor gates_backward(const Tensor& d_next, const GateBuffers& gates, const Tensor& hidden, Tensor& d_input_gates,
-                      Tensor& d_hidden_gates) {
+// From d h' = d_next (+ d_carry, where defined), (B, H): writes d gi and d gh (B, 3H each) and
+// d_hidden = d h' * z, the direct part of d h.
+void gates_backward(const Tensor& d_next, const Tensor& d_carry, const GateBuffers& gates, const Tensor& hidden,
+                    Tensor& d_input_gates, Tensor& d_hidden_gates, Tensor& d_hidden) {
   const int64_t h = hidden.size(1);
+#ifdef POSEGEN_FUSED_GATES
+  if (fused_gates_serve({&d_next, &gates.reset_update, &gates.candidate, &gates.hidden_gates, &hidden,
+                         &d_input_gates, &d_hidden_gates, &d_hidden}) &&
+      (!d_carry.defined() || fused_gates_serve({&d_carry}))) {
+    const float* carry = d_carry.defined() ? d_carry.data_ptr<float>() : nullptr;
+    for_rows(hidden.size(0), [&](int64_t begin, int64_t end) {
+      fused_gates_backward(begin, end, h, d_next.data_ptr<float>(), carry, gates.reset_update.data_ptr<float>(),
+                           gates.candidate.data_ptr<float>(), gates.hidden_gates.data_ptr<float>(),
+                           hidden.data_ptr<float>(), d_input_gates.data_ptr<float>(),
+                           d_hidden_gates.data_ptr<float>(), d_hidden.data_ptr<float>());
+    });
+    return;
+  }
+#endif
+  const Tensor upstream = d_carry.defined() ? d_next + d_carry : d_next;
   const auto& rz = gates.reset_update;
   const auto reset = rz.narrow(1, 0, h), update = rz.narrow(1, h, h);
   const auto& n = gates.candidate;
-  auto d_hidden = d_next * update;
-  auto d_candidate = d_next - d_hidden;                             // d n = d h' (1 - z)
+  at::mul_out(d_hidden, upstream, update);
+  auto d_candidate = upstream - d_hidden;                           // d n = d h' (1 - z)
   auto d_n = d_input_gates.narrow(1, 2 * h, h);
   at::sub_out(d_n, d_candidate, d_candidate * n * n);               // d n (1 - n^2)
   auto d_gh_n = d_hidden_gates.narrow(1, 2 * h, h);
@@ -144,9 +271,8 @@ Tensor gates_backward(const Tensor& d_next, const GateBuffers& gates, const Tens
   at::mul_out(d_r, d_n, gates.hidden_gates.narrow(1, 2 * h, h));
   d_r.mul_(sigmoid_slope.narrow(1, 0, h));
   at::sub_out(d_z, hidden, n);
-  d_z.mul_(d_next).mul_(sigmoid_slope.narrow(1, h, h));
+  d_z.mul_(upstream).mul_(sigmoid_slope.narrow(1, h, h));
   d_hidden_gates.narrow(1, 0, 2 * h).copy_(d_input_gates.narrow(1, 0, 2 * h));
-  return d_hidden;
 }
 
 struct GRUCellFunction : torch::autograd::Function<GRUCellFunction> {
@@ -162,7 +288,7 @@ struct GRUCellFunction : torch::autograd::Function<GRUCellFunction> {
     gemm(hidden_operand, false, w, true, 1.0f, gates.hidden_gates);
     auto next = torch::empty({batch, h}, options);
     const auto previous = hidden.contiguous();
-    gates_forward(input_gates, gates, previous, next);
+    gates_forward(input_gates.contiguous(), gates, previous, next);
     ctx->saved_data["hidden"] = previous;
     ctx->saved_data["hidden_operand"] = hidden_operand;
     ctx->saved_data["w"] = w;
@@ -179,7 +305,8 @@ struct GRUCellFunction : torch::autograd::Function<GRUCellFunction> {
     const int64_t batch = hidden.size(0), h = hidden.size(1);
     auto d_input_gates = torch::empty({batch, 3 * h}, hidden.options());
     auto d_hidden_gates = torch::empty({batch, 3 * h}, hidden.options());
-    auto d_hidden = gates_backward(grads[0].contiguous(), gates, hidden, d_input_gates, d_hidden_gates);
+    auto d_hidden = torch::empty({batch, h}, hidden.options());
+    gates_backward(grads[0].contiguous(), Tensor(), gates, hidden, d_input_gates, d_hidden_gates, d_hidden);
     const auto dgh_operand = operand(d_hidden_gates, precision_of(w));
     gemm(dgh_operand, false, w, false, 1.0f, d_hidden);  // += d gh W_hh
     auto d_weight = torch::empty({3 * h, h}, hidden.options());
@@ -231,14 +358,18 @@ struct GRULayerFunction : torch::autograd::Function<GRULayerFunction> {
     const auto d_states = grads[0].contiguous();
     auto d_input_gates = torch::empty({frames, batch, 3 * h}, states.options());
     auto d_hidden_gates = torch::empty({frames, batch, 3 * h}, states.options());
-    Tensor d_carry;  // d loss / d h_t through the later frames, (B, H)
+    // d loss / d h_t through the later frames, (B, H). Frame t reads the buffer frame t + 1 wrote
+    // and writes the other one.
+    Tensor d_carry;
+    Tensor carry_buffers[2] = {torch::empty({batch, h}, states.options()), torch::empty({batch, h}, states.options())};
     for (int64_t t = frames - 1; t >= 0; --t) {
       const Tensor previous = t == 0 ? initial : states[t - 1];
-      const Tensor d_next = d_carry.defined() ? d_states[t] + d_carry : d_states[t];
       GateBuffers gates{reset_update[t], candidate[t], hidden_gates[t]};
       auto d_gi = d_input_gates[t], d_gh = d_hidden_gates[t];
-      d_carry = gates_backward(d_next, gates, previous, d_gi, d_gh);
-      gemm(operand(d_gh, precision), false, w, false, 1.0f, d_carry);  // += d gh W_hh
+      Tensor& d_previous = carry_buffers[t % 2];
+      gates_backward(d_states[t], d_carry, gates, previous, d_gi, d_gh, d_previous);
+      gemm(operand(d_gh, precision), false, w, false, 1.0f, d_previous);  // += d gh W_hh
+      d_carry = d_previous;
     }
     // The weight's gradient over all frames at once: d gh (T*B, 3H)^T h_{t-1} (T*B, H).
     auto previous_states = torch::cat({initial.unsqueeze(0), states.narrow(0, 0, frames - 1)}, 0).view({-1, h});
@@ -276,6 +407,18 @@ GemmPrecisionScope::GemmPrecisionScope(GemmPrecision precision) : previous(curre
   current_precision = precision;
 }
 GemmPrecisionScope::~GemmPrecisionScope() { current_precision = previous; }
+
+bool fused_gates_available() {
+#ifdef POSEGEN_FUSED_GATES
+  static const bool available = __builtin_cpu_supports("avx512f");
+  return available;
+#else
+  return false;
+#endif
+}
+
+FusedGatesScope::FusedGatesScope(bool enabled) : previous(fused_gates_wanted) { fused_gates_wanted = enabled; }
+FusedGatesScope::~FusedGatesScope() { fused_gates_wanted = previous; }
 
 bool dense_route(std::initializer_list<const torch::Tensor*> tensors) {
   for (const torch::Tensor* tensor : tensors)

@@ -44,6 +44,17 @@ torch::Tensor gru_cell_from_gates(const torch::Tensor& input_gates, const torch:
                                   const torch::Tensor& weight_hh, const torch::Tensor& bias_hh);
 torch::Tensor gru_layer_from_gates(const torch::Tensor& input_gates, const torch::Tensor& initial_hidden,
                                    const torch::Tensor& weight_hh, const torch::Tensor& bias_hh);
+// The GRU's elementwise part (gates, candidate, new state and their backward) runs as one pass
+// per batch row on CPUs with AVX-512, with glibc's vectorised exp and tanh; elsewhere, or inside
+// a FusedGatesScope(false) (tests and benchmarks compare the two), as libtorch's elementwise ops.
+bool fused_gates_available();
+struct FusedGatesScope {
+  explicit FusedGatesScope(bool enabled);
+  ~FusedGatesScope();
+  FusedGatesScope(const FusedGatesScope&) = delete;
+  FusedGatesScope& operator=(const FusedGatesScope&) = delete;
+  bool previous;
+};
 // Whether the oneDNN routes above serve these tensors (CPU float32); otherwise callers use libtorch's ops.
 bool dense_route(std::initializer_list<const torch::Tensor*> tensors);
 
