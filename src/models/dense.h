@@ -3,7 +3,8 @@
 // pins those, and posegen leaves it alone) run at about half the rate of oneDNN's AVX-512
 // sgemm here, and its CPU GRU is a chain of a dozen small autograd ops per frame. Here a Linear,
 // a GCN mixing product and a GRU cell or whole GRU layer are each one autograd node whose
-// backward is written out and runs on the same GEMMs.
+// backward is written out and runs on the same GEMMs; on AVX-512 CPUs the GRU's elementwise
+// part is one fused pass per batch row as well (see fused_gates_available()).
 //
 // Precision: fp32, or bf16 operands with fp32 accumulation and fp32 outputs (oneDNN's
 // gemm_bf16bf16f32, AVX-512 BF16 units). Only the GEMM operands are rounded to bf16: weights,
