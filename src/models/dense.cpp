@@ -199,11 +199,11 @@ __attribute__((target("avx512f"))) void fused_gates_backward(int64_t row_begin, 
   }
 }
 
+// The dense route's tensors (CPU float32; undefined ones pass), each contiguous.
 bool fused_gates_serve(std::initializer_list<const Tensor*> tensors) {
-  if (!fused_gates_available() || !fused_gates_wanted) return false;
+  if (!fused_gates_available() || !fused_gates_wanted || !dense_route(tensors)) return false;
   for (const Tensor* tensor : tensors)
-    if (!tensor->device().is_cpu() || !tensor->is_contiguous() || tensor->scalar_type() != torch::kFloat32)
-      return false;
+    if (tensor->defined() && !tensor->is_contiguous()) return false;
   return true;
 }
 
@@ -243,9 +243,8 @@ void gates_backward(const Tensor& d_next, const Tensor& d_carry, const GateBuffe
                     Tensor& d_input_gates, Tensor& d_hidden_gates, Tensor& d_hidden) {
   const int64_t h = hidden.size(1);
 #ifdef POSEGEN_FUSED_GATES
-  if (fused_gates_serve({&d_next, &gates.reset_update, &gates.candidate, &gates.hidden_gates, &hidden,
-                         &d_input_gates, &d_hidden_gates, &d_hidden}) &&
-      (!d_carry.defined() || fused_gates_serve({&d_carry}))) {
+  if (fused_gates_serve({&d_next, &d_carry, &gates.reset_update, &gates.candidate, &gates.hidden_gates, &hidden,
+                         &d_input_gates, &d_hidden_gates, &d_hidden})) {
     const float* carry = d_carry.defined() ? d_carry.data_ptr<float>() : nullptr;
     for_rows(hidden.size(0), [&](int64_t begin, int64_t end) {
       fused_gates_backward(begin, end, h, d_next.data_ptr<float>(), carry, gates.reset_update.data_ptr<float>(),
