@@ -340,6 +340,21 @@ TEST(CommandLine, PrintConfigConfigFileAndSet) {
   EXPECT_EQ(saved["training"]["lambda_kld"], 0.01);
   EXPECT_EQ(saved["training"]["batch_size"], 4);
   EXPECT_EQ(load_generator(run, torch::kCPU).model_config.hidden_size, 32);
+  // The run's own config.json repeats it, say with another seed.
+  auto repeated = test::run_posegen("train --config " + run + "/config.json --set training.seed=7 --print-config");
+  ASSERT_EQ(repeated.exit_code, 0) << repeated.output;
+  const auto repeated_config = nlohmann::json::parse(repeated.output);
+  EXPECT_EQ(repeated_config["model"], saved["model"]);
+  auto expected_training = saved["training"];
+  expected_training["seed"] = 7;
+  EXPECT_EQ(repeated_config["training"], expected_training);
+  const std::string recognizer_config = test::temp_path("recognizer_run_config.json");
+  write_text_atomically(recognizer_config, R"({"kind": "recognizer", "iteration": 3, "config": {"model": {}}})");
+  auto recognizer = test::run_posegen("train --config " + recognizer_config + " --print-config");
+  EXPECT_EQ(recognizer.exit_code, 1);
+  EXPECT_NE(recognizer.output.find(recognizer_config + ": is the config of a 'recognizer' run, not of a generator"),
+            std::string::npos)
+      << recognizer.output;
   auto other = test::run_posegen("train --config " + config + " --data " + test::humanact12_dir() + " --out " + run +
                                  " --iters 3 --resume");
   EXPECT_EQ(other.exit_code, 1);

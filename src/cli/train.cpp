@@ -122,7 +122,7 @@ void add_train_command(CLI::App& app, Action& selected, const std::vector<std::s
   auto print_config = std::make_shared<bool>(false);
   command->add_option("--preset", options->preset, "built-in config (configs/NAME.json): a2m, init, gcn, proposed or proposed-plus")
       ->check(CLI::IsMember(model_preset_names()));
-  command->add_option("--config", options->config_file, "config file: {\"model\": {...}, \"training\": {...}}")
+  command->add_option("--config", options->config_file, "config file: {\"model\": {...}, \"training\": {...}}, or a run's config.json to repeat it")
       ->check(CLI::ExistingFile);
   command->add_option("--set", options->overrides, "override a config key: model.KEY=VALUE or training.KEY=VALUE")
       ->expected(1)

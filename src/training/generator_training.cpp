@@ -26,6 +26,15 @@ GeneratorConfigs resolve_generator_configs(const std::string& preset, const std:
   const std::string source = preset.empty() ? config_file : "preset " + preset;
   nlohmann::json json = preset.empty() ? read_json_file(config_file) : preset_json(preset);
   if (!json.is_object()) fail(source, "a config is a JSON object with \"model\" and \"training\" sections");
+  if (json.contains("kind") && json.contains("config")) {
+    // A run's own config.json, so a run can be repeated (say with another seed) from its folder.
+    // Its skeleton section comes from the data set again when training starts.
+    const std::string kind = json["kind"].is_string() ? json["kind"].get<std::string>() : json["kind"].dump();
+    if (kind != "generator") fail(source, "is the config of a '" + kind + "' run, not of a generator");
+    json = json["config"];
+    if (!json.is_object()) fail(source, "the run's \"config\" is not a JSON object");
+    json.erase("skeleton");
+  }
   for (const auto& [key, value] : json.items())
     if (key != "description" && key != "model" && key != "training")
       fail(source, "unknown config section '" + key + "' (use description, model and training)");

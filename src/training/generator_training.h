@@ -39,8 +39,8 @@ struct GeneratorConfigs {
   TrainConfig training;
 };
 // What `posegen train` trains: a built-in preset (configs/NAME.json) or a config FILE of the same
-// form, then each "model.KEY=VALUE" / "training.KEY=VALUE" override in order (VALUE is JSON or a
-// bare string). Exactly one of preset and config_file; an unknown section or key is an error naming it.
+// form (or a run's config.json), then each "model.KEY=VALUE" / "training.KEY=VALUE" override in
+// order (VALUE is JSON or a bare string). Exactly one of preset and config_file; an unknown section or key is an error naming it.
 GeneratorConfigs resolve_generator_configs(const std::string& preset, const std::string& config_file,
                                            const std::vector<std::string>& overrides);
 
