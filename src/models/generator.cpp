@@ -182,13 +182,18 @@ MotionGeneratorImpl::Unrolled MotionGeneratorImpl::unroll(const FirstFrame& star
   const auto& prior_weight = prior->embed->weight;     // (H, P + C)
   const auto& decoder_weight = decoder_embed->weight;  // (H, P + C + Z)
   const auto pose_weight = torch::cat({prior_weight.narrow(1, 0, pose_size), decoder_weight.narrow(1, 0, pose_size)});
+  // Split into frames by one unbind, not a select per frame: each select's backward would
+  // write its frame's gradient into a zero-filled (B, T, H) tensor and add that to the rest, a
+  // cost that grows with T^2 (about a sixth of the a2m step at 60 frames); unbind's is one stack.
   const auto prior_rest = dense_linear(conditions, prior_weight.narrow(1, pose_size, condition_size),
-                                       prior->embed->bias);  // (B, T, H)
+                                       prior->embed->bias)
+                              .unbind(1);  // T x (B, H)
   const auto decoder_rest =
-      latents_given ? dense_linear(torch::cat({conditions, latents}, -1),
-                                   decoder_weight.narrow(1, pose_size, condition_size + latent), decoder_embed->bias)
-                    : dense_linear(conditions, decoder_weight.narrow(1, pose_size, condition_size),
-                                   decoder_embed->bias);  // (B, T, H)
+      (latents_given ? dense_linear(torch::cat({conditions, latents}, -1),
+                                    decoder_weight.narrow(1, pose_size, condition_size + latent), decoder_embed->bias)
+                     : dense_linear(conditions, decoder_weight.narrow(1, pose_size, condition_size),
+                                    decoder_embed->bias))
+          .unbind(1);  // T x (B, H)
   // Sampling only: z_t comes from the prior frame by frame, so its part of the product cannot be precomputed.
   const auto latent_weight =
       latents_given ? torch::Tensor() : decoder_weight.narrow(1, pose_size + condition_size, latent).contiguous();  // (H, Z)
@@ -202,7 +207,7 @@ MotionGeneratorImpl::Unrolled MotionGeneratorImpl::unroll(const FirstFrame& star
     const auto from_pose = dense_linear(previous, pose_weight, torch::Tensor());  // (B, 2H)
     torch::Tensor z;
     if (t >= first_latent_frame) {
-      Gaussian p = prior->step_embedded(from_pose.narrow(1, 0, hidden) + prior_rest.select(1, t), prior_state,
+      Gaussian p = prior->step_embedded(from_pose.narrow(1, 0, hidden) + prior_rest[t], prior_state,
                                         latents_given ? torch::Tensor() : frame_noise.select(1, t));
       mus.push_back(p.mu);
       logvars.push_back(p.logvar);
@@ -210,7 +215,7 @@ MotionGeneratorImpl::Unrolled MotionGeneratorImpl::unroll(const FirstFrame& star
     } else {
       z = start.initial.z;
     }
-    auto decoder_input = from_pose.narrow(1, hidden, hidden) + decoder_rest.select(1, t);  // (B, H)
+    auto decoder_input = from_pose.narrow(1, hidden, hidden) + decoder_rest[t];  // (B, H)
     if (!latents_given) decoder_input = decoder_input + dense_linear(z, latent_weight, torch::Tensor());
     auto pose = decode(decoder_gru->step(decoder_input, decoder_state), mixing);  // (B, J, 3)
     outputs.push_back(pose);
