@@ -129,13 +129,18 @@ TEST(ForwardKinematics, GradientsMatchFiniteDifferences) {
   check(lengths, lengths.grad(), "bone lengths");
 }
 
-// The CPU's one-pass chain and the op-by-op chain other devices run agree, forward and backward,
-// for a batch with leading dimensions and bone lengths broadcast from (J,).
+// The CPU's one pass (Rodrigues and the chain) and the op-by-op FK other devices run agree,
+// forward and backward, for a batch with leading dimensions and bone lengths broadcast from (J,),
+// with angles up to about pi, and zero and tiny ones (exp_map's Taylor branch and just above it).
 TEST(ForwardKinematics, OnePassChainMatchesTheOpByOpChain) {
   const Skeleton& skeleton = humanact12_skeleton();
   torch::manual_seed(8);
   for (auto dtype : {torch::kFloat64, torch::kFloat32}) {
-    auto pose = (torch::randn({3, 5, 24, 3}, dtype) * 0.8).requires_grad_(true);
+    auto pose = torch::randn({3, 5, 24, 3}, dtype) * 0.8;
+    pose.narrow(2, 3, 2).zero_();
+    pose.narrow(2, 5, 2).mul_(1e-5);
+    pose.narrow(2, 7, 2).mul_(2e-4);
+    pose.requires_grad_(true);
     auto lengths = (torch::rand({24}, dtype) * 0.3 + 0.05).requires_grad_(true);
     auto weights = torch::randn({3, 5, 24, 3}, dtype);
     auto ours = forward_kinematics(skeleton, pose, lengths);

@@ -1,5 +1,9 @@
 #include "skeleton/kinematics.h"
 
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
 #include "util/error.h"
 
 namespace posegen {
@@ -40,27 +44,78 @@ ChainOrder chain_order(const Skeleton& skeleton) {
   return order;
 }
 
-// The chain part of FK on the CPU, with its backward written out: per frame, world rotation
-// W_j = W_parent L_j (or L_j for a chain's first bone) and position x_j = x_parent + W_j o_j.
-// Through libtorch's autograd the same 3x3 products cost about 100 ms of a training step in
-// small ops; here they are one pass over the frames each way.
-//   root (N, 3), local rotations L (N, J, 3, 3), offsets o (N, J, 3) -> positions (N, J, 3)
-struct ChainFunction : torch::autograd::Function<ChainFunction> {
-  static torch::Tensor forward(torch::autograd::AutogradContext* ctx, const torch::Tensor& root_in,
-                               const torch::Tensor& local_in, const torch::Tensor& offsets_in,
-                               const ChainOrder& order) {
-    const auto root = root_in.contiguous(), local = local_in.contiguous(), offsets = offsets_in.contiguous();
-    const int64_t frames = local.size(0), joints = local.size(1), links = order.joint.size();
+// Rodrigues' formula for one joint, as exp_map below computes it: R = I + s K + c K^2 with K the
+// cross-product matrix of a, u = |a|^2, s = sin(theta)/theta and c = (1 - cos(theta))/u, or
+// their Taylor series below kSmallAngleSquared. (3,) -> row-major (3, 3).
+template <typename scalar_t>
+void rodrigues(const scalar_t* a, scalar_t* rotation) {
+  const scalar_t x = a[0], y = a[1], z = a[2], u = x * x + y * y + z * z;
+  scalar_t s, c;
+  if (u < scalar_t(kSmallAngleSquared)) {
+    s = scalar_t(1) - u / scalar_t(6);
+    c = scalar_t(0.5) - u / scalar_t(24);
+  } else {
+    const scalar_t theta = std::sqrt(u);
+    s = std::sin(theta) / theta;
+    c = (scalar_t(1) - std::cos(theta)) / u;
+  }
+  rotation[0] = scalar_t(1) + c * (x * x - u), rotation[1] = -s * z + c * x * y, rotation[2] = s * y + c * x * z;
+  rotation[3] = s * z + c * x * y, rotation[4] = scalar_t(1) + c * (y * y - u), rotation[5] = -s * x + c * y * z;
+  rotation[6] = -s * y + c * x * z, rotation[7] = s * x + c * y * z, rotation[8] = scalar_t(1) + c * (z * z - u);
+}
+
+// The gradient of <G, R(a)> with respect to a, for G = dL/dR (3, 3):
+//   2a (s'(u) <G, K> + c'(u) <G, K^2>) + s v + c (G a + G^T a - 2 a tr G),
+// where v = (G21 - G12, G02 - G20, G10 - G01), so that <G, K> = a . v, and <G, K^2> = a^T G a - u tr G.
+template <typename scalar_t>
+void rodrigues_backward(const scalar_t* a, const scalar_t* g, scalar_t* d_a) {
+  const scalar_t x = a[0], y = a[1], z = a[2], u = x * x + y * y + z * z;
+  scalar_t s, c, ds, dc;  // s, c and their derivatives in u
+  if (u < scalar_t(kSmallAngleSquared)) {
+    s = scalar_t(1) - u / scalar_t(6), c = scalar_t(0.5) - u / scalar_t(24);
+    ds = scalar_t(-1) / scalar_t(6), dc = scalar_t(-1) / scalar_t(24);
+  } else {
+    const scalar_t theta = std::sqrt(u), cos_theta = std::cos(theta);
+    s = std::sin(theta) / theta, c = (scalar_t(1) - cos_theta) / u;
+    ds = (cos_theta - s) / (2 * u), dc = (s - 2 * c) / (2 * u);
+  }
+  const scalar_t v[3] = {g[7] - g[5], g[2] - g[6], g[3] - g[1]};
+  const scalar_t trace = g[0] + g[4] + g[8];
+  scalar_t g_a[3], gt_a[3];  // G a, G^T a
+  for (int i = 0; i < 3; ++i) {
+    g_a[i] = g[i * 3] * x + g[i * 3 + 1] * y + g[i * 3 + 2] * z;
+    gt_a[i] = g[i] * x + g[3 + i] * y + g[6 + i] * z;
+  }
+  const scalar_t g_k = x * v[0] + y * v[1] + z * v[2];
+  const scalar_t g_k_squared = x * g_a[0] + y * g_a[1] + z * g_a[2] - u * trace;
+  const scalar_t common = 2 * (ds * g_k + dc * g_k_squared);
+  for (int i = 0; i < 3; ++i) d_a[i] = common * a[i] + s * v[i] + c * (g_a[i] + gt_a[i] - 2 * a[i] * trace);
+}
+
+// FK on the CPU, with its backward written out: per frame, each joint's local rotation
+// L_j = exp_map(a_j), world rotation W_j = W_parent L_j (or L_j for a chain's first bone) and
+// position x_j = x_parent + W_j o_j. Through libtorch's autograd the same products cost about
+// 100 ms of a training step in small ops, and exp_map another 40 ms; here they are one pass over
+// the frames each way.
+//   pose (N, J, 3): row 0 the root position, rows 1.. axis-angles; offsets o (N, J, 3) -> positions (N, J, 3)
+struct ForwardKinematicsFunction : torch::autograd::Function<ForwardKinematicsFunction> {
+  static torch::Tensor forward(torch::autograd::AutogradContext* ctx, const torch::Tensor& pose_in,
+                               const torch::Tensor& offsets_in, const ChainOrder& order) {
+    const auto pose = pose_in.contiguous(), offsets = offsets_in.contiguous();
+    const int64_t frames = pose.size(0), joints = pose.size(1), links = order.joint.size();
+    auto local = torch::empty({frames, joints, 3, 3}, pose.options());
     auto world = torch::zeros_like(local);
     auto positions = torch::empty_like(offsets);
-    AT_DISPATCH_FLOATING_TYPES(local.scalar_type(), "forward_kinematics", [&] {
-      const scalar_t *l = local.data_ptr<scalar_t>(), *o = offsets.data_ptr<scalar_t>(), *r = root.data_ptr<scalar_t>();
-      scalar_t *w = world.data_ptr<scalar_t>(), *x = positions.data_ptr<scalar_t>();
+    AT_DISPATCH_FLOATING_TYPES(pose.scalar_type(), "forward_kinematics", [&] {
+      const scalar_t *q = pose.data_ptr<scalar_t>(), *o = offsets.data_ptr<scalar_t>();
+      scalar_t *l = local.data_ptr<scalar_t>(), *w = world.data_ptr<scalar_t>(), *x = positions.data_ptr<scalar_t>();
       at::parallel_for(0, frames, 16, [&](int64_t begin, int64_t end) {
         for (int64_t n = begin; n < end; ++n) {
-          const scalar_t *ln = l + n * joints * 9, *on = o + n * joints * 3;
-          scalar_t *wn = w + n * joints * 9, *xn = x + n * joints * 3;
-          for (int c = 0; c < 3; ++c) xn[c] = r[n * 3 + c];
+          const scalar_t *qn = q + n * joints * 3, *on = o + n * joints * 3;
+          scalar_t *ln = l + n * joints * 9, *wn = w + n * joints * 9, *xn = x + n * joints * 3;
+          for (int e = 0; e < 9; ++e) ln[e] = e % 4 == 0 ? 1 : 0;  // identity: row 0 is the root's position
+          for (int64_t j = 1; j < joints; ++j) rodrigues(qn + j * 3, ln + j * 9);
+          for (int c = 0; c < 3; ++c) xn[c] = qn[c];
           for (int64_t k = 0; k < links; ++k) {
             const int64_t j = order.joint[k], p = order.parent[k];
             scalar_t* wj = wn + j * 9;
@@ -80,6 +135,7 @@ struct ChainFunction : torch::autograd::Function<ChainFunction> {
         }
       });
     });
+    ctx->saved_data["pose"] = pose;
     ctx->saved_data["local"] = local;
     ctx->saved_data["offsets"] = offsets;
     ctx->saved_data["world"] = world;
@@ -91,24 +147,26 @@ struct ChainFunction : torch::autograd::Function<ChainFunction> {
 
   static torch::autograd::variable_list backward(torch::autograd::AutogradContext* ctx,
                                                  torch::autograd::variable_list grads) {
-    const auto local = ctx->saved_data["local"].toTensor(), offsets = ctx->saved_data["offsets"].toTensor();
-    const auto world = ctx->saved_data["world"].toTensor();
+    const auto pose = ctx->saved_data["pose"].toTensor(), local = ctx->saved_data["local"].toTensor();
+    const auto offsets = ctx->saved_data["offsets"].toTensor(), world = ctx->saved_data["world"].toTensor();
     const auto joint = ctx->saved_data["joint"].toIntVector(), parent = ctx->saved_data["parent"].toIntVector();
     const auto inherits = ctx->saved_data["inherits"].toIntVector();
     const int64_t frames = local.size(0), joints = local.size(1), links = joint.size();
     // d positions accumulates each joint's descendants' share as the pass walks back up the chains.
     auto d_positions = grads[0].contiguous().clone();
-    auto d_local = torch::zeros_like(local), d_offsets = torch::zeros_like(offsets);
-    auto d_root = torch::empty({frames, 3}, offsets.options());
+    auto d_pose = torch::zeros_like(pose), d_offsets = torch::zeros_like(offsets);
     AT_DISPATCH_FLOATING_TYPES(local.scalar_type(), "forward_kinematics_backward", [&] {
-      const scalar_t *l = local.data_ptr<scalar_t>(), *o = offsets.data_ptr<scalar_t>(), *w = world.data_ptr<scalar_t>();
-      scalar_t *dx = d_positions.data_ptr<scalar_t>(), *dl = d_local.data_ptr<scalar_t>();
-      scalar_t *dof = d_offsets.data_ptr<scalar_t>(), *dr = d_root.data_ptr<scalar_t>();
+      const scalar_t *q = pose.data_ptr<scalar_t>(), *l = local.data_ptr<scalar_t>();
+      const scalar_t *o = offsets.data_ptr<scalar_t>(), *w = world.data_ptr<scalar_t>();
+      scalar_t *dx = d_positions.data_ptr<scalar_t>(), *dq = d_pose.data_ptr<scalar_t>();
+      scalar_t* dof = d_offsets.data_ptr<scalar_t>();
       at::parallel_for(0, frames, 16, [&](int64_t begin, int64_t end) {
         std::vector<scalar_t> d_world(joints * 9);
+        scalar_t d_local[9];
         for (int64_t n = begin; n < end; ++n) {
-          const scalar_t *ln = l + n * joints * 9, *on = o + n * joints * 3, *wn = w + n * joints * 9;
-          scalar_t *dxn = dx + n * joints * 3, *dln = dl + n * joints * 9, *don = dof + n * joints * 3;
+          const scalar_t *qn = q + n * joints * 3, *ln = l + n * joints * 9, *on = o + n * joints * 3;
+          const scalar_t* wn = w + n * joints * 9;
+          scalar_t *dxn = dx + n * joints * 3, *dqn = dq + n * joints * 3, *don = dof + n * joints * 3;
           std::fill(d_world.begin(), d_world.end(), scalar_t(0));
           for (int64_t k = links - 1; k >= 0; --k) {
             const int64_t j = joint[k], p = parent[k];
@@ -126,19 +184,20 @@ struct ChainFunction : torch::autograd::Function<ChainFunction> {
               for (int a = 0; a < 3; ++a)
                 for (int b = 0; b < 3; ++b) {
                   // d L_j = W_p^T d W_j;  d W_p += d W_j L_j^T
-                  dln[j * 9 + a * 3 + b] = wp[a] * dwj[b] + wp[3 + a] * dwj[3 + b] + wp[6 + a] * dwj[6 + b];
+                  d_local[a * 3 + b] = wp[a] * dwj[b] + wp[3 + a] * dwj[3 + b] + wp[6 + a] * dwj[6 + b];
                   dwp[a * 3 + b] += dwj[a * 3] * ln[j * 9 + b * 3] + dwj[a * 3 + 1] * ln[j * 9 + b * 3 + 1] +
                                     dwj[a * 3 + 2] * ln[j * 9 + b * 3 + 2];
                 }
             } else {
-              for (int e = 0; e < 9; ++e) dln[j * 9 + e] = dwj[e];
+              for (int e = 0; e < 9; ++e) d_local[e] = dwj[e];
             }
+            rodrigues_backward(qn + j * 3, d_local, dqn + j * 3);
           }
-          for (int c = 0; c < 3; ++c) dr[n * 3 + c] = dxn[c];
+          for (int c = 0; c < 3; ++c) dqn[c] = dxn[c];  // the root's position
         }
       });
     });
-    return {d_root, d_local, d_offsets, torch::Tensor()};
+    return {d_pose, d_offsets, torch::Tensor()};
   }
 };
 
@@ -308,16 +367,16 @@ torch::Tensor forward_kinematics_impl(const Skeleton& skeleton, const torch::Ten
   auto options = pose.options();
   auto rest = rest_direction_tensor(skeleton, options);
   auto offsets = lengths.to(options).unsqueeze(-1) * rest;       // (..., J, 3), broadcast
-  auto local = exp_map(pose);                                     // (..., J, 3, 3); row 0 unused
   std::vector<int64_t> offsets_shape = pose.sizes().vec();        // (..., J, 3)
   const int64_t frames = pose.numel() / (joint_count * 3);
-  const auto root = pose.select(-2, 0).reshape({frames, 3});
-  const auto flat_local = local.reshape({frames, joint_count, 3, 3});
   const auto flat_offsets = offsets.expand(offsets_shape).reshape({frames, joint_count, 3});
   const ChainOrder order = chain_order(skeleton);
-  auto positions = pose.device().is_cpu() && !by_ops ? ChainFunction::apply(root, flat_local, flat_offsets, order)
-                                                     : chain_by_ops(root, flat_local, flat_offsets, order);
-  return positions.view(pose.sizes());
+  if (pose.device().is_cpu() && !by_ops)
+    return ForwardKinematicsFunction::apply(pose.reshape({frames, joint_count, 3}), flat_offsets, order)
+        .view(pose.sizes());
+  const auto root = pose.select(-2, 0).reshape({frames, 3});
+  const auto flat_local = exp_map(pose).reshape({frames, joint_count, 3, 3});  // row 0 unused
+  return chain_by_ops(root, flat_local, flat_offsets, order).view(pose.sizes());
 }
 
 }  // namespace

@@ -33,7 +33,7 @@ torch::Tensor bone_lengths(const Skeleton& skeleton, const torch::Tensor& joints
 torch::Tensor inverse_kinematics(const Skeleton& skeleton, const torch::Tensor& joints);
 
 // Pose (..., J, 3) and bone lengths broadcastable to (..., J) -> joints (..., J, 3).
-// On the CPU the chain of 3x3 products runs as one pass with a written-out backward.
+// On the CPU, exp_map and the chain of 3x3 products run as one pass with a written-out backward.
 torch::Tensor forward_kinematics(const Skeleton& skeleton, const torch::Tensor& pose,
                                  const torch::Tensor& bone_lengths);
 // The same by libtorch's ops and autograd: what other devices run; tests compare the two.
