@@ -5,18 +5,23 @@
 // here) and through posegen's inference GEMM (oneDNN's AVX-512 sgemm); and, with ../shared, one
 // full evaluation row (20 x 3000, matched, with fid_gcn) of the bundled model.
 //
-//   build/bench/posegen_bench [--benchmark_filter=...]   (threads: POSEGEN_THREADS, default all)
+//   build/bench/posegen_bench [--benchmark_filter=...] [--skip-reference]   (threads: POSEGEN_THREADS, default all)
+//   build/bench/posegen_bench --profile-step=PRESET[:PRECISION][:shapes]   (a step's time by op, at 1 thread)
+// POSEGEN_BENCH_FEED_PROBABILITY overrides the training mix of fed-back batches (0.6) in the train_iteration rows.
 // It first prints the a2m step (fp32 and bf16) against the PyTorch-eager reference, side by
-// side (both keeping freed memory, see retain_freed_memory()). scripts/benchmark-table.sh runs
+// side (both keeping freed memory, see retain_freed_memory()), unless --skip-reference. scripts/benchmark-table.sh runs
 // it at 1 and 2 threads, adds two worker processes, and writes the README's table.
 #include <benchmark/benchmark.h>
 #include <sys/resource.h>
+#include <torch/csrc/autograd/profiler_legacy.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <map>
 #include <thread>
 
 #include "data/humanact12.h"
@@ -62,6 +67,9 @@ void BM_TrainIteration(benchmark::State& state, const std::string& preset, const
   FusedGatesScope gates(fused_gates);
   TrainConfig train;
   train.precision = precision;
+  // POSEGEN_BENCH_FEED_PROBABILITY=0 or 1 times teacher-forced or fed-back steps only (the
+  // first is GEMM-bound; the second, a loop of small per-frame ops).
+  if (const char* feed = std::getenv("POSEGEN_BENCH_FEED_PROBABILITY")) train.feed_predictions_probability = std::atof(feed);
   GeneratorTrainingTask task(model_preset(preset), train, bench_dataset(), torch::kCPU);
   for (auto _ : state) {
     auto losses = task.compute_losses();
@@ -179,6 +187,72 @@ void compare_with_reference(int threads, int iterations) {
   }
 }
 
+// Where a training step's time goes, by libtorch's profiler: every ATen op and autograd node
+// over `steps` steps (after one warm-up), by self time (its time less that of the ops it calls).
+// Time outside any recorded op (posegen's own oneDNN forwards, the sampler) is the last row.
+// Run at one thread: ops inside at::parallel_for's other threads are not recorded.
+void profile_training_step(const std::string& preset, const std::string& precision, bool with_shapes, int steps) {
+  namespace profiler = torch::autograd::profiler;
+  TrainConfig train;
+  train.precision = precision;
+  GeneratorTrainingTask task(model_preset(preset), train, bench_dataset(), torch::kCPU);
+  auto step = [&] {
+    auto losses = task.compute_losses();
+    task.apply(losses.at("total"));
+  };
+  step();
+  profiler::enableProfilerLegacy(
+      torch::profiler::impl::ProfilerConfig(torch::profiler::impl::ProfilerState::CPU, /*report_input_shapes=*/with_shapes));
+  const auto start = std::chrono::steady_clock::now();
+  for (int i = 0; i < steps; ++i) step();
+  const double wall_us = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - start).count();
+  const auto event_lists = profiler::disableProfilerLegacy();
+  struct Totals {
+    double self_us = 0;
+    int64_t calls = 0;
+  };
+  std::map<std::string, Totals> by_name;
+  double top_level_us = 0;
+  for (const auto& events : event_lists) {
+    std::vector<std::pair<const profiler::LegacyEvent*, double>> open;  // a pushed range, its children's time
+    for (const auto& event : events) {
+      if (event.kind() == profiler::EventKind::PushRange) {
+        open.emplace_back(&event, 0.0);
+      } else if (event.kind() == profiler::EventKind::PopRange && !open.empty()) {
+        const auto [push, children_us] = open.back();
+        open.pop_back();
+        const double elapsed_us = push->cpuElapsedUs(event);
+        std::string name = push->name();
+        for (const std::string prefix : {"torch::autograd::CppNode<posegen::(anonymous namespace)::", "aten::"})
+          if (name.rfind(prefix, 0) == 0) name = name.substr(prefix.size());
+        if (with_shapes) {
+          for (const auto& shape : push->shapes()) {
+            name += " [";
+            for (size_t d = 0; d < shape.size(); ++d) name += (d ? "," : "") + std::to_string(shape[d]);
+            name += "]";
+          }
+        }
+        Totals& totals = by_name[name];
+        totals.self_us += elapsed_us - children_us;
+        ++totals.calls;
+        (open.empty() ? top_level_us : open.back().second) += elapsed_us;
+      }
+    }
+  }
+  std::vector<std::pair<std::string, Totals>> rows(by_name.begin(), by_name.end());
+  std::sort(rows.begin(), rows.end(), [](const auto& a, const auto& b) { return a.second.self_us > b.second.self_us; });
+  std::printf("%s %s training step, %d steps profiled: %.1f ms a step (with the profiler's own cost)\n",
+              preset.c_str(), precision.c_str(), steps, wall_us / steps / 1000);
+  std::printf("%-72s %10s %12s %7s\n", "op (aten:: and posegen's autograd nodes unprefixed)", "calls/step",
+              "self ms/step", "share");
+  for (size_t i = 0; i < rows.size() && i < 40; ++i)
+    std::printf("%-72s %10.1f %12.2f %6.1f%%\n", rows[i].first.substr(0, 72).c_str(),
+                static_cast<double>(rows[i].second.calls) / steps, rows[i].second.self_us / steps / 1000,
+                100 * rows[i].second.self_us / wall_us);
+  std::printf("%-72s %10s %12.2f %6.1f%%\n", "(outside any recorded op)", "", (wall_us - top_level_us) / steps / 1000,
+              100 * (wall_us - top_level_us) / wall_us);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -186,7 +260,34 @@ int main(int argc, char** argv) {
   const char* threads_env = std::getenv("POSEGEN_THREADS");
   const int threads = threads_env ? std::atoi(threads_env) : static_cast<int>(std::thread::hardware_concurrency());
   set_thread_count(threads);
-  compare_with_reference(threads, 8);
+  // Our own flags, taken out before Google Benchmark reads the rest.
+  bool skip_reference = false;
+  std::string profile;
+  int kept = 1;
+  for (int i = 1; i < argc; ++i) {
+    const std::string argument = argv[i];
+    if (argument == "--skip-reference") {
+      skip_reference = true;
+    } else if (argument.rfind("--profile-step=", 0) == 0) {
+      profile = argument.substr(15);
+    } else {
+      argv[kept++] = argv[i];
+    }
+  }
+  argc = kept;
+  if (!profile.empty()) {
+    // --profile-step=PRESET[:PRECISION][:shapes]: where one training step's time goes, then exit.
+    std::vector<std::string> fields;
+    for (size_t start = 0, end; start <= profile.size(); start = end + 1) {
+      end = std::min(profile.find(':', start), profile.size());
+      fields.push_back(profile.substr(start, end - start));
+    }
+    const bool with_shapes = fields.back() == "shapes";
+    if (with_shapes) fields.pop_back();
+    profile_training_step(fields[0], fields.size() > 1 ? fields[1] : "fp32", with_shapes, 5);
+    return 0;
+  }
+  if (!skip_reference) compare_with_reference(threads, 8);
   for (const auto& preset : model_preset_names()) {
     for (const std::string precision : {"fp32", "bf16"})
       benchmark::RegisterBenchmark(("train_iteration/" + preset + "/" + precision).c_str(), BM_TrainIteration, preset,
