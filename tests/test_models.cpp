@@ -325,12 +325,18 @@ TEST(MSGCN, DenseFormEqualsTheLiteralOneAndTheMaskLearns) {
 TEST(PerJointLinear, EachJointHasItsOwnWeights) {
   torch::manual_seed(5);
   PerJointLinear linear(24, 16, 3);
-  auto x = torch::randn({7, 24, 16});
-  auto y = linear(x);
+  auto x = torch::randn({7, 24, 16}).requires_grad_(true);
+  auto y = linear->forward(x);
   for (int j : {0, 5, 23}) {
     auto expected = torch::matmul(x.select(1, j), linear->weight[j]) + linear->bias[j];
     EXPECT_TRUE(torch::allclose(y.select(1, j), expected, 1e-5, 1e-6)) << j;
   }
+  // The block-diagonal GEMM's gradients are those of the per-joint products.
+  auto upstream = torch::randn({7, 24, 3});
+  const auto ours = torch::autograd::grad({(y * upstream).sum()}, {x, linear->weight, linear->bias});
+  auto literal = torch::matmul(x.unsqueeze(-2), linear->weight).squeeze(-2) + linear->bias;  // (7, 24, 3)
+  const auto expected = torch::autograd::grad({(literal * upstream).sum()}, {x, linear->weight, linear->bias});
+  for (int i = 0; i < 3; ++i) EXPECT_TRUE(torch::allclose(ours[i], expected[i], 1e-5, 1e-5)) << i;
 }
 
 TEST(Config, PresetsAndTrainingConfigRoundTripThroughJson) {

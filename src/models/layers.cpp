@@ -88,12 +88,22 @@ PerJointLinearImpl::PerJointLinearImpl(int joints, int in_features, int out_feat
   bias = register_parameter("bias", torch::empty({joints, out_features}).uniform_(-bound, bound));
 }
 
-torch::Tensor PerJointLinearImpl::forward(const torch::Tensor& x) {
-  auto flat = x.reshape({-1, x.size(-2), x.size(-1)});                     // (N, J, in)
-  auto out = torch::einsum("nji,jio->njo", {flat, weight}) + bias;          // (N, J, out)
+torch::Tensor PerJointLinearImpl::forward(const torch::Tensor& x) { return forward(x, block_diagonal()); }
+
+torch::Tensor PerJointLinearImpl::block_diagonal() {
+  const int64_t joints = weight.size(0), in_features = weight.size(1), out_features = weight.size(2);
+  auto identity = torch::eye(joints, weight.options());
+  // M[(j, i), (k, o)] = [j == k] W[j, i, o]
+  return torch::einsum("jk,jio->jiko", {identity, weight}).reshape({joints * in_features, joints * out_features});
+}
+
+torch::Tensor PerJointLinearImpl::forward(const torch::Tensor& x, const torch::Tensor& block_diagonal) {
+  const int64_t joints = weight.size(0), in_features = weight.size(1), out_features = weight.size(2);
+  auto flat = x.reshape({-1, joints * in_features});                                   // (N, J*in)
+  auto out = dense_addmm(bias.reshape({joints * out_features}), flat, block_diagonal);  // (N, J*out)
   std::vector<int64_t> shape = x.sizes().vec();
-  shape.back() = weight.size(2);
-  return out.reshape(shape);
+  shape.back() = out_features;
+  return out.view(shape);
 }
 
 std::vector<std::vector<int>> hop_distances(const Skeleton& skeleton) {
@@ -221,6 +231,7 @@ GCNPoseHeadImpl::GCNPoseHeadImpl(const Skeleton& skeleton, int hidden_size, int 
 std::vector<torch::Tensor> GCNPoseHeadImpl::mixing_matrices() {
   std::vector<torch::Tensor> matrices;
   for (const auto& layer : *gcn) matrices.push_back(layer->as<MSGCNImpl>()->joint_mixing_matrix());
+  matrices.push_back(output->block_diagonal());
   return matrices;
 }
 
@@ -233,7 +244,7 @@ torch::Tensor GCNPoseHeadImpl::forward(const torch::Tensor& hidden, const std::v
   shape.push_back(channels);
   features = features.reshape(shape);                                     // (..., J, C)
   for (size_t l = 0; l < gcn->size(); ++l) features = gcn[l]->as<MSGCNImpl>()->forward(features, mixing[l]);
-  return bound_axis_angles(output(features));                             // (..., J, 3)
+  return bound_axis_angles(output->forward(features, mixing.back()));    // (..., J, 3)
 }
 
 MLPImpl::MLPImpl(int in_features, int hidden, int out_features)

@@ -50,10 +50,15 @@ struct GaussianGRUImpl : torch::nn::Module {
 };
 TORCH_MODULE(GaussianGRU);
 
-// Per-joint linear: joint j has its own (in, out) weights; one batched op.
+// Per-joint linear: joint j has its own (in, out) weights.
 struct PerJointLinearImpl : torch::nn::Module {
   PerJointLinearImpl(int joints, int in_features, int out_features);
   torch::Tensor forward(const torch::Tensor& x);  // (..., J, in) -> (..., J, out)
+  // The J maps as one block-diagonal (J*in, J*out) matrix, so each call is one dense GEMM rather
+  // than an einsum's batched product with its permutes and copies; a decoder running frame by
+  // frame builds it once per sequence.
+  torch::Tensor block_diagonal();
+  torch::Tensor forward(const torch::Tensor& x, const torch::Tensor& block_diagonal);
   torch::Tensor weight, bias;                            // (J, in, out), (J, out)
 };
 TORCH_MODULE(PerJointLinear);
@@ -103,7 +108,8 @@ struct GCNPoseHeadImpl : torch::nn::Module {
   GCNPoseHeadImpl(const Skeleton& skeleton, int hidden_size, int projection_hidden, int channels, int scales,
                   int gcn_layers);
   torch::Tensor forward(const torch::Tensor& hidden);  // (..., H) -> (..., J, 3)
-  // A decoder running frame by frame computes the layers' mixing matrices once per sequence.
+  // A decoder running frame by frame computes the MS-GCN layers' mixing matrices, then the
+  // output's block-diagonal matrix, once per sequence.
   std::vector<torch::Tensor> mixing_matrices();
   torch::Tensor forward(const torch::Tensor& hidden, const std::vector<torch::Tensor>& mixing);
   int joints, channels;
