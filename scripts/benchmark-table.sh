@@ -1,8 +1,10 @@
 #!/usr/bin/env bash
 # The README's speed table in one invocation (issue #18), on an otherwise idle machine:
 #   - the a2m step, fp32 and bf16, against bench/reference_a2m.py (PyTorch eager) at 1 and 2 threads;
-#   - train_iteration (batch 128 x 60, the same seeded 20 batches) for all four variants, fp32 and
-#     bf16, one process at 1 and at 2 threads, and two local worker processes (train --workers 2);
+#   - train_iteration (batch 128 x 60, the same seeded 20 batches) for all four variants and
+#     proposed-plus, fp32 and bf16, one process at 1 and at 2 threads;
+#   - the same step in real training runs on HumanAct12, one process at 2 threads against two local
+#     worker processes of one thread (train --workers 2): 60 iterations each, timed over the last 40;
 #   - sampling 3000 x 60 for each variant, 2 threads.
 #   scripts/benchmark-table.sh [OUT.md]      (needs ../shared for the real data; build/ built)
 set -euo pipefail
@@ -10,21 +12,24 @@ cd "$(dirname "$0")/.."
 out=${1:-/dev/stdout}
 data=${POSEGEN_SHARED:-../shared}/data/HumanAct12
 work=$(mktemp -d)  # kept, with the raw benchmark output, if the table cannot be made
+presets="a2m init gcn proposed proposed-plus"
 
 for threads in 1 2; do
-  POSEGEN_THREADS=$threads build/bench/posegen_bench --benchmark_filter='train_iteration|sample_3000' \
+  POSEGEN_THREADS=$threads build/bench/posegen_bench --benchmark_filter='train_iteration/[^/]+/(fp32|bf16)/|sample_3000' \
     --benchmark_out="$work/bench$threads.json" --benchmark_out_format=json > "$work/bench$threads.txt"
 done
-for preset in a2m init gcn proposed; do
+for preset in $presets; do
   for precision in fp32 bf16; do
-    build/posegen train --preset $preset --data "$data" --out "$work/$preset-$precision" --iters 20 \
+    build/posegen --threads 2 train --preset $preset --data "$data" --out "$work/$preset-$precision-threads" \
+      --iters 60 --log-every 20 --precision $precision > /dev/null 2>&1
+    build/posegen train --preset $preset --data "$data" --out "$work/$preset-$precision-workers" --iters 60 \
       --log-every 20 --precision $precision --workers 2 > /dev/null 2>&1
   done
 done
 
-/usr/bin/python3 - "$work" > "$out" <<'PY'
+/usr/bin/python3 - "$work" $presets > "$out" <<'PY'
 import csv, json, re, sys
-work = sys.argv[1]
+work, presets = sys.argv[1], sys.argv[2:]
 def bench(threads):
     runs = json.load(open(f"{work}/bench{threads}.json"))["benchmarks"]
     return {r["name"].split("/iterations")[0]: r["real_time"] / 1000.0 for r in runs}  # ms -> s
@@ -33,21 +38,23 @@ def reference(threads):
     text = open(f"{work}/bench{threads}.txt").read()
     found = re.findall(r"(\d) threads?, (fp32|bf16)\): C\+\+ ([0-9.]+) s(?:, PyTorch eager reference ([0-9.]+) s)?", text)
     return {precision: (float(cpp), float(ref) if ref else None) for _, precision, cpp, ref in found}
-def workers(preset, precision):
-    rows = list(csv.DictReader(open(f"{work}/{preset}-{precision}/log.csv")))
-    return 1.0 / float(rows[-1]["iterations_per_second"])
-print("| training step, batch 128 x 60 (s) | 1 process, 1 thread | 1 process, 2 threads | 2 workers x 1 thread |")
-print("| --- | --- | --- | --- |")
+def training_run(preset, precision, mode):
+    # Seconds a step over iterations 21-60: each row's rate covers the 20 iterations before it.
+    rows = list(csv.DictReader(open(f"{work}/{preset}-{precision}-{mode}/log.csv")))[1:]
+    return len(rows) / sum(float(row["iterations_per_second"]) for row in rows)
+print("| training step, batch 128 x 60 (s) | bench, 1 thread | bench, 2 threads | `train`, 2 threads | `train --workers 2` |")
+print("| --- | --- | --- | --- | --- |")
 for threads, name in ((1, "1 thread"), (2, "2 threads")):
     refs = reference(threads)
     ref = refs["fp32"][1]
     if ref:
-        print(f"| PyTorch-eager reference `a2m` ({name}) | {ref:.3f} |  |  |" if threads == 1 else
-              f"| PyTorch-eager reference `a2m` ({name}) |  | {ref:.3f} |  |")
-for preset in ("a2m", "init", "gcn", "proposed"):
+        print(f"| PyTorch-eager reference `a2m` ({name}) | {ref:.3f} |  |  |  |" if threads == 1 else
+              f"| PyTorch-eager reference `a2m` ({name}) |  | {ref:.3f} |  |  |")
+for preset in presets:
     for precision in ("fp32", "bf16"):
         key = f"train_iteration/{preset}/{precision}"
-        print(f"| `{preset}` {precision} | {one[key]:.3f} | {two[key]:.3f} | {workers(preset, precision):.3f} |")
+        print(f"| `{preset}` {precision} | {one[key]:.3f} | {two[key]:.3f} | "
+              f"{training_run(preset, precision, 'threads'):.3f} | {training_run(preset, precision, 'workers'):.3f} |")
 print()
 print("| a2m step vs the PyTorch-eager reference, same thread count | fp32 | bf16 |")
 print("| --- | --- | --- |")
@@ -56,8 +63,8 @@ for threads in (1, 2):
     cells = [f"{refs[p][1] / refs[p][0]:.2f}x ({refs[p][0]:.3f} vs {refs[p][1]:.3f} s)" if refs[p][1] else "n/a" for p in ("fp32", "bf16")]
     print(f"| {threads} thread{'s' if threads > 1 else ''} | " + " | ".join(cells) + " |")
 print()
-print("| sampling 3000 x 60, 2 threads (s) | " + " | ".join(f"`{p}`" for p in ("a2m", "init", "gcn", "proposed")) + " |")
-print("| --- | --- | --- | --- | --- |")
-print("| fp32, oneDNN | " + " | ".join(f"{two['sample_3000x60/' + p]:.2f}" for p in ("a2m", "init", "gcn", "proposed")) + " |")
+print("| sampling 3000 x 60, 2 threads (s) | " + " | ".join(f"`{p}`" for p in presets) + " |")
+print("| --- |" + " --- |" * len(presets))
+print("| fp32, oneDNN | " + " | ".join(f"{two['sample_3000x60/' + p]:.2f}" for p in presets) + " |")
 PY
 rm -rf "$work"
