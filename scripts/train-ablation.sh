@@ -10,6 +10,9 @@
 # single-threaded lanes side by side (session 15, gcn: 2.6-2.7 it/s alone at 2 threads, 1.9-2.0
 # alone at 1 thread, 1.2 beside a second run), so train one preset at a time:
 #   PRESETS="gcn" nohup scripts/train-ablation.sh runs/humanact12 20000 20000 2 > gcn.log 2>&1 &
+# WORKERS=N trains each run data-parallel in N one-thread processes instead (train --workers N;
+# THREADS is then unused), the faster mode here since session 19 (README, "Training speed"). A run
+# resumes bit for bit only in the mode it started with, so keep WORKERS the same across a run.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 runs=${1:?runs directory}
@@ -25,7 +28,8 @@ while [ "$target" -lt "$total" ]; do
     resume=""
     [ -f "$runs/$preset/checkpoint.pt" ] && resume="--resume"
     echo "$(date -u +%FT%TZ) $preset -> $target"
-    "${POSEGEN_BIN:-./build/posegen}" --threads "$threads" train --preset "$preset" --data "$data" --out "$runs/$preset" \
+    if [ -n "${WORKERS:-}" ]; then train=(train --workers "$WORKERS"); else train=(--threads "$threads" train); fi
+    "${POSEGEN_BIN:-./build/posegen}" "${train[@]}" --preset "$preset" --data "$data" --out "$runs/$preset" \
       --iters "$target" --seed 1 --checkpoint-every 250 $resume
   done
 done
