@@ -21,6 +21,7 @@ chunk=${3:-1000}
 threads=${4:-1}
 data="${POSEGEN_SHARED:-../shared}/data/HumanAct12"
 mkdir -p "$runs"
+if [ -n "${WORKERS:-}" ]; then train=(train --workers "$WORKERS"); else train=(--threads "$threads" train); fi
 target=0
 while [ "$target" -lt "$total" ]; do
   target=$(( target + chunk > total ? total : target + chunk ))
@@ -28,7 +29,6 @@ while [ "$target" -lt "$total" ]; do
     resume=""
     [ -f "$runs/$preset/checkpoint.pt" ] && resume="--resume"
     echo "$(date -u +%FT%TZ) $preset -> $target"
-    if [ -n "${WORKERS:-}" ]; then train=(train --workers "$WORKERS"); else train=(--threads "$threads" train); fi
     "${POSEGEN_BIN:-./build/posegen}" "${train[@]}" --preset "$preset" --data "$data" --out "$runs/$preset" \
       --iters "$target" --seed 1 --checkpoint-every 250 $resume
   done
