@@ -67,7 +67,8 @@ print(f"Trained {iterations} iterations with the `{variant}` {'preset' if preset
       + ("does (`scripts/train-ablation.sh` runs that line, resuming from checkpoints)," if preset else
          "does, with RECIPE.json the `config` object of `config.json` here,") +
       " and shipped by\n\n"
-      f"    scripts/ship-model.sh {source} {out} {row}\n\n"
+      f"    scripts/ship-model.sh {source} {out} {row}"
+      + ("" if evaluations == "results/humanact12/evaluations" else f" {evaluations}") + "\n\n"
       "`checkpoint.pt` holds the model, its full config and the training set's mean bone lengths, but no\n"
       "optimiser state (it samples; it cannot be resumed). `config.json`, `log.csv` and `loss.png` are the\n"
       f"run's. Use it with `--model {out}` (`posegen generate`, `render`, `evaluate`) or `posegen.Model(\"{out}\")`.\n")
