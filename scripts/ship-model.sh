@@ -16,7 +16,8 @@ cd "$(dirname "$0")/.."
 source_dir=${1:?SOURCE (a run or a packaged model)}
 out=${2:?OUT_DIR (e.g. models/default)}
 row=${3:?ROW (its name in the evaluations folder)}
-evaluations=${4:-results/humanact12/evaluations}
+default_evaluations=results/humanact12/evaluations
+evaluations=${4:-$default_evaluations}
 protocols=${PROTOCOLS:-matched actor}
 bin="${POSEGEN_BIN:-./build/posegen}"
 [ "$(realpath -m "$source_dir")" = "$(realpath -m "$out")" ] || "$bin" package --run "$source_dir" --out "$out"
@@ -32,7 +33,7 @@ for protocol in $protocols; do
   cp "$evaluation" "$target.tmp" && mv "$target.tmp" "$target"
   shipped+=("$protocol=$(basename "$target")")
 done
-python3 - "$out" "$source_dir" "$row" "$evaluations" "$(date -u +%F)" "${WHY:-}" "${shipped[@]}" \
+DEFAULT_EVALUATIONS="$default_evaluations" python3 - "$out" "$source_dir" "$row" "$evaluations" "$(date -u +%F)" "${WHY:-}" "${shipped[@]}" \
   > "$out/README.md.tmp" <<'EOF_PY'
 import json, os, sys
 out, source, row, evaluations, day, why = sys.argv[1:7]
@@ -68,7 +69,7 @@ print(f"Trained {iterations} iterations with the `{variant}` {'preset' if preset
          "does, with RECIPE.json the `config` object of `config.json` here,") +
       " and shipped by\n\n"
       f"    scripts/ship-model.sh {source} {out} {row}"
-      + ("" if evaluations == "results/humanact12/evaluations" else f" {evaluations}") + "\n\n"
+      + ("" if evaluations == os.environ["DEFAULT_EVALUATIONS"] else f" {evaluations}") + "\n\n"
       "`checkpoint.pt` holds the model, its full config and the training set's mean bone lengths, but no\n"
       "optimiser state (it samples; it cannot be resumed). `config.json`, `log.csv` and `loss.png` are the\n"
       f"run's. Use it with `--model {out}` (`posegen generate`, `render`, `evaluate`) or `posegen.Model(\"{out}\")`.\n")
