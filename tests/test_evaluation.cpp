@@ -319,6 +319,39 @@ TEST(RealData, UniformLabelRealCropsScoreAsRealOnlyWhenTheRealSetIsLabelMatched)
   EXPECT_EQ(uniform.settings["protocol"], "a2m-uniform");
 }
 
+// A class's FID sees only that class: real crops whose labels of two classes are swapped raise
+// those two classes' FIDs and leave the others at the real level. The whole-set FID cannot see
+// the swap: with uniform labels both classes keep about the same count, so the pooled features
+// are still distributed as the real set's.
+TEST(RealData, PerClassFidSinglesOutTheClassesWhoseMotionsAreWrong) {
+  POSEGEN_REQUIRE_SHARED(shared);
+  const MotionDataset dataset = load_humanact12(test::humanact12_dir());
+  const std::string motions = test::temp_path("swapped_real.npy"), labels = test::temp_path("swapped_real_labels.npy");
+  write_uniform_label_real_crops(dataset, 3000, 11, motions, labels);
+  const int64_t walk = 1, lift_dumbbell = 5;
+  torch::Tensor swapped = read_npy(labels).clone();
+  const torch::Tensor was_walk = swapped.eq(walk), was_lift = swapped.eq(lift_dumbbell);
+  swapped.masked_fill_(was_walk, lift_dumbbell).masked_fill_(was_lift, walk);
+  write_npy(labels, swapped);
+  EvaluationSources sources = real_data_sources(shared);
+  sources.motions = motions;
+  sources.labels = labels;
+  const EvaluationResult result = evaluate(sources, one_replication());
+  std::cout << format_table(result);
+  ASSERT_EQ(result.per_class.size(), static_cast<size_t>(dataset.num_classes()));
+  double others = 0;
+  for (int c = 0; c < dataset.num_classes(); ++c)
+    if (c != walk && c != lift_dumbbell) others = std::max(others, result.per_class[c].at("fid").mean);
+  EXPECT_GT(result.per_class[walk].at("fid").mean, 10 * others);
+  EXPECT_GT(result.per_class[lift_dumbbell].at("fid").mean, 10 * others);
+  EXPECT_LT(result.metrics.at("fid").mean, 0.2);
+  EXPECT_EQ(result.per_class[walk].at("fid").values.size(), 1u);
+  EXPECT_FALSE(result.per_class[walk].count("fid_gcn"));  // no recognizer given
+  const auto json = to_json(result);
+  EXPECT_DOUBLE_EQ(json["per_class"][dataset.class_names[walk]]["fid"]["mean"].get<double>(),
+                   result.per_class[walk].at("fid").mean);
+}
+
 TEST(RealData, EachProtocolDrawsTheClassCountsItPromises) {
   POSEGEN_REQUIRE_SHARED(shared);
   const MotionDataset dataset = load_humanact12(test::humanact12_dir());

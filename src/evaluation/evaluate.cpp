@@ -321,7 +321,7 @@ EvaluationResult evaluate(EvaluationInputs& inputs, const EvaluationConfig& requ
   std::mt19937_64 rng(config.seed);
   auto classifier_rng = at::detail::createCPUGenerator(config.seed + 7);
   std::map<std::string, std::vector<double>> values;
-  std::vector<std::vector<double>> d_per_class(classes), accuracy_per_class(classes);
+  std::vector<std::map<std::string, std::vector<double>>> values_per_class(classes);
   result.confusion = torch::zeros({classes, classes}, torch::kLong);
   const bool actor = config.protocol == EvaluationProtocol::actor;
   for (int replication = 0; replication < config.replications; ++replication) {
@@ -361,11 +361,25 @@ EvaluationResult evaluate(EvaluationInputs& inputs, const EvaluationConfig& requ
     // Root-relative, so D measures posture whether or not given motions start at the origin.
     auto first_frames = candidate.joints.select(1, 0) - candidate.joints.select(1, 0).narrow(1, 0, 1);  // (N, J, 3)
     values["first_frame_diversity"].push_back(first_frame_diversity(first_frames));
+    // A class's FID compares the two sets' members of that class; it needs two of each for a covariance.
+    const auto add_fid_per_class = [&](const char* name, const torch::Tensor& real_features,
+                                       const torch::Tensor& features) {
+      for (int c = 0; c < classes; ++c) {
+        const auto real_members = reference.labels.eq(c).nonzero().flatten();
+        const auto members = candidate.labels.eq(c).nonzero().flatten();
+        if (real_members.numel() >= 2 && members.numel() >= 2)
+          values_per_class[c][name].push_back(
+              fid(real_features.index_select(0, real_members), features.index_select(0, members)));
+      }
+    };
+    add_fid_per_class("fid", real_out.features, out.features);
     for (int c = 0; c < classes; ++c) {
       auto members = candidate.labels.eq(c).nonzero().flatten();
-      if (members.numel() >= 2) d_per_class[c].push_back(first_frame_diversity(first_frames.index_select(0, members)));
+      if (members.numel() >= 2)
+        values_per_class[c]["first_frame_diversity"].push_back(
+            first_frame_diversity(first_frames.index_select(0, members)));
       if (members.numel() >= 1)
-        accuracy_per_class[c].push_back(
+        values_per_class[c]["accuracy"].push_back(
             out.predictions.index_select(0, members).eq(c).to(torch::kFloat64).mean().item<double>());
     }
     if (recognizer && classifier) {
@@ -374,15 +388,18 @@ EvaluationResult evaluate(EvaluationInputs& inputs, const EvaluationConfig& requ
       values["fid_gcn"].push_back(fid(real_gcn.features, candidate_gcn.features));
       values["accuracy_gcn"].push_back(
           candidate_gcn.logits.argmax(1).eq(candidate.labels).to(torch::kFloat64).mean().item<double>());
+      add_fid_per_class("fid_gcn", real_gcn.features, candidate_gcn.features);
     }
     result.confusion += confusion_matrix(candidate.labels, out.predictions, classes);
     result.predictions = out.predictions;
   }
   for (const auto& [name, list] : values) result.metrics[name] = summarise(list);
-  for (int c = 0; c < classes; ++c) {
-    result.first_frame_diversity_per_class.push_back(summarise(d_per_class[c]));
-    result.accuracy_per_class.push_back(summarise(accuracy_per_class[c]));
-  }
+  result.per_class.resize(classes);
+  for (int c = 0; c < classes; ++c)
+    for (const char* name : {"accuracy", "first_frame_diversity", "fid"})  // present even where a class never occurred
+      result.per_class[c][name] = summarise(values_per_class[c][name]);
+  for (int c = 0; c < classes; ++c)
+    if (values_per_class[c].count("fid_gcn")) result.per_class[c]["fid_gcn"] = summarise(values_per_class[c]["fid_gcn"]);
   const int64_t scored = result.scored_class_counts.sum().item<int64_t>();
   const int64_t real_count = result.real_class_counts.sum().item<int64_t>();
   std::string real_set;
@@ -425,10 +442,8 @@ nlohmann::json to_json(const EvaluationResult& result) {
   auto summary_json = [](const MetricSummary& s) { return nlohmann::json{{"mean", s.mean}, {"ci95", s.ci95}, {"values", s.values}}; };
   for (const auto& [name, summary] : result.metrics) json["metrics"][name] = summary_json(summary);
   const auto& names = result.class_names;
-  for (size_t c = 0; c < result.accuracy_per_class.size(); ++c) {
-    json["per_class"][names[c]] = {{"accuracy", summary_json(result.accuracy_per_class[c])},
-                                   {"first_frame_diversity", summary_json(result.first_frame_diversity_per_class[c])}};
-  }
+  for (size_t c = 0; c < result.per_class.size(); ++c)
+    for (const auto& [name, summary] : result.per_class[c]) json["per_class"][names[c]][name] = summary_json(summary);
   auto counts = [](const torch::Tensor& tensor) {
     auto contiguous = tensor.to(torch::kLong).contiguous();
     return std::vector<int64_t>(contiguous.data_ptr<int64_t>(), contiguous.data_ptr<int64_t>() + contiguous.numel());
@@ -460,11 +475,13 @@ std::string format_table(const EvaluationResult& result) {
         << " +- " << std::setprecision(4) << s.ci95 << "\n";
   }
   const auto& names = result.class_names;
-  out << "per class: accuracy, first-frame diversity\n";
-  for (size_t c = 0; c < names.size(); ++c)
+  out << "per class: accuracy, first-frame diversity, fid (within the class)\n";
+  for (size_t c = 0; c < names.size(); ++c) {
+    const auto& metrics = result.per_class[c];
     out << "  " << std::left << std::setw(36) << names[c] << std::right << std::setprecision(3) << std::setw(7)
-        << result.accuracy_per_class[c].mean << std::setprecision(4) << std::setw(10)
-        << result.first_frame_diversity_per_class[c].mean << "\n";
+        << metrics.at("accuracy").mean << std::setprecision(4) << std::setw(10)
+        << metrics.at("first_frame_diversity").mean << std::setw(10) << metrics.at("fid").mean << "\n";
+  }
   out << std::setprecision(1) << "evaluated in " << result.seconds << " s\n";
   return out.str();
 }

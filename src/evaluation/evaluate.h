@@ -87,8 +87,10 @@ struct EvaluationResult {
   std::string source;  // "model RUN", "motions FILE", "real"
   // fid, accuracy, diversity, multimodality, first_frame_diversity (+ fid_gcn, accuracy_gcn)
   std::map<std::string, MetricSummary> metrics;
-  std::vector<MetricSummary> first_frame_diversity_per_class;
-  std::vector<MetricSummary> accuracy_per_class;
+  // Per class, in label order: accuracy, first_frame_diversity, and fid (+ fid_gcn) between the
+  // two sets' members of that class. A class's FID rests on its few hundred members, so it is
+  // biased upward against the whole-set FID; compare it across rows of the same protocol and samples.
+  std::vector<std::map<std::string, MetricSummary>> per_class;
   std::vector<std::string> class_names;  // the data set's, in label order
   torch::Tensor confusion;        // (C, C) counts summed over replications
   torch::Tensor predictions;      // (N,) predicted labels of the last replication
