@@ -361,26 +361,28 @@ EvaluationResult evaluate(EvaluationInputs& inputs, const EvaluationConfig& requ
     // Root-relative, so D measures posture whether or not given motions start at the origin.
     auto first_frames = candidate.joints.select(1, 0) - candidate.joints.select(1, 0).narrow(1, 0, 1);  // (N, J, 3)
     values["first_frame_diversity"].push_back(first_frame_diversity(first_frames));
+    // Each class's members in both sets, found once for every per-class figure.
+    std::vector<torch::Tensor> real_members(classes), members(classes);
+    for (int c = 0; c < classes; ++c) {
+      real_members[c] = reference.labels.eq(c).nonzero().flatten();
+      members[c] = candidate.labels.eq(c).nonzero().flatten();
+    }
     // A class's FID compares the two sets' members of that class; it needs two of each for a covariance.
     const auto add_fid_per_class = [&](const char* name, const torch::Tensor& real_features,
                                        const torch::Tensor& features) {
-      for (int c = 0; c < classes; ++c) {
-        const auto real_members = reference.labels.eq(c).nonzero().flatten();
-        const auto members = candidate.labels.eq(c).nonzero().flatten();
-        if (real_members.numel() >= 2 && members.numel() >= 2)
+      for (int c = 0; c < classes; ++c)
+        if (real_members[c].numel() >= 2 && members[c].numel() >= 2)
           values_per_class[c][name].push_back(
-              fid(real_features.index_select(0, real_members), features.index_select(0, members)));
-      }
+              fid(real_features.index_select(0, real_members[c]), features.index_select(0, members[c])));
     };
     add_fid_per_class("fid", real_out.features, out.features);
     for (int c = 0; c < classes; ++c) {
-      auto members = candidate.labels.eq(c).nonzero().flatten();
-      if (members.numel() >= 2)
+      if (members[c].numel() >= 2)
         values_per_class[c]["first_frame_diversity"].push_back(
-            first_frame_diversity(first_frames.index_select(0, members)));
-      if (members.numel() >= 1)
+            first_frame_diversity(first_frames.index_select(0, members[c])));
+      if (members[c].numel() >= 1)
         values_per_class[c]["accuracy"].push_back(
-            out.predictions.index_select(0, members).eq(c).to(torch::kFloat64).mean().item<double>());
+            out.predictions.index_select(0, members[c]).eq(c).to(torch::kFloat64).mean().item<double>());
     }
     if (recognizer && classifier) {
       // The paper's distance: d^2 between Gaussians fitted to the recognizer's features.
@@ -395,11 +397,10 @@ EvaluationResult evaluate(EvaluationInputs& inputs, const EvaluationConfig& requ
   }
   for (const auto& [name, list] : values) result.metrics[name] = summarise(list);
   result.per_class.resize(classes);
-  for (int c = 0; c < classes; ++c)
-    for (const char* name : {"accuracy", "first_frame_diversity", "fid"})  // present even where a class never occurred
-      result.per_class[c][name] = summarise(values_per_class[c][name]);
-  for (int c = 0; c < classes; ++c)
-    if (values_per_class[c].count("fid_gcn")) result.per_class[c]["fid_gcn"] = summarise(values_per_class[c]["fid_gcn"]);
+  for (int c = 0; c < classes; ++c) {
+    for (const char* name : {"accuracy", "first_frame_diversity", "fid"}) values_per_class[c][name];  // present even where a class never occurred
+    for (const auto& [name, list] : values_per_class[c]) result.per_class[c][name] = summarise(list);
+  }
   const int64_t scored = result.scored_class_counts.sum().item<int64_t>();
   const int64_t real_count = result.real_class_counts.sum().item<int64_t>();
   std::string real_set;
