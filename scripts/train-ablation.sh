@@ -13,6 +13,8 @@
 # WORKERS=N trains each run data-parallel in N one-thread processes instead (train --workers N;
 # THREADS is then unused), the faster mode here since session 19 (README, "Training speed"). A run
 # resumes bit for bit only in the mode it started with, so keep WORKERS the same across a run.
+# SEED=N trains with --seed N (default 1, the ablation's); give each seed its own RUNS_DIR, e.g.
+#   SEED=2 WORKERS=2 PRESETS="a2m" nohup scripts/train-ablation.sh runs/humanact12-50k-seed2 50000 50000 > a2m-seed2.log 2>&1 &
 set -euo pipefail
 cd "$(dirname "$0")/.."
 runs=${1:?runs directory}
@@ -30,6 +32,6 @@ while [ "$target" -lt "$total" ]; do
     [ -f "$runs/$preset/checkpoint.pt" ] && resume="--resume"
     echo "$(date -u +%FT%TZ) $preset -> $target"
     "${POSEGEN_BIN:-./build/posegen}" "${train[@]}" --preset "$preset" --data "$data" --out "$runs/$preset" \
-      --iters "$target" --seed 1 --checkpoint-every 250 $resume
+      --iters "$target" --seed "${SEED:-1}" --checkpoint-every 250 $resume
   done
 done

@@ -21,15 +21,25 @@ MetricSummary interval(double mean, double ci95) {
   return summary;
 }
 
-// Writes DIR/NAME.json in exactly the format `posegen evaluate --json` writes.
-void write_evaluation(const std::string& dir, const std::string& name, double fid, double first_frame_diversity,
-                      int64_t iterations, double fid_gcn = -1, const std::string& protocol = "matched") {
+// What a model's evaluation file records about the model (posegen evaluate --json).
+struct Recorded {
+  std::string variant;     // empty: a file from before variants were recorded
+  int64_t seed = -1;       // -1: none recorded
+  double accuracy = 0.8, multimodality = 3.0;
+};
+
+// Writes DIR/FILE.json in exactly the format `posegen evaluate --json` writes; FILE is the
+// row's name or NAME-seedN.
+void write_evaluation(const std::string& dir, const std::string& file, double fid, double first_frame_diversity,
+                      int64_t iterations, double fid_gcn = -1, const std::string& protocol = "matched",
+                      const Recorded& recorded = {}) {
+  const std::string name = file;
   EvaluationResult result;
   result.source = name;
   result.metrics = {{"fid", interval(fid, 0.1)},
-                    {"accuracy", interval(0.8, 0.01)},
+                    {"accuracy", interval(recorded.accuracy, 0.01)},
                     {"diversity", interval(6.5, 0.05)},
-                    {"multimodality", interval(3.0, 0.05)},
+                    {"multimodality", interval(recorded.multimodality, 0.05)},
                     {"first_frame_diversity", interval(first_frame_diversity, 0.0005)}};
   if (fid_gcn >= 0) {
     result.metrics["fid_gcn"] = interval(fid_gcn, 0.1);
@@ -38,6 +48,8 @@ void write_evaluation(const std::string& dir, const std::string& name, double fi
   result.confusion = torch::zeros({12, 12}, torch::kLong);
   result.settings = {{"samples", 10}, {"protocol", protocol}};
   if (name != "real") result.settings["model_iteration"] = iterations;
+  if (!recorded.variant.empty()) result.settings["model_variant"] = recorded.variant;
+  if (recorded.seed >= 0) result.settings["model_seed"] = recorded.seed;
   write_text_atomically(dir + "/" + name + ".json", to_json(result).dump());
 }
 
@@ -88,8 +100,10 @@ TEST(Ablation, TablesTheRowsAndJudgesEachClaim) {
       << table.claims[0].evidence;
 
   const std::string markdown = ablation_markdown(table);
-  EXPECT_NE(markdown.find("| (1)+(2) (`proposed`) | 5000 | 2.050 ± 0.100 |"), std::string::npos) << markdown;
-  EXPECT_NE(markdown.find("| real vs real | - | 0.050 ± 0.100 |"), std::string::npos) << markdown;
+  EXPECT_NE(markdown.find("| (1)+(2) (`proposed`) | 5000 | 1 | 2.050 ± 0.100 |"), std::string::npos) << markdown;
+  EXPECT_NE(markdown.find("| real vs real | - | - | 0.050 ± 0.100 |"), std::string::npos) << markdown;
+  EXPECT_NE(markdown.find("one seed: the sampling interval only"), std::string::npos) << markdown;
+  EXPECT_EQ(markdown.find("bar for"), std::string::npos);  // no proposed-plus.json, no bar
   EXPECT_NE(markdown.find("14.26"), std::string::npos);   // the paper's row, marked published
   EXPECT_NE(markdown.find("ACTOR | 0.120 | 0.955"), std::string::npos);
   EXPECT_EQ(markdown.find("not trained for the same number"), std::string::npos);
@@ -147,7 +161,7 @@ TEST(Ablation, MissingOrMalformedEvaluationsNameTheFile) {
     }
     return std::string();
   };
-  EXPECT_EQ(message_of(), dir + "/proposed.json: missing (make it with posegen evaluate --json)");
+  EXPECT_EQ(message_of(), dir + "/proposed.json: missing (make it with posegen evaluate --json, or table the rest with --partial)");
   std::ofstream(dir + "/proposed.json") << "{\"metrics\": {\"fid\": {\"mean\": 1}}}";
   EXPECT_EQ(message_of().rfind(dir + "/proposed.json: not an evaluation JSON", 0), 0u) << message_of();
   std::ofstream(dir + "/proposed.json") << "{\"metrics\": {}, \"settings\": {\"model_iteration\": 1}}";
@@ -185,4 +199,127 @@ TEST(Ablation, RowsOfAnotherProtocolAreRefusedAndPublishedRowsFollowTheProtocol)
     const bool distance = claim.evidence.rfind("fid", 0) == 0;
     EXPECT_EQ(claim.verdict.rfind("not judged", 0) == 0, distance) << claim.claim << ": " << claim.verdict;
   }
+}
+
+TEST(Ablation, SeveralSeedsAreJudgedOnTheirSpreadAsWellAsTheSamplingInterval) {
+  EXPECT_EQ(compare_verdict({interval(1.0, 0.1), interval(1.2, 0.1)}, {interval(2.0, 0.1), interval(1.8, 0.1)}, true), "agrees");
+  // The means are apart and each pair of seeds is too, but one seed of each overlaps: the seeds' spans overlap.
+  EXPECT_EQ(compare_verdict({interval(1.0, 0.1), interval(1.7, 0.1)}, {interval(2.0, 0.1), interval(1.85, 0.1)}, true),
+            "agrees in direction only");
+  EXPECT_EQ(compare_verdict({interval(2.0, 0.1), interval(2.2, 0.1)}, {interval(1.0, 0.1)}, true), "disagrees");
+
+  // proposed beats a2m's first seed with intervals apart, but a2m's second seed is as good.
+  const std::string dir = write_evaluations("ablation_seeds", {{"real", 0.05, 0.0300, 0},
+                                                               {"a2m", 3.0, 0.0010, 5000},
+                                                               {"init", 2.9, 0.0200, 5000},
+                                                               {"gcn", 2.0, 0.0250, 5000},
+                                                               {"proposed", 2.0, 0.0200, 5000}});
+  EXPECT_EQ(load_ablation(dir).claims[0].verdict, "agrees");
+  write_evaluation(dir, "a2m-seed2", 2.05, 0.0010, 5000);
+  const AblationTable table = load_ablation(dir);
+  const AblationRow& a2m = table.rows[1];
+  ASSERT_EQ(a2m.sources.size(), 2u);
+  EXPECT_EQ(a2m.sources[1], dir + "/a2m-seed2.json");
+  EXPECT_EQ(a2m.seeds, (std::vector<int64_t>{-1, 2}));  // the name gives the second file's seed
+  EXPECT_DOUBLE_EQ(a2m.metrics.at("fid").mean, 2.525);
+  EXPECT_EQ(table.claims[0].verdict, "agrees in direction only");
+  EXPECT_EQ(table.claims[0].fewest_seeds, 1);
+  EXPECT_NE(table.claims[0].evidence.find("a2m 2.525 ± 0.100 [2.050, 3.000]"), std::string::npos) << table.claims[0].evidence;
+  EXPECT_NE(ablation_markdown(table).find("| Action2Motion (`a2m`) | 5000 | 2 | 2.525 ± 0.100 [2.050, 3.000] |"),
+            std::string::npos)
+      << ablation_markdown(table);
+  const auto json = ablation_json(table);
+  EXPECT_EQ(json["measured"]["a2m"]["per_seed"]["fid"].size(), 2u);
+  EXPECT_DOUBLE_EQ(json["measured"]["a2m"]["per_seed"]["fid"][1]["mean"].get<double>(), 2.05);
+  EXPECT_FALSE(json["measured"]["gcn"].contains("per_seed"));
+}
+
+TEST(Ablation, SeedFilesThatContradictTheirNamesOrEachOtherAreRefused) {
+  const std::vector<RowFigures> rows = {{"real", 0.05, 0.03, 0}, {"a2m", 3.0, 0.02, 5000}, {"init", 2.9, 0.02, 5000},
+                                        {"gcn", 2.0, 0.01, 5000}, {"proposed", 2.0, 0.02, 5000}};
+  const auto message_of = [](const std::string& dir) {
+    try {
+      load_ablation(dir);
+    } catch (const Error& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  std::string dir = write_evaluations("seeds_named", rows);
+  write_evaluation(dir, "a2m-seed3", 2.5, 0.02, 5000, -1, "matched", {"a2m", 2});
+  EXPECT_EQ(message_of(dir), dir + "/a2m-seed3.json: is an evaluation of a model trained with seed 2, not 3");
+
+  dir = write_evaluations("seeds_twice", rows);
+  write_evaluation(dir, "a2m", 3.0, 0.02, 5000, -1, "matched", {"a2m", 2});
+  write_evaluation(dir, "a2m-seed2", 2.5, 0.02, 5000);
+  EXPECT_EQ(message_of(dir), dir + "/a2m-seed2.json: is training seed 2 again (also " + dir + "/a2m.json)");
+
+  dir = write_evaluations("seeds_variant", rows);
+  write_evaluation(dir, "init-seed2", 2.5, 0.02, 5000, -1, "matched", {"gcn", 2});
+  EXPECT_EQ(message_of(dir), dir + "/init-seed2.json: is an evaluation of a 'gcn' model, not 'init'");
+
+  dir = write_evaluations("seeds_budget", rows);
+  write_evaluation(dir, "gcn-seed2", 2.5, 0.02, 4000);
+  EXPECT_EQ(message_of(dir), dir + "/gcn-seed2.json: is of a model trained for 4000 iterations, " + dir +
+                                 "/gcn.json for 5000: the seeds of one row must share the budget");
+  // Names that only look like seed files are not rows: proposed-plus.json is not a proposed seed.
+  dir = write_evaluations("seeds_lookalike", rows);
+  write_evaluation(dir, "proposed-seedX", 2.5, 0.02, 5000);
+  write_evaluation(dir, "proposed-plus", 1.0, 0.02, 5000);
+  const AblationTable table = load_ablation(dir);
+  EXPECT_EQ(table.rows[4].sources.size(), 1u);
+  EXPECT_EQ(table.rows.back().name, "proposed-plus");
+}
+
+TEST(Ablation, PartialTablesJudgeWhatTheirRowsAllow) {
+  const std::string dir = write_evaluations("ablation_partial", {{"real", 0.05, 0.0300, 0},
+                                                                 {"a2m", 3.0, 0.0010, 50000},
+                                                                 {"gcn", 2.0, 0.0250, 50000},
+                                                                 {"proposed-plus", 1.5, 0.0200, 50000}});
+  EXPECT_NE(test::run_posegen("ablation --evaluations " + dir).exit_code, 0);
+  const AblationTable table = load_ablation(dir, true);
+  EXPECT_EQ(table.missing, (std::vector<std::string>{"init", "proposed"}));
+  ASSERT_EQ(table.claims.size(), 3u);
+  EXPECT_EQ(table.claims[0].verdict, "not judged: no proposed.json");
+  EXPECT_EQ(table.claims[1].verdict, "not judged: no proposed.json, init.json");
+  EXPECT_EQ(table.claims[2].verdict, "not judged: no proposed.json");
+  ASSERT_EQ(table.extension_bar.size(), 5u);
+  EXPECT_EQ(table.extension_bar[0].verdict, "not judged: no proposed.json");
+  EXPECT_EQ(table.extension_bar[1].verdict, "not met");  // accuracy 0.8
+  EXPECT_EQ(table.extension_bar[2].verdict, "met");      // multimodality 3.0 against real's 3.0
+  EXPECT_EQ(table.extension_bar[3].verdict, "not judged: no init.json");
+  const std::string markdown = ablation_markdown(table);
+  EXPECT_NE(markdown.find("Not evaluated yet (no file in this folder): `init` `proposed`."), std::string::npos) << markdown;
+  EXPECT_NE(markdown.find("| extension, not the paper's (`proposed-plus`) | 50000 | 1 | 1.500 ± 0.100 |"), std::string::npos)
+      << markdown;
+  const auto cli = test::run_posegen("ablation --partial --evaluations " + dir);
+  EXPECT_EQ(cli.exit_code, 0) << cli.output;
+  EXPECT_NE(cli.output.find("Issue #19's bar for `proposed-plus`"), std::string::npos) << cli.output;
+}
+
+TEST(Ablation, TheExtensionBarIsMetOnlyByThreeSeedsClearOfA2mAndProposed) {
+  const Recorded good{"proposed-plus", -1, 0.93, 2.6};  // accuracy 0.93, multimodality 0.1 from real's 2.5
+  const std::string dir = test::temp_path("ablation_bar");
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  write_evaluation(dir, "real", 0.05, 0.08, 0, -1, "matched", {"", -1, 0.99, 2.5});
+  for (const char* seed : {"", "-seed2", "-seed3"}) {
+    write_evaluation(dir, std::string("a2m") + seed, 0.8, 0.05, 50000, -1, "matched", {"", -1, 0.88, 3.0});
+    write_evaluation(dir, std::string("proposed") + seed, 1.2, 0.06, 50000, -1, "matched", {"", -1, 0.7, 4.8});
+  }
+  write_evaluation(dir, "init", 1.2, 0.063, 50000);
+  write_evaluation(dir, "gcn", 0.25, 0.058, 50000);
+  write_evaluation(dir, "proposed-plus", 0.30, 0.066, 50000, -1, "matched", good);
+  write_evaluation(dir, "proposed-plus-seed2", 0.32, 0.065, 50000, -1, "matched", good);
+  const auto verdicts = [&] {
+    std::vector<std::string> out;
+    for (const auto& item : load_ablation(dir).extension_bar) out.push_back(item.verdict);
+    return out;
+  };
+  EXPECT_EQ(verdicts(), (std::vector<std::string>{"not met", "met", "met", "met", "met"}));
+  write_evaluation(dir, "proposed-plus-seed3", 0.34, 0.064, 50000, -1, "matched", good);
+  EXPECT_EQ(verdicts(), (std::vector<std::string>{"met", "met", "met", "met", "met"}));
+  // A third seed nearly as bad as a2m: the seed range reaches a2m's, so the FID item fails.
+  write_evaluation(dir, "proposed-plus-seed3", 0.65, 0.064, 50000, -1, "matched", good);
+  EXPECT_EQ(verdicts().back(), "not met");
 }

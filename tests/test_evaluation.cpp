@@ -365,6 +365,10 @@ TEST(RealData, EachProtocolDrawsTheClassCountsItPromises) {
   const EvaluationResult matched = evaluate(sources, config);
   EXPECT_EQ(as_counts(matched.scored_class_counts), as_counts(matched.real_class_counts));
   EXPECT_EQ(matched.real_class_counts.sum().item<int64_t>(), 600);
+  // The file says which model it scored, so posegen ablation can tell variants and seeds apart.
+  const auto shipped = nlohmann::json::parse(read_file(sources.model_dir + "/config.json"))["config"];
+  EXPECT_EQ(matched.settings["model_variant"], shipped["model"]["variant"]);
+  EXPECT_EQ(matched.settings["model_seed"], shipped["training"]["seed"]);
 
   config.protocol = EvaluationProtocol::actor;
   const EvaluationResult actor = evaluate(sources, config);

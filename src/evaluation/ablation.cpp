@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <limits>
 #include <sstream>
 
 #include "util/error.h"
@@ -13,13 +14,16 @@ namespace posegen {
 namespace {
 
 const std::vector<std::string> kVariants = {"a2m", "init", "gcn", "proposed"};
+// This project's preset (issue #19), tabled after the paper's variants when its file is there.
+const std::string kExtension = "proposed-plus";
 
 std::string display_name(const std::string& row) {
   if (row == "real") return "real vs real";
   if (row == "a2m") return "Action2Motion (`a2m`)";
   if (row == "init") return "(1) initial frame (`init`)";
   if (row == "gcn") return "(2) GCN decoder (`gcn`)";
-  return "(1)+(2) (`proposed`)";
+  if (row == "proposed") return "(1)+(2) (`proposed`)";
+  return "extension, not the paper's (`" + row + "`)";
 }
 
 // Published figures, quoted by issue #6; none of them was measured here.
@@ -82,11 +86,34 @@ int decimals_of(const std::string& metric) {
   return 3;
 }
 
-AblationRow read_row(const std::string& name, const std::string& path) {
-  if (!std::filesystem::exists(path)) fail(path, "missing (make it with posegen evaluate --json)");
-  AblationRow row;
-  row.name = name;
-  row.source = path;
+// The evaluation files of one variant: DIR/NAME.json first, then DIR/NAME-seedN.json by N.
+std::vector<std::pair<std::string, int64_t>> seed_files(const std::string& dir, const std::string& name) {
+  std::vector<std::pair<std::string, int64_t>> files;  // path, the seed its name gives (-1: none)
+  const std::string plain = dir + "/" + name + ".json";
+  if (std::filesystem::exists(plain)) files.emplace_back(plain, -1);
+  const std::string prefix = name + "-seed";
+  std::vector<std::pair<std::string, int64_t>> seeded;
+  if (std::filesystem::is_directory(dir))
+    for (const auto& entry : std::filesystem::directory_iterator(dir)) {
+      const std::string file = entry.path().filename().string();
+      if (file.size() <= prefix.size() + 5 || file.rfind(prefix, 0) != 0 || file.substr(file.size() - 5) != ".json") continue;
+      const std::string digits = file.substr(prefix.size(), file.size() - prefix.size() - 5);
+      if (digits.empty() || digits.size() > 9 || !std::all_of(digits.begin(), digits.end(), ::isdigit)) continue;
+      seeded.emplace_back(entry.path().string(), std::stoll(digits));
+    }
+  std::sort(seeded.begin(), seeded.end(), [](const auto& a, const auto& b) { return a.second < b.second; });
+  files.insert(files.end(), seeded.begin(), seeded.end());
+  return files;
+}
+
+struct EvaluationFile {
+  std::map<std::string, MetricSummary> metrics;
+  int64_t iterations = -1, seed = -1;
+  std::string protocol, variant;
+};
+
+EvaluationFile read_evaluation_file(const std::string& path, bool is_real) {
+  EvaluationFile file;
   try {
     const auto json = nlohmann::json::parse(read_file(path));
     for (const auto& [metric, summary] : json.at("metrics").items()) {
@@ -95,15 +122,68 @@ AblationRow read_row(const std::string& name, const std::string& path) {
       parsed.ci95 = summary.at("ci95").get<double>();
       parsed.values = summary.value("values", std::vector<double>());
       if (!std::isfinite(parsed.mean) || !std::isfinite(parsed.ci95)) fail(path, metric + " is not finite");
-      row.metrics[metric] = parsed;
+      file.metrics[metric] = parsed;
     }
-    if (name != "real") row.iterations = json.at("settings").at("model_iteration").get<int64_t>();
-    row.protocol = json.at("settings").value("protocol", "a2m-uniform");
+    const auto& settings = json.at("settings");
+    if (!is_real) file.iterations = settings.at("model_iteration").get<int64_t>();
+    file.protocol = settings.value("protocol", "a2m-uniform");
+    file.variant = settings.value("model_variant", "");  // files from before session 23 lack both
+    file.seed = settings.value("model_seed", int64_t{-1});
   } catch (const nlohmann::json::exception& e) {
     fail(path, std::string("not an evaluation JSON: ") + e.what());
   }
   for (const char* metric : {"fid", "accuracy", "diversity", "multimodality", "first_frame_diversity"})
-    if (!row.metrics.count(metric)) fail(path, std::string("has no ") + metric);
+    if (!file.metrics.count(metric)) fail(path, std::string("has no ") + metric);
+  return file;
+}
+
+// One row from its files, one per training seed (`files` is not empty).
+AblationRow read_row(const std::string& name, const std::vector<std::pair<std::string, int64_t>>& files) {
+  AblationRow row;
+  row.name = name;
+  std::vector<EvaluationFile> parsed;
+  for (const auto& [path, named_seed] : files) {
+    EvaluationFile file = read_evaluation_file(path, name == "real");
+    if (!file.variant.empty() && name != "real" && file.variant != name)
+      fail(path, "is an evaluation of a '" + file.variant + "' model, not '" + name + "'");
+    if (named_seed >= 0 && file.seed >= 0 && file.seed != named_seed)
+      fail(path, "is an evaluation of a model trained with seed " + std::to_string(file.seed) + ", not " +
+                     std::to_string(named_seed));
+    const int64_t seed = file.seed >= 0 ? file.seed : named_seed;
+    for (size_t i = 0; i < row.sources.size(); ++i)
+      if (seed >= 0 && row.seeds[i] == seed)
+        fail(path, "is training seed " + std::to_string(seed) + " again (also " + row.sources[i] + ")");
+    if (!parsed.empty() && file.iterations != parsed.front().iterations)
+      fail(path, "is of a model trained for " + std::to_string(file.iterations) + " iterations, " + row.sources.front() +
+                     " for " + std::to_string(parsed.front().iterations) + ": the seeds of one row must share the budget");
+    if (!parsed.empty() && file.protocol != parsed.front().protocol)
+      fail(path, "was evaluated under protocol " + file.protocol + ", " + row.sources.front() + " under " +
+                     parsed.front().protocol);
+    row.sources.push_back(path);
+    row.seeds.push_back(seed);
+    parsed.push_back(std::move(file));
+  }
+  row.iterations = parsed.front().iterations;
+  row.protocol = parsed.front().protocol;
+  for (const auto& [metric, first] : parsed.front().metrics) {
+    std::vector<MetricSummary> seeds;
+    for (const auto& file : parsed)
+      if (file.metrics.count(metric)) seeds.push_back(file.metrics.at(metric));
+    if (seeds.size() != parsed.size()) continue;  // a metric only some seeds have is not the row's
+    MetricSummary combined = seeds.front();
+    if (seeds.size() > 1) {
+      combined.mean = 0;
+      combined.ci95 = 0;
+      combined.values.clear();
+      for (const auto& seed : seeds) {
+        combined.mean += seed.mean / static_cast<double>(seeds.size());
+        combined.ci95 = std::max(combined.ci95, seed.ci95);
+        combined.values.push_back(seed.mean);
+      }
+    }
+    row.metrics[metric] = combined;
+    row.per_seed[metric] = std::move(seeds);
+  }
   return row;
 }
 
@@ -114,10 +194,23 @@ bool every_row_has_gcn_metrics(const AblationTable& table) {
   return true;
 }
 
-const AblationRow& row_named(const AblationTable& table, const std::string& name) {
+const AblationRow* find_row(const AblationTable& table, const std::string& name) {
   for (const auto& row : table.rows)
-    if (row.name == name) return row;
-  fail("ablation table", "no row " + name);
+    if (row.name == name) return &row;
+  return nullptr;
+}
+
+int seed_count(const AblationRow& row) { return static_cast<int>(row.sources.size()); }
+
+// "0.417 ± 0.010" for one seed; "0.417 ± 0.012 [0.401, 0.433]" (the seeds' mean, the widest
+// seed's interval, the seeds' range) for several.
+std::string describe(const AblationRow& row, const std::string& metric, int decimals) {
+  const auto& seeds = row.per_seed.at(metric);
+  std::string text = with_interval(row.metrics.at(metric), decimals);
+  if (seeds.size() < 2) return text;
+  const auto [low, high] = std::minmax_element(seeds.begin(), seeds.end(),
+                                               [](const MetricSummary& a, const MetricSummary& b) { return a.mean < b.mean; });
+  return text + " [" + fixed(low->mean, decimals) + ", " + fixed(high->mean, decimals) + "]";
 }
 
 const std::string kNotJudgedUniform =
@@ -131,42 +224,142 @@ struct Comparison {
   std::string metric;
 };
 
+// The rows a claim needs that the table lacks, as "not judged: no a.json, b.json".
+std::string missing_rows(const AblationTable& table, const std::vector<std::string>& names) {
+  std::string missing;
+  for (size_t i = 0; i < names.size(); ++i)
+    if (!find_row(table, names[i]) && std::find(names.begin(), names.begin() + i, names[i]) == names.begin() + i)
+      missing += (missing.empty() ? "" : ", ") + names[i] + ".json";
+  return missing.empty() ? "" : "not judged: no " + missing;
+}
+
 ClaimVerdict judge(const AblationTable& table, const std::string& claim, const std::vector<Comparison>& comparisons) {
-  ClaimVerdict verdict{claim, kVerdicts.front(), ""};
+  ClaimVerdict verdict{claim, kVerdicts.front(), "", 0};
+  std::vector<std::string> needed;
+  for (const auto& comparison : comparisons) needed.insert(needed.end(), {comparison.lower, comparison.higher});
+  if (const std::string missing = missing_rows(table, needed); !missing.empty()) return {claim, missing, "", 0};
+  verdict.fewest_seeds = std::numeric_limits<int>::max();
   for (const auto& comparison : comparisons) {
-    const auto& lower = row_named(table, comparison.lower).metrics.at(comparison.metric);
-    const auto& higher = row_named(table, comparison.higher).metrics.at(comparison.metric);
-    const std::string one = compare_verdict(lower, higher, true);
+    const AblationRow& lower_row = *find_row(table, comparison.lower);
+    const AblationRow& higher_row = *find_row(table, comparison.higher);
+    const std::string one = compare_verdict(lower_row.per_seed.at(comparison.metric),
+                                            higher_row.per_seed.at(comparison.metric), true);
     const auto rank = [](const std::string& v) { return std::find(kVerdicts.begin(), kVerdicts.end(), v) - kVerdicts.begin(); };
     if (rank(one) > rank(verdict.verdict)) verdict.verdict = one;
+    verdict.fewest_seeds = std::min({verdict.fewest_seeds, seed_count(lower_row), seed_count(higher_row)});
     const int decimals = decimals_of(comparison.metric);
     if (!verdict.evidence.empty()) verdict.evidence += "; ";
-    verdict.evidence += comparison.metric + " " + comparison.lower + " " + with_interval(lower, decimals) +
-                        (lower.mean < higher.mean ? " < " : " >= ") + comparison.higher + " " +
-                        with_interval(higher, decimals) + " (claimed <: " + one + ")";
+    verdict.evidence += comparison.metric + " " + comparison.lower + " " + describe(lower_row, comparison.metric, decimals) +
+                        (lower_row.metrics.at(comparison.metric).mean < higher_row.metrics.at(comparison.metric).mean
+                             ? " < "
+                             : " >= ") +
+                        comparison.higher + " " + describe(higher_row, comparison.metric, decimals) + " (claimed <: " + one + ")";
   }
   return verdict;
 }
 
+// Issue #19's "done when" for the extension preset, item by item.
+std::vector<ClaimVerdict> judge_extension_bar(const AblationTable& table) {
+  const std::string name = "proposed-plus";
+  const AblationRow* plus = find_row(table, name);
+  if (!plus) return {};
+  std::vector<ClaimVerdict> bar;
+  const auto item = [&](const std::string& text, const std::vector<std::string>& needed, auto&& decide) {
+    ClaimVerdict verdict{text, missing_rows(table, needed), "", 0};
+    if (verdict.verdict.empty()) {
+      verdict.fewest_seeds = seed_count(*plus);
+      for (const auto& other : needed)  // real has no training seeds
+        if (other != "real") verdict.fewest_seeds = std::min(verdict.fewest_seeds, seed_count(*find_row(table, other)));
+      const bool met = decide(verdict.evidence);
+      verdict.verdict = met ? "met" : "not met";
+    }
+    bar.push_back(verdict);
+  };
+  const auto mean = [&](const std::string& row, const std::string& metric) { return find_row(table, row)->metrics.at(metric).mean; };
+  item("mean of 3 seeds each of proposed-plus, a2m and proposed", {"a2m", "proposed"}, [&](std::string& evidence) {
+    evidence = "seeds: proposed-plus " + std::to_string(seed_count(*plus)) + ", a2m " +
+               std::to_string(seed_count(*find_row(table, "a2m"))) + ", proposed " +
+               std::to_string(seed_count(*find_row(table, "proposed")));
+    return seed_count(*plus) >= 3 && seed_count(*find_row(table, "a2m")) >= 3 && seed_count(*find_row(table, "proposed")) >= 3;
+  });
+  item("accuracy at least 0.92 and at least a2m's", {"a2m"}, [&](std::string& evidence) {
+    evidence = "accuracy proposed-plus " + describe(*plus, "accuracy", 3) + ", a2m " + describe(*find_row(table, "a2m"), "accuracy", 3);
+    return mean(name, "accuracy") >= 0.92 && mean(name, "accuracy") >= mean("a2m", "accuracy");
+  });
+  item("multimodality within 0.3 of real's", {"real"}, [&](std::string& evidence) {
+    const double gap = std::abs(mean(name, "multimodality") - mean("real", "multimodality"));
+    evidence = "multimodality proposed-plus " + describe(*plus, "multimodality", 3) + ", real " +
+               describe(*find_row(table, "real"), "multimodality", 3) + " (" + fixed(gap, 3) + " apart)";
+    return gap <= 0.3;
+  });
+  item("first-frame D at least init's", {"init"}, [&](std::string& evidence) {
+    evidence = "first-frame D proposed-plus " + describe(*plus, "first_frame_diversity", 4) + ", init " +
+               describe(*find_row(table, "init"), "first_frame_diversity", 4);
+    return mean(name, "first_frame_diversity") >= mean("init", "first_frame_diversity");
+  });
+  item("FID below a2m's and proposed's, seed ranges apart", {"a2m", "proposed"}, [&](std::string& evidence) {
+    const ClaimVerdict fid = judge(table, "", {{name, "a2m", "fid"}, {name, "proposed", "fid"}});
+    evidence = fid.evidence;
+    return fid.verdict == "agrees";
+  });
+  if (table.protocol == "a2m-uniform") bar.back().verdict = kNotJudgedUniform;
+  return bar;
+}
+
 }  // namespace
 
-std::string compare_verdict(const MetricSummary& a, const MetricSummary& b, bool claim_a_lower) {
-  const double margin = claim_a_lower ? b.mean - a.mean : a.mean - b.mean;  // > 0: the claim's direction
-  const bool apart = std::abs(a.mean - b.mean) > a.ci95 + b.ci95;
+std::string compare_verdict(const std::vector<MetricSummary>& a, const std::vector<MetricSummary>& b, bool claim_a_lower) {
+  if (a.empty() || b.empty()) fail("ablation", "a comparison needs at least one seed a side");
+  const auto mean_of = [](const std::vector<MetricSummary>& seeds) {
+    double sum = 0;
+    for (const auto& seed : seeds) sum += seed.mean;
+    return sum / static_cast<double>(seeds.size());
+  };
+  // The span of every seed's interval: two sides are apart when their spans do not overlap.
+  const auto span = [](const std::vector<MetricSummary>& seeds) {
+    double low = std::numeric_limits<double>::infinity(), high = -low;
+    for (const auto& seed : seeds) {
+      low = std::min(low, seed.mean - seed.ci95);
+      high = std::max(high, seed.mean + seed.ci95);
+    }
+    return std::make_pair(low, high);
+  };
+  const double margin = claim_a_lower ? mean_of(b) - mean_of(a) : mean_of(a) - mean_of(b);  // > 0: the claim's direction
+  const auto [a_low, a_high] = span(a);
+  const auto [b_low, b_high] = span(b);
+  const bool apart = a_high < b_low || b_high < a_low;
   if (margin > 0) return apart ? "agrees" : "agrees in direction only";
   return apart ? "disagrees" : "does not agree";
 }
 
-AblationTable load_ablation(const std::string& evaluations_dir) {
+std::string compare_verdict(const MetricSummary& a, const MetricSummary& b, bool claim_a_lower) {
+  return compare_verdict(std::vector<MetricSummary>{a}, std::vector<MetricSummary>{b}, claim_a_lower);
+}
+
+AblationTable load_ablation(const std::string& evaluations_dir, bool partial) {
   AblationTable table;
-  table.rows.push_back(read_row("real", evaluations_dir + "/real.json"));
-  for (const auto& variant : kVariants) table.rows.push_back(read_row(variant, evaluations_dir + "/" + variant + ".json"));
+  const std::string real = evaluations_dir + "/real.json";
+  if (!std::filesystem::exists(real)) fail(real, "missing (make it with posegen evaluate --json)");
+  table.rows.push_back(read_row("real", {{real, -1}}));
   table.protocol = table.rows.front().protocol;
+  std::vector<std::string> names = kVariants;
+  names.push_back(kExtension);
+  for (const auto& variant : names) {
+    const auto files = seed_files(evaluations_dir, variant);
+    if (files.empty()) {
+      if (variant == kExtension) continue;  // optional
+      const std::string path = evaluations_dir + "/" + variant + ".json";
+      if (!partial) fail(path, "missing (make it with posegen evaluate --json, or table the rest with --partial)");
+      table.missing.push_back(variant);
+      continue;
+    }
+    table.rows.push_back(read_row(variant, files));
+  }
   for (const auto& row : table.rows) {
-    if (row.name != "real" && row.iterations != table.rows[1].iterations) table.same_budget = false;
+    if (row.name != "real" && table.rows.size() > 1 && row.iterations != table.rows[1].iterations) table.same_budget = false;
     if (row.protocol != table.protocol)
-      fail(row.source, "was evaluated under protocol " + row.protocol + ", real.json under " + table.protocol +
-                           ": the rows do not compare");
+      fail(row.sources.front(), "was evaluated under protocol " + row.protocol + ", real.json under " + table.protocol +
+                                    ": the rows do not compare");
   }
   table.claims = {
       judge(table, "(1,2) beats A2M (lower FID)", {{"proposed", "a2m", "fid"}}),
@@ -187,16 +380,23 @@ AblationTable load_ablation(const std::string& evaluations_dir) {
   if (table.protocol == "a2m-uniform")
     for (auto& claim : table.claims)
       if (claim.evidence.rfind("fid", 0) == 0) claim.verdict = kNotJudgedUniform;
+  table.extension_bar = judge_extension_bar(table);
   return table;
 }
 
 nlohmann::json ablation_json(const AblationTable& table) {
+  const auto summary_json = [](const MetricSummary& summary) {
+    return nlohmann::json{{"mean", summary.mean}, {"ci95", summary.ci95}, {"values", summary.values}};
+  };
   nlohmann::json rows = nlohmann::json::object();
   for (const auto& row : table.rows) {
-    nlohmann::json metrics = nlohmann::json::object();
-    for (const auto& [name, summary] : row.metrics)
-      metrics[name] = {{"mean", summary.mean}, {"ci95", summary.ci95}, {"values", summary.values}};
-    rows[row.name] = {{"source", row.source}, {"metrics", metrics}};
+    nlohmann::json metrics = nlohmann::json::object(), per_seed = nlohmann::json::object();
+    for (const auto& [name, summary] : row.metrics) {
+      metrics[name] = summary_json(summary);
+      for (const auto& seed : row.per_seed.at(name)) per_seed[name].push_back(summary_json(seed));
+    }
+    rows[row.name] = {{"sources", row.sources}, {"seeds", row.seeds}, {"metrics", metrics}};
+    if (row.sources.size() > 1) rows[row.name]["per_seed"] = per_seed;
     if (row.iterations >= 0) rows[row.name]["iterations"] = row.iterations;
   }
   auto published = [](const std::vector<PublishedRow>& list) {
@@ -204,36 +404,52 @@ nlohmann::json ablation_json(const AblationTable& table) {
     for (const auto& row : list) out[row.name] = row.metrics;
     return out;
   };
-  nlohmann::json claims = nlohmann::json::array();
-  for (const auto& claim : table.claims)
-    claims.push_back({{"claim", claim.claim}, {"verdict", claim.verdict}, {"evidence", claim.evidence}});
+  auto verdicts = [](const std::vector<ClaimVerdict>& list) {
+    nlohmann::json out = nlohmann::json::array();
+    for (const auto& claim : list)
+      out.push_back({{"claim", claim.claim}, {"verdict", claim.verdict}, {"evidence", claim.evidence},
+                     {"fewest_seeds", claim.fewest_seeds}});
+    return out;
+  };
   const PublishedTable literature = published_for(table.protocol);
-  return {{"measured", rows},
-          {"protocol", table.protocol},
-          {"same_budget", table.same_budget},
-          {"interval", "mean +- 1.96 * std / sqrt(replications)"},
-          {"published", {{"paper_table2 (another feature extractor; ordering only)", published(kPaperTable2)},
-                         {literature.title, published(literature.rows)}}},
-          {"claims", claims}};
+  nlohmann::json json = {
+      {"measured", rows},
+      {"protocol", table.protocol},
+      {"same_budget", table.same_budget},
+      {"missing", table.missing},
+      {"interval", "mean +- 1.96 * std / sqrt(replications); several seeds: the seeds' mean, the widest seed's "
+                   "interval, and per_seed"},
+      {"published", {{"paper_table2 (another feature extractor; ordering only)", published(kPaperTable2)},
+                     {literature.title, published(literature.rows)}}},
+      {"claims", verdicts(table.claims)}};
+  if (!table.extension_bar.empty()) json["extension_bar"] = verdicts(table.extension_bar);
+  return json;
 }
 
 std::string ablation_markdown(const AblationTable& table) {
   std::ostringstream out;
   const bool has_gcn = every_row_has_gcn_metrics(table);
+  const auto shown = [&](const MetricColumn& column) { return has_gcn || column.key.find("_gcn") == std::string::npos; };
   out << "### Measured here under the `" << table.protocol
-      << "` protocol (mean ± 95% interval over the replications)\n\n| row | iterations |";
+      << "` protocol (mean ± 95% interval over the replications; a row of several training seeds gives the seeds' "
+         "mean ± the widest seed's interval [the lowest and highest seed])\n\n| row | iterations | seeds |";
   for (const auto& column : kColumns)
-    if (has_gcn || column.key.find("_gcn") == std::string::npos) out << " " << column.heading << " |";
-  out << "\n| --- | --- |";
+    if (shown(column)) out << " " << column.heading << " |";
+  out << "\n| --- | --- | --- |";
   for (const auto& column : kColumns)
-    if (has_gcn || column.key.find("_gcn") == std::string::npos) out << " --- |";
+    if (shown(column)) out << " --- |";
   out << "\n";
   for (const auto& row : table.rows) {
-    out << "| " << display_name(row.name) << " | " << (row.iterations < 0 ? std::string("-") : std::to_string(row.iterations)) << " |";
+    out << "| " << display_name(row.name) << " | " << (row.iterations < 0 ? std::string("-") : std::to_string(row.iterations))
+        << " | " << (row.name == "real" ? std::string("-") : std::to_string(row.sources.size())) << " |";
     for (const auto& column : kColumns)
-      if (has_gcn || column.key.find("_gcn") == std::string::npos)
-        out << " " << with_interval(row.metrics.at(column.key), column.decimals) << " |";
+      if (shown(column)) out << " " << describe(row, column.key, column.decimals) << " |";
     out << "\n";
+  }
+  if (!table.missing.empty()) {
+    out << "\nNot evaluated yet (no file in this folder):";
+    for (const auto& name : table.missing) out << " `" << name << "`";
+    out << ".\n";
   }
   if (!table.same_budget) out << "\n**The variants were not trained for the same number of iterations, so this is not the fair comparison issue #6 asks for.**\n";
 
@@ -249,21 +465,39 @@ std::string ablation_markdown(const AblationTable& table) {
     out << "| " << row.name << " | " << fixed(row.metrics.at("fid"), 3) << " | " << fixed(row.metrics.at("accuracy"), 3)
         << " | " << fixed(row.metrics.at("diversity"), 3) << " | " << fixed(row.metrics.at("multimodality"), 3) << " |\n";
 
+  const auto seeds_note = [](const ClaimVerdict& claim) {
+    return claim.fewest_seeds == 1 ? std::string(" (one seed: the sampling interval only, not the spread between training runs)")
+                                   : std::string();
+  };
   out << "\n### The paper's claims against these measurements\n\n"
          "\"agrees\": the difference has the claimed sign and the two 95% intervals do not overlap; "
          "\"agrees in direction only\": the sign is right but the intervals overlap; "
-         "\"does not agree\": the wrong sign, intervals overlapping; \"disagrees\": the wrong sign, intervals apart.\n\n";
-  for (const auto& claim : table.claims) out << "- **" << claim.claim << "**: " << claim.verdict << ". " << claim.evidence << ".\n";
+         "\"does not agree\": the wrong sign, intervals overlapping; \"disagrees\": the wrong sign, intervals apart. "
+         "With several seeds a row, the sign is the seeds' means' and \"apart\" needs every seed's interval of one "
+         "row apart from every seed's interval of the other.\n\n";
+  for (const auto& claim : table.claims)
+    out << "- **" << claim.claim << "**: " << claim.verdict << seeds_note(claim) << "."
+        << (claim.evidence.empty() ? "" : " " + claim.evidence + ".") << "\n";
+  if (!table.extension_bar.empty()) {
+    out << "\n### Issue #19's bar for `" << kExtension << "` (this project's extension)\n\n";
+    for (const auto& item : table.extension_bar)
+      out << "- **" << item.claim << "**: " << item.verdict
+          << (item.fewest_seeds == 1 ? " (on one seed; the bar asks for the mean of 3)"
+              : item.fewest_seeds == 2 ? " (on two seeds; the bar asks for the mean of 3)" : "")
+          << "."
+          << (item.evidence.empty() ? "" : " " + item.evidence + ".") << "\n";
+  }
   return out.str();
 }
 
 std::string write_ablation(const std::string& evaluations_dir, const std::string& json_path,
-                           const std::string& markdown_path) {
-  const AblationTable table = load_ablation(evaluations_dir);
+                           const std::string& markdown_path, bool partial) {
+  const AblationTable table = load_ablation(evaluations_dir, partial);
   if (!json_path.empty()) write_text_atomically(json_path, ablation_json(table).dump(2) + "\n");
   if (!markdown_path.empty()) write_text_atomically(markdown_path, ablation_markdown(table));
   std::string summary = "ablation of " + std::to_string(table.rows.size() - 1) + " variants:";
   for (const auto& claim : table.claims) summary += " [" + claim.claim + ": " + claim.verdict + "]";
+  for (const auto& item : table.extension_bar) summary += " [bar, " + item.claim + ": " + item.verdict + "]";
   return summary;
 }
 

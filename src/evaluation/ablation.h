@@ -1,6 +1,7 @@
 // Owns the ablation table (issue #6): the real row and the four variants'
-// `posegen evaluate --json` files, laid beside the published rows, and a verdict
-// on each of the paper's claims read off the measured 95% intervals, so the
+// `posegen evaluate --json` files (one per training seed), laid beside the published rows,
+// and a verdict on each of the paper's claims read off the measured 95% intervals and the
+// spread between seeds, plus issue #19's bar for this project's extension preset, so the
 // README's "agree or not" statements come from the numbers, not from a person.
 #pragma once
 #include <map>
@@ -14,41 +15,59 @@
 namespace posegen {
 
 struct AblationRow {
-  std::string name;      // real, a2m, init, gcn, proposed
-  std::string source;    // the evaluation file
-  int64_t iterations = -1;  // the model's training iterations (-1 for real)
+  std::string name;                  // real, a2m, init, gcn, proposed, proposed-plus
+  std::vector<std::string> sources;  // one evaluation file per training seed (real: one)
+  std::vector<int64_t> seeds;        // each file's training seed; -1 where the file predates recording it
+  int64_t iterations = -1;  // the model's training iterations (-1 for real); every seed's
   std::string protocol;     // the evaluation protocol (files from before protocols existed: a2m-uniform)
-  std::map<std::string, MetricSummary> metrics;  // fid, accuracy, diversity, multimodality, first_frame_diversity, ...
+  // fid, accuracy, diversity, multimodality, first_frame_diversity, ...: one summary per seed,
+  // in the order of `sources`.
+  std::map<std::string, std::vector<MetricSummary>> per_seed;
+  // The row's figure: the one seed's summary, or for several the mean of the seeds' means with
+  // the widest seed's interval (the seed range is in per_seed).
+  std::map<std::string, MetricSummary> metrics;
 };
 
-// One of the paper's claims, as a chain of "row A's metric is lower (or higher) than row B's".
+// One of the paper's claims, as a chain of "row A's metric is lower (or higher) than row B's";
+// also one item of issue #19's bar for the extension preset.
 struct ClaimVerdict {
   std::string claim;
-  std::string verdict;   // agrees | agrees in direction only | does not agree | disagrees
+  std::string verdict;   // claims: agrees | agrees in direction only | does not agree | disagrees | not judged: ...
+                         // bar: met | not met | not judged: ...
   std::string evidence;  // the compared means and intervals, one clause per comparison
+  int fewest_seeds = 0;  // the fewest seeds among the rows compared (0: not judged)
 };
 
 struct AblationTable {
-  std::vector<AblationRow> rows;  // real first, then the variants in ablation order
+  std::vector<AblationRow> rows;  // real first, then the variants in ablation order, then the extension
   std::vector<ClaimVerdict> claims;
+  std::vector<ClaimVerdict> extension_bar;  // issue #19's bar for proposed-plus, when its file is there
+  std::vector<std::string> missing;         // variants without an evaluation file (partial tables only)
   bool same_budget = true;  // every variant trained for the same iterations
   std::string protocol;     // every row's; rows of different protocols are refused
 };
 
-// Reads DIR/{real,a2m,init,gcn,proposed}.json (each from posegen evaluate --json);
-// a missing or malformed file, or one evaluated under another protocol than real.json,
-// is an Error naming it.
-AblationTable load_ablation(const std::string& evaluations_dir);
+// Reads DIR/real.json and, for each of a2m, init, gcn, proposed and (optional) proposed-plus,
+// DIR/VARIANT.json plus any DIR/VARIANT-seedN.json (more training seeds of the same variant);
+// each file comes from posegen evaluate --json. A malformed file, one of another protocol than
+// real.json, a file whose recorded variant or seed contradicts its name, two files of one training
+// seed, or seeds of one variant at different budgets: an Error naming the file. A missing variant
+// is an Error too, unless `partial`: then its claims read "not judged".
+AblationTable load_ablation(const std::string& evaluations_dir, bool partial = false);
 
-// How a measured difference reads against a claimed direction: "agrees" only when
-// the 95% intervals are apart, "in direction only" when they overlap.
+// How a measured difference reads against a claimed direction: "agrees" only when the 95%
+// intervals are apart, "in direction only" when they overlap. With several seeds a side, the
+// direction is that of the seeds' mean, and "apart" needs every seed's interval of one side apart
+// from every seed's interval of the other, so the verdict rests on the spread between training
+// runs as well as on the sampling interval. One seed each: the plain interval rule.
+std::string compare_verdict(const std::vector<MetricSummary>& a, const std::vector<MetricSummary>& b, bool claim_a_lower);
 std::string compare_verdict(const MetricSummary& a, const MetricSummary& b, bool claim_a_lower);
 
-nlohmann::json ablation_json(const AblationTable& table);  // rows, published rows, claims
-std::string ablation_markdown(const AblationTable& table);  // tables and claim verdicts
+nlohmann::json ablation_json(const AblationTable& table);  // rows, published rows, claims, bar
+std::string ablation_markdown(const AblationTable& table);  // tables, claim verdicts, bar
 
 // `posegen ablation`: load, then write JSON and markdown atomically; returns a summary line.
 std::string write_ablation(const std::string& evaluations_dir, const std::string& json_path,
-                           const std::string& markdown_path);
+                           const std::string& markdown_path, bool partial = false);
 
 }  // namespace posegen

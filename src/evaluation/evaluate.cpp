@@ -430,7 +430,11 @@ EvaluationResult evaluate(EvaluationInputs& inputs, const EvaluationConfig& requ
                      {"classes", classes},
                      {"interval", "mean +- 1.96 * std / sqrt(replications) (ACTOR reports 1.96 * variance instead)"}};
   if (motions_given) result.settings["recentered"] = config.recenter_motions;
-  if (generator) result.settings["model_iteration"] = generator->iteration;
+  if (generator) {
+    result.settings["model_iteration"] = generator->iteration;
+    result.settings["model_variant"] = generator->model_config.variant;
+    if (generator->training_seed >= 0) result.settings["model_seed"] = generator->training_seed;
+  }
   if (recognizer) result.settings["recognizer"] = inputs.recognizer_name;
   result.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
   return result;

@@ -115,6 +115,12 @@ TrainedGenerator load_generator(const std::string& run_dir, const torch::Device&
   if (trained.mean_bone_lengths.dim() != 1 || trained.mean_bone_lengths.size(0) != trained.skeleton.num_joints())
     fail(path, "mean_bone_lengths has the wrong shape");
   trained.iteration = header.iteration;
+  // Seeds of one variant are told apart by this (posegen ablation), so a malformed one is an error.
+  if (header.config.contains("training") && header.config["training"].contains("seed")) {
+    const auto& seed = header.config["training"]["seed"];
+    if (!seed.is_number_integer()) fail(path, "training.seed is not an integer");
+    trained.training_seed = seed.get<int64_t>();
+  }
   return trained;
 }
 

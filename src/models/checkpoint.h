@@ -48,6 +48,7 @@ struct TrainedGenerator {
   MotionGenerator model{nullptr};
   torch::Tensor mean_bone_lengths;  // (J,) float32, the training set's mean
   int64_t iteration = 0;
+  int64_t training_seed = -1;  // the run's --seed; -1 where the checkpoint's config has none
 };
 // `expected_variant` empty accepts any; otherwise a checkpoint of another variant is an error.
 TrainedGenerator load_generator(const std::string& run_dir, const torch::Device& device,
