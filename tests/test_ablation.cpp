@@ -94,6 +94,7 @@ TEST(Ablation, TablesTheRowsAndJudgesEachClaim) {
   EXPECT_TRUE(table.same_budget);
   ASSERT_EQ(table.claims.size(), 3u);
   EXPECT_EQ(table.claims[0].verdict, "agrees");                    // proposed 2.05 vs a2m 3.0
+  EXPECT_NE(table.claims[1].evidence.find("fid gcn 2.000 ± 0.100 < a2m 3.000 ± 0.100"), std::string::npos);
   EXPECT_EQ(table.claims[1].verdict, "agrees");                    // gcn < a2m and proposed < init
   EXPECT_EQ(table.claims[2].verdict, "disagrees");                 // gcn's D above both
   EXPECT_NE(table.claims[0].evidence.find("proposed 2.050 ± 0.100 < a2m 3.000 ± 0.100"), std::string::npos)
@@ -281,8 +282,9 @@ TEST(Ablation, PartialTablesJudgeWhatTheirRowsAllow) {
   EXPECT_EQ(table.missing, (std::vector<std::string>{"init", "proposed"}));
   ASSERT_EQ(table.claims.size(), 3u);
   EXPECT_EQ(table.claims[0].verdict, "not judged: no proposed.json");
-  EXPECT_EQ(table.claims[1].verdict, "not judged: no proposed.json, init.json");
-  EXPECT_EQ(table.claims[2].verdict, "not judged: no proposed.json");
+  EXPECT_NE(table.claims[1].evidence.find("fid gcn 2.000 ± 0.100 < a2m 3.000 ± 0.100"), std::string::npos);
+  EXPECT_EQ(table.claims[1].verdict, "not judged: no proposed.json, init.json (the comparisons there are: agrees)");
+  EXPECT_EQ(table.claims[2].verdict, "not judged: no proposed.json (the comparisons there are: disagrees)");  // gcn's D above a2m's
   ASSERT_EQ(table.extension_bar.size(), 5u);
   EXPECT_EQ(table.extension_bar[0].verdict, "not judged: no proposed.json");
   EXPECT_EQ(table.extension_bar[1].verdict, "not met");  // accuracy 0.8

@@ -237,9 +237,10 @@ ClaimVerdict judge(const AblationTable& table, const std::string& claim, const s
   ClaimVerdict verdict{claim, kVerdicts.front(), "", 0};
   std::vector<std::string> needed;
   for (const auto& comparison : comparisons) needed.insert(needed.end(), {comparison.lower, comparison.higher});
-  if (const std::string missing = missing_rows(table, needed); !missing.empty()) return {claim, missing, "", 0};
+  const std::string missing = missing_rows(table, needed);
   verdict.fewest_seeds = std::numeric_limits<int>::max();
   for (const auto& comparison : comparisons) {
+    if (!find_row(table, comparison.lower) || !find_row(table, comparison.higher)) continue;  // in `missing`
     const AblationRow& lower_row = *find_row(table, comparison.lower);
     const AblationRow& higher_row = *find_row(table, comparison.higher);
     const std::string one = compare_verdict(lower_row.per_seed.at(comparison.metric),
@@ -254,6 +255,10 @@ ClaimVerdict judge(const AblationTable& table, const std::string& claim, const s
                              ? " < "
                              : " >= ") +
                         comparison.higher + " " + describe(higher_row, comparison.metric, decimals) + " (claimed <: " + one + ")";
+  }
+  if (!missing.empty()) {  // a partial table: say how the comparisons it has read, but judge nothing
+    verdict.verdict = verdict.evidence.empty() ? missing : missing + " (the comparisons there are: " + verdict.verdict + ")";
+    verdict.fewest_seeds = 0;
   }
   return verdict;
 }
