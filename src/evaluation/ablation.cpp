@@ -165,7 +165,8 @@ AblationRow read_row(const std::string& name, const std::vector<std::pair<std::s
   }
   row.iterations = parsed.front().iterations;
   row.protocol = parsed.front().protocol;
-  for (const auto& [metric, first] : parsed.front().metrics) {
+  for (const auto& entry : parsed.front().metrics) {
+    const std::string& metric = entry.first;
     std::vector<MetricSummary> seeds;
     for (const auto& file : parsed)
       if (file.metrics.count(metric)) seeds.push_back(file.metrics.at(metric));
