@@ -16,6 +16,7 @@
 #include "data/humanact12.h"
 #include "data/motion_file.h"
 #include "data/npy.h"
+#include "evaluation/ablation.h"
 #include "evaluation/classifier.h"
 #include "evaluation/evaluate.h"
 #include "models/sampling.h"
@@ -311,6 +312,14 @@ PYBIND11_MODULE(posegen, m) {
            py::arg("samples") = 3000, py::arg("seed") = 0, py::arg("h0") = "randn",
            "Real motions against real motions, as `posegen evaluate --real`.");
 
+  m.def(
+      "ablation",
+      [](const std::string& evaluations, bool partial) {
+        return dict_from_json(posegen::ablation_json(posegen::load_ablation(evaluations, partial)));
+      },
+      py::arg("evaluations"), py::arg("partial") = false,
+      "The dict `posegen ablation --json` writes for a folder of evaluation files (real, a2m, init, gcn, "
+      "proposed, optional proposed-plus; more seeds as VARIANT-seedN): rows, claim verdicts, issue #19's bar.");
   m.def("fk", &forward_kinematics, py::arg("pose"), py::arg("bone_lengths"), py::arg("skeleton") = "humanact12",
         "Pose (..., J, 3) (root position, then one axis-angle per joint) and bone lengths (..., J) -> joints (..., J, 3).");
   m.def("ik", &inverse_kinematics, py::arg("joints"), py::arg("skeleton") = "humanact12",

@@ -116,6 +116,36 @@ class ModuleTest(unittest.TestCase):
         # float32 in, float32 out
         self.assertEqual(posegen.fk(pose.astype(np.float32), lengths.astype(np.float32)).dtype, np.float32)
 
+    def test_ablation_matches_the_cli_json(self):
+        folder = os.path.join(self.scratch.name, "ablation")
+        os.makedirs(folder, exist_ok=True)
+
+        def write(name, fid, variant=None, seed=None):
+            metrics = {metric: {"mean": mean, "ci95": 0.01, "values": [mean, mean]} for metric, mean in
+                       (("fid", fid), ("accuracy", 0.9), ("diversity", 6.5), ("multimodality", 2.7),
+                        ("first_frame_diversity", 0.05))}
+            settings = {"protocol": "matched", "model_iteration": 1000}
+            if variant:
+                settings.update(model_variant=variant, model_seed=seed)
+            with open(os.path.join(folder, name + ".json"), "w") as f:
+                json.dump({"metrics": metrics, "settings": settings}, f)
+
+        write("real", 0.02)
+        write("a2m", 0.5, "a2m", 1)
+        write("a2m-seed2", 0.45, "a2m", 2)
+        write("gcn", 0.3)
+        write("proposed-plus", 0.35, "proposed-plus", 1)
+        out = os.path.join(folder, "out.json")
+        cli("ablation", "--partial", "--evaluations", folder, "--json", out)
+        with open(out) as f:
+            from_cli = json.load(f)
+        from_python = posegen.ablation(folder, partial=True)
+        self.assertEqual(from_python, from_cli)
+        self.assertEqual(from_python["measured"]["a2m"]["seeds"], [1, 2])
+        self.assertEqual(from_python["missing"], ["init", "proposed"])
+        with self.assertRaisesRegex(posegen.Error, "init.json: missing"):
+            posegen.ablation(folder)
+
     def test_bad_input_raises_the_clis_one_line_messages(self):
         with self.assertRaisesRegex(posegen.Error, "^/nonexistent/model"):
             posegen.Model("/nonexistent/model")
