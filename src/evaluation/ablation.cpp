@@ -137,6 +137,21 @@ EvaluationFile read_evaluation_file(const std::string& path, bool is_real) {
   return file;
 }
 
+// A row's summary of several training seeds: the mean of the seed means, the widest seed's interval,
+// and the seed means as its values. One seed is its own summary (its replications stay its values).
+MetricSummary combine_seeds(const std::vector<MetricSummary>& seeds) {
+  if (seeds.size() == 1) return seeds.front();
+  MetricSummary combined;
+  double sum = 0;
+  for (const auto& seed : seeds) {
+    sum += seed.mean;
+    combined.ci95 = std::max(combined.ci95, seed.ci95);
+    combined.values.push_back(seed.mean);
+  }
+  combined.mean = sum / static_cast<double>(seeds.size());
+  return combined;
+}
+
 // One row from its files, one per training seed (`files` is not empty).
 AblationRow read_row(const std::string& name, const std::vector<std::pair<std::string, int64_t>>& files) {
   AblationRow row;
@@ -171,18 +186,7 @@ AblationRow read_row(const std::string& name, const std::vector<std::pair<std::s
     for (const auto& file : parsed)
       if (file.metrics.count(metric)) seeds.push_back(file.metrics.at(metric));
     if (seeds.size() != parsed.size()) continue;  // a metric only some seeds have is not the row's
-    MetricSummary combined = seeds.front();
-    if (seeds.size() > 1) {
-      combined.mean = 0;
-      combined.ci95 = 0;
-      combined.values.clear();
-      for (const auto& seed : seeds) {
-        combined.mean += seed.mean / static_cast<double>(seeds.size());
-        combined.ci95 = std::max(combined.ci95, seed.ci95);
-        combined.values.push_back(seed.mean);
-      }
-    }
-    row.metrics[metric] = combined;
+    row.metrics[metric] = combine_seeds(seeds);
     row.per_seed[metric] = std::move(seeds);
   }
   return row;
@@ -316,11 +320,7 @@ std::vector<ClaimVerdict> judge_extension_bar(const AblationTable& table) {
 
 std::string compare_verdict(const std::vector<MetricSummary>& a, const std::vector<MetricSummary>& b, bool claim_a_lower) {
   if (a.empty() || b.empty()) fail("ablation", "a comparison needs at least one seed a side");
-  const auto mean_of = [](const std::vector<MetricSummary>& seeds) {
-    double sum = 0;
-    for (const auto& seed : seeds) sum += seed.mean;
-    return sum / static_cast<double>(seeds.size());
-  };
+  const auto mean_of = [](const std::vector<MetricSummary>& seeds) { return combine_seeds(seeds).mean; };
   // The span of every seed's interval: two sides are apart when their spans do not overlap.
   const auto span = [](const std::vector<MetricSummary>& seeds) {
     double low = std::numeric_limits<double>::infinity(), high = -low;
