@@ -1,0 +1,48 @@
+#!/usr/bin/env bash
+# Lands a finished ablation run (issue #19): packages it, evaluates it under the fair protocols,
+# measures how often its first frames' nearest real first frame has the class asked for, and
+# rewrites the ablation tables of its budget, so that every run of the 50,000-iteration ablation
+# lands the same way and under the names `posegen ablation` reads.
+#
+#   scripts/land-run.sh RUN_DIR
+# RUN_DIR: a finished `posegen train` run (its config.json's iteration is its loop's budget).
+# The variant and the training seed come from the run's config, so the names cannot disagree:
+#   model        results/humanact12/models/VARIANT-50k[-seedN]    (seed 1 has no suffix)
+#   evaluations  results/humanact12/evaluations-50000/PROTOCOL/VARIANT[-seedN].json
+#   first frames results/humanact12/first-frame-nearest-VARIANT-50k[-seedN].json
+#   tables       results/humanact12/{ablation,table}-50000-PROTOCOL.{json,md} (posegen ablation --partial)
+# PROTOCOLS (default "matched actor"), POSEGEN_BIN, THREADS and POSEGEN_SHARED as for
+# scripts/evaluate-protocols.sh; RESULTS (default results/humanact12) moves all of the above.
+# Rerunning it keeps evaluations of the same weights. (The 20,000-iteration results predate this
+# layout: their evaluations are in results/humanact12/evaluations/.)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+run=${1:?RUN_DIR (a finished training run)}
+shared="${POSEGEN_SHARED:-../shared}"
+bin="${POSEGEN_BIN:-./build/posegen}"
+protocols=${PROTOCOLS:-matched actor}
+results=${RESULTS:-results/humanact12}
+[ -f "$run/config.json" ] && [ -f "$run/checkpoint.pt" ] || { echo "$run: not a training run (no config.json or checkpoint.pt)" >&2; exit 1; }
+read -r variant seed iteration budget < <(python3 - "$run/config.json" <<'EOF_PY'
+import json, sys
+run = json.load(open(sys.argv[1]))
+print(run["config"]["model"]["variant"], run["config"]["training"]["seed"], run["iteration"], run["loop"]["iterations"])
+EOF_PY
+)
+[ "$iteration" = "$budget" ] || { echo "$run: at iteration $iteration of $budget, not finished" >&2; exit 1; }
+suffix=""; [ "$seed" = 1 ] || suffix="-seed$seed"
+budget_name="$((budget / 1000))k"
+model="$results/models/$variant-$budget_name$suffix"
+evaluations="$results/evaluations-$budget"
+row="$variant$suffix"
+echo "$run: $variant, seed $seed, $iteration iterations -> $model, row $row"
+"$bin" package --run "$run" --out "$model"
+PROTOCOLS="$protocols" scripts/evaluate-protocols.sh "$evaluations" "$row=$model"
+PYTHONPATH=build/python /usr/bin/python3 scripts/first-frame-nearest.py --data "$shared/data/HumanAct12" \
+  --model "$variant-$budget_name$suffix=$model" --count 100 \
+  --json "$results/first-frame-nearest-$variant-$budget_name$suffix.json"
+for protocol in $protocols; do
+  "$bin" ablation --partial --evaluations "$evaluations/$protocol" \
+    --json "$results/ablation-$budget-$protocol.json" \
+    --markdown "$results/table-$budget-$protocol.md"
+done
