@@ -31,16 +31,15 @@ EOF_PY
 )
 [ "$iteration" = "$budget" ] || { echo "$run: at iteration $iteration of $budget, not finished" >&2; exit 1; }
 suffix=""; [ "$seed" = 1 ] || suffix="-seed$seed"
-budget_name="$((budget / 1000))k"
-model="$results/models/$variant-$budget_name$suffix"
+name="$variant-$((budget / 1000))k$suffix"  # the model's name: proposed-50k, a2m-50k-seed2
+model="$results/models/$name"
 evaluations="$results/evaluations-$budget"
 row="$variant$suffix"
 echo "$run: $variant, seed $seed, $iteration iterations -> $model, row $row"
 "$bin" package --run "$run" --out "$model"
 PROTOCOLS="$protocols" scripts/evaluate-protocols.sh "$evaluations" "$row=$model"
 PYTHONPATH=build/python /usr/bin/python3 scripts/first-frame-nearest.py --data "$shared/data/HumanAct12" \
-  --model "$variant-$budget_name$suffix=$model" --count 100 \
-  --json "$results/first-frame-nearest-$variant-$budget_name$suffix.json"
+  --model "$name=$model" --count 100 --json "$results/first-frame-nearest-$name.json"
 for protocol in $protocols; do
   "$bin" ablation --partial --evaluations "$evaluations/$protocol" \
     --json "$results/ablation-$budget-$protocol.json" \

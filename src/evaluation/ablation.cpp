@@ -320,7 +320,6 @@ std::vector<ClaimVerdict> judge_extension_bar(const AblationTable& table) {
 
 std::string compare_verdict(const std::vector<MetricSummary>& a, const std::vector<MetricSummary>& b, bool claim_a_lower) {
   if (a.empty() || b.empty()) fail("ablation", "a comparison needs at least one seed a side");
-  const auto mean_of = [](const std::vector<MetricSummary>& seeds) { return combine_seeds(seeds).mean; };
   // The span of every seed's interval: two sides are apart when their spans do not overlap.
   const auto span = [](const std::vector<MetricSummary>& seeds) {
     double low = std::numeric_limits<double>::infinity(), high = -low;
@@ -330,7 +329,8 @@ std::string compare_verdict(const std::vector<MetricSummary>& a, const std::vect
     }
     return std::make_pair(low, high);
   };
-  const double margin = claim_a_lower ? mean_of(b) - mean_of(a) : mean_of(a) - mean_of(b);  // > 0: the claim's direction
+  const double mean_a = combine_seeds(a).mean, mean_b = combine_seeds(b).mean;
+  const double margin = claim_a_lower ? mean_b - mean_a : mean_a - mean_b;  // > 0: the claim's direction
   const auto [a_low, a_high] = span(a);
   const auto [b_low, b_high] = span(b);
   const bool apart = a_high < b_low || b_high < a_low;
