@@ -61,10 +61,11 @@ const MotionDataset& bench_dataset() {
   return dataset;
 }
 
-// fused_gates: false times the step with the GRU gates as libtorch's elementwise ops.
+// fused: false times the step on the plain libtorch route the fused passes replace (GRU gates,
+// LayerNorm + LeakyReLU, per-frame weight-gradient adds; FusedPassesScope).
 void BM_TrainIteration(benchmark::State& state, const std::string& preset, const std::string& precision,
-                       bool fused_gates) {
-  FusedGatesScope gates(fused_gates);
+                       bool fused) {
+  FusedPassesScope passes(fused);
   TrainConfig train;
   train.precision = precision;
   // POSEGEN_BENCH_FEED_PROBABILITY=0 or 1 times teacher-forced or fed-back steps only (the
@@ -95,7 +96,7 @@ void BM_Sample3000(benchmark::State& state, const std::string& preset) {
 // One GRU layer, 60 frames x batch 128 x H 128, forward and backward from precomputed input
 // gates: the recurrence every variant runs, with the fused gate pass or libtorch's ops.
 void BM_GRULayer(benchmark::State& state, bool fused_gates) {
-  FusedGatesScope gates(fused_gates);
+  FusedPassesScope gates(fused_gates);
   torch::manual_seed(0);
   const double bound = 1.0 / std::sqrt(128.0);
   auto input_gates = torch::randn({60, 128, 384}).requires_grad_(true);
@@ -294,11 +295,10 @@ int main(int argc, char** argv) {
                                    precision, true)
           ->Unit(benchmark::kMillisecond)
           ->Iterations(20);  // a fixed count: the same seeded mix of fed-back and teacher-forced batches every run
-    if (fused_gates_available())
-      benchmark::RegisterBenchmark(("train_iteration/" + preset + "/fp32-libtorch-gates").c_str(), BM_TrainIteration,
-                                   preset, "fp32", false)
-          ->Unit(benchmark::kMillisecond)
-          ->Iterations(20);
+    benchmark::RegisterBenchmark(("train_iteration/" + preset + "/fp32-unfused").c_str(), BM_TrainIteration, preset,
+                                 "fp32", false)
+        ->Unit(benchmark::kMillisecond)
+        ->Iterations(20);
     benchmark::RegisterBenchmark(("sample_3000x60/" + preset).c_str(), BM_Sample3000, preset)
         ->Unit(benchmark::kMillisecond)
         ->Iterations(3);

@@ -1,4 +1,5 @@
 #include <algorithm>
+#include <optional>
 
 #include <gtest/gtest.h>
 
@@ -547,7 +548,7 @@ TEST(DenseKernels, FusedGatesMatchLibtorchOps) {
                               torch::randn({3 * h, in}) * 0.4, torch::randn({3 * h, h}) * 0.4, torch::randn({3 * h}),
                               torch::randn({3 * h})});
   const auto run = [&](bool fused, bool whole_layer) {
-    FusedGatesScope scope(fused);
+    FusedPassesScope scope(fused);
     auto copies = leaves(inputs);
     auto gates = dense_linear(copies[0], copies[2], copies[4]);  // (T, B, 3H)
     auto out = whole_layer ? gru_layer_from_gates(gates, copies[1], copies[3], copies[5])
@@ -573,6 +574,93 @@ TEST(DenseKernels, FusedGatesMatchLibtorchOps) {
     // fused pass did not run.
     EXPECT_TRUE(any_difference);
   }
+}
+
+// Inside a SharedWeightGradients scope a frame loop's weights (a Linear's, a GCN-style matrix and a
+// GRU cell's recurrent weight, each used every frame) get the same gradients as without it, up to
+// the order of fp32 additions, through one buffer each; every input's gradient is checked.
+TEST(DenseKernels, SharedWeightGradientsMatchPerFrameAccumulation) {
+  torch::manual_seed(9);
+  const int64_t frames = 6, batch = 5, h = 12;
+  // x0 (B, H), a Linear's weight and bias, a matrix (H, H), w_ih, w_hh, b_ih, b_hh
+  const auto inputs = leaves({torch::randn({batch, h}), torch::randn({3 * h, h}) * 0.3, torch::randn({3 * h}),
+                              torch::randn({h, h}) * 0.3, torch::randn({3 * h, h}) * 0.3,
+                              torch::randn({3 * h, h}) * 0.3, torch::randn({3 * h}), torch::randn({3 * h})});
+  const auto run = [&](bool shared, size_t* entries) {
+    auto copies = leaves(inputs);
+    std::optional<SharedWeightGradients> scope;
+    if (shared) scope.emplace();
+    auto matrix = copies[3] * 1.0;  // not a leaf, as the GCN's mixing matrices are not
+    auto x = copies[0], hidden = torch::zeros({batch, h});
+    std::vector<torch::Tensor> outputs;
+    for (int64_t t = 0; t < frames; ++t) {
+      auto gates = dense_linear(x, copies[1], copies[2]).narrow(1, 0, h);
+      x = dense_addmm(torch::Tensor(), torch::tanh(gates), matrix);
+      hidden = gru_cell_from_gates(dense_linear(x, copies[4], copies[6]), hidden, copies[5], copies[7]);
+      x = x + hidden;
+      outputs.push_back(x);
+    }
+    if (entries) *entries = scope ? scope->entries.size() : 0;
+    return gradients(torch::stack(outputs), copies);
+  };
+  size_t entries = 0;
+  const auto shared = run(true, &entries), per_frame = run(false, nullptr);
+  EXPECT_EQ(entries, 4u);  // the Linear's weight, the matrix, w_ih and w_hh
+  for (size_t i = 0; i < shared.size(); ++i) {
+    const double scale = per_frame[i].abs().max().item<double>();
+    EXPECT_LE((shared[i] - per_frame[i]).abs().max().item<double>(), 1e-5 * scale) << "input " << i;
+  }
+  // Without gradients, or with the fused passes off, nothing is shared.
+  {
+    FusedPassesScope unfused(false);
+    EXPECT_EQ(run(true, &entries).size(), per_frame.size());
+    EXPECT_EQ(entries, 0u);
+  }
+  torch::NoGradGuard no_grad;
+  SharedWeightGradients scope;
+  dense_linear(inputs[0], inputs[1], inputs[2]);
+  EXPECT_TRUE(scope.entries.empty());
+}
+
+// The fused LayerNorm + LeakyReLU (the MS-GCN's) computes libtorch's layer_norm then leaky_relu,
+// forward and every gradient, for the GCN's 16 channels and for 20, on enough rows that the
+// backward's weight and bias sums run in several chunks.
+TEST(DenseKernels, LayerNormLeakyReLUMatchesLibtorchOps) {
+  torch::manual_seed(12);
+  for (const int64_t channels : {16, 20}) {
+    SCOPED_TRACE(channels);
+    // x (N, J, C) with rows of very different scales, weight, bias
+    auto ours = leaves({torch::randn({97, 24, channels}) * torch::rand({97, 24, 1}) * 3,
+                        torch::randn({channels}), torch::randn({channels}) * 0.5});
+    auto theirs = leaves(ours);
+    auto out = layer_norm_leaky_relu(ours[0], ours[1], ours[2], 1e-5, 0.2);
+    auto expected = torch::leaky_relu(torch::layer_norm(theirs[0], {channels}, theirs[1], theirs[2], 1e-5), 0.2);
+    ASSERT_EQ(out.sizes(), expected.sizes());
+    EXPECT_LE((out - expected).abs().max().item<double>(), 1e-5 * expected.abs().max().item<double>());
+    const auto ours_gradients = gradients(out, ours), their_gradients = gradients(expected, theirs);
+    for (size_t i = 0; i < ours.size(); ++i) {
+      const double scale = their_gradients[i].abs().max().item<double>();
+      EXPECT_LE((ours_gradients[i] - their_gradients[i]).abs().max().item<double>(), 1e-5 * scale) << "input " << i;
+    }
+    EXPECT_FALSE(torch::equal(out, expected));  // equal bits would mean libtorch's ops ran
+    FusedPassesScope unfused(false);
+    EXPECT_TRUE(torch::equal(layer_norm_leaky_relu(theirs[0], theirs[1], theirs[2], 1e-5, 0.2), expected));
+  }
+}
+
+// A graph through shared weights can be backpropagated only once: a second pass (retain_graph)
+// would add the products' gradients into buffers already handed on, so it fails instead.
+TEST(DenseKernels, SharedWeightGradientsRefuseASecondBackward) {
+  auto x = torch::randn({4, 8}), weight = torch::randn({6, 8}).requires_grad_(true);
+  torch::Tensor loss;
+  {
+    SharedWeightGradients scope;
+    loss = (dense_linear(x, weight, torch::Tensor()) + dense_linear(x * 2, weight, torch::Tensor())).sum();
+  }
+  loss.backward({}, /*retain_graph=*/true);
+  const auto expected = x.sum(0).mul(3).expand({6, 8});
+  EXPECT_TRUE(torch::allclose(weight.grad(), expected, 1e-5, 1e-5));
+  EXPECT_ERROR_CONTAINING(loss.backward(), "backpropagated twice");
 }
 
 // bf16 rounds only the GEMM operands: results stay within bf16's relative precision of fp32's,

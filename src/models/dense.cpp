@@ -2,6 +2,8 @@
 
 #include <dnnl.h>
 
+#include <algorithm>
+#include <cmath>
 #include <cstdint>
 
 #include "util/error.h"
@@ -33,7 +35,8 @@ using torch::autograd::AutogradContext;
 using torch::autograd::variable_list;
 
 thread_local GemmPrecision current_precision = GemmPrecision::fp32;
-thread_local bool fused_gates_wanted = true;
+thread_local bool fused_passes_wanted = true;
+thread_local SharedWeightGradients* shared_weight_scope = nullptr;
 
 // c (M, N) = op(a) op(b) + beta c, row-major; a and b contiguous, both float or both bf16;
 // c float with unit column stride (it may be a slice of a larger buffer).
@@ -83,9 +86,60 @@ Tensor gru_bias_gradient(AutogradContext* ctx, const Tensor& d_output) {
   return ctx->needs_input_grad(3) ? d_output.sum(0) : Tensor();
 }
 
+// The node between a weight and its products inside a SharedWeightGradients scope. It runs after
+// every product that took its output has run its backward (they are its only consumers), so by
+// then `gradient` holds their sum; the products hand autograd no weight gradient of their own.
+struct ShareWeight : torch::autograd::Function<ShareWeight> {
+  static Tensor forward(AutogradContext* ctx, const Tensor& weight, const Tensor& gradient) {
+    ctx->saved_data["gradient"] = gradient;
+    ctx->set_materialize_grads(false);  // the products send none: no zero-filled weight to add
+    return weight.clone();              // a tensor of its own, so autograd routes it through this node
+  }
+
+  static variable_list backward(AutogradContext* ctx, variable_list grads) {
+    if (ctx->saved_data.count("used"))
+      fail("shared weight gradients", "a graph built inside the scope was backpropagated twice");
+    ctx->saved_data["used"] = true;
+    auto gradient = ctx->saved_data["gradient"].toTensor();
+    // A consumer off the dense route (none today) would send its gradient the usual way.
+    return {grads[0].defined() ? gradient + grads[0] : gradient, Tensor()};
+  }
+};
+
+// The weight a product should take, and the buffer its weight gradient accumulates in (empty:
+// none, the gradient goes to autograd as usual).
+struct ProductWeight {
+  Tensor weight, gradient;
+};
+ProductWeight product_weight(const Tensor& weight) {
+  if (!shared_weight_scope || !fused_passes_wanted || !weight.requires_grad() || !torch::GradMode::is_enabled() || !dense_route({&weight}))
+    return {weight, torch::empty({0}, weight.options())};
+  for (const auto& entry : shared_weight_scope->entries)
+    if (entry.weight.unsafeGetTensorImpl() == weight.unsafeGetTensorImpl()) return {entry.alias, entry.gradient};
+  auto gradient = torch::zeros(weight.sizes(), weight.options().requires_grad(false));
+  auto alias = ShareWeight::apply(weight, gradient);
+  shared_weight_scope->entries.push_back({weight, alias, gradient});
+  return {alias, gradient};
+}
+
+// A product's weight gradient: into the shared buffer where there is one (then none goes to
+// autograd), else a fresh tensor of `shape`. `compute(out, beta)` writes it by one GEMM.
+template <typename Gemm>
+Tensor weight_gradient(Tensor shared, c10::IntArrayRef shape, const torch::TensorOptions& options, const Gemm& compute) {
+  if (shared.numel() > 0) {
+    compute(shared, 1.0f);
+    return Tensor();
+  }
+  auto gradient = torch::empty(shape, options);
+  compute(gradient, 0.0f);
+  return gradient;
+}
+
 // y (M, N) = x (M, K) op(w) + bias, op(w) = w^T for a Linear weight (N, K), w for a matrix (K, N).
+// `shared_gradient`: product_weight's buffer, or empty.
 struct DenseProduct : torch::autograd::Function<DenseProduct> {
-  static Tensor forward(AutogradContext* ctx, const Tensor& x, const Tensor& w, const Tensor& bias, bool linear_weight) {
+  static Tensor forward(AutogradContext* ctx, const Tensor& x, const Tensor& w, const Tensor& bias, bool linear_weight,
+                        const Tensor& shared_gradient) {
     const GemmPrecision precision = gemm_precision();
     auto x_operand = operand(x, precision), w_operand = operand(w, precision);
     auto y = bias_rows(bias, x.size(0), linear_weight ? w.size(0) : w.size(1), x.options());
@@ -94,6 +148,7 @@ struct DenseProduct : torch::autograd::Function<DenseProduct> {
     ctx->saved_data["w"] = w_operand;
     ctx->saved_data["linear_weight"] = linear_weight;
     ctx->saved_data["has_bias"] = bias.numel() > 0;
+    ctx->saved_data["shared_gradient"] = shared_gradient;
     return y;
   }
 
@@ -108,15 +163,17 @@ struct DenseProduct : torch::autograd::Function<DenseProduct> {
       gemm(dy_operand, false, w, !linear_weight, 0.0f, dx);  // dy w, or dy w^T
     }
     if (ctx->needs_input_grad(1)) {
-      dw = torch::empty(w.sizes(), dy.options());
-      if (linear_weight) {
-        gemm(dy_operand, true, x, false, 0.0f, dw);  // dy^T x: (N, K)
-      } else {
-        gemm(x, true, dy_operand, false, 0.0f, dw);  // x^T dy: (K, N)
-      }
+      dw = weight_gradient(ctx->saved_data["shared_gradient"].toTensor(), w.sizes(), dy.options(),
+                           [&](Tensor& out, float beta) {
+                             if (linear_weight) {
+                               gemm(dy_operand, true, x, false, beta, out);  // dy^T x: (N, K)
+                             } else {
+                               gemm(x, true, dy_operand, false, beta, out);  // x^T dy: (K, N)
+                             }
+                           });
     }
     if (ctx->saved_data["has_bias"].toBool() && ctx->needs_input_grad(2)) dbias = dy.sum(0);
-    return {dx, dw, dbias, Tensor()};
+    return {dx, dw, dbias, Tensor(), Tensor()};
   }
 };
 
@@ -201,7 +258,7 @@ __attribute__((target("avx512f"))) void fused_gates_backward(int64_t row_begin, 
 
 // The dense route's tensors (CPU float32; undefined ones pass), each contiguous.
 bool fused_gates_serve(std::initializer_list<const Tensor*> tensors) {
-  if (!fused_gates_available() || !fused_gates_wanted || !dense_route(tensors)) return false;
+  if (!fused_gates_available() || !fused_passes_wanted || !dense_route(tensors)) return false;
   for (const Tensor* tensor : tensors)
     if (tensor->defined() && !tensor->is_contiguous()) return false;
   return true;
@@ -277,7 +334,7 @@ void gates_backward(const Tensor& d_next, const Tensor& d_carry, const GateBuffe
 struct GRUCellFunction : torch::autograd::Function<GRUCellFunction> {
   // input_gates (B, 3H), hidden (B, H) -> (B, H)
   static Tensor forward(AutogradContext* ctx, const Tensor& input_gates, const Tensor& hidden, const Tensor& weight_hh,
-                        const Tensor& bias_hh) {
+                        const Tensor& bias_hh, const Tensor& shared_gradient) {
     const GemmPrecision precision = gemm_precision();
     const int64_t batch = hidden.size(0), h = hidden.size(1);
     const auto options = hidden.options();
@@ -294,6 +351,7 @@ struct GRUCellFunction : torch::autograd::Function<GRUCellFunction> {
     ctx->saved_data["rz"] = gates.reset_update;
     ctx->saved_data["n"] = gates.candidate;
     ctx->saved_data["gh"] = gates.hidden_gates;
+    ctx->saved_data["shared_gradient"] = shared_gradient;
     return next;
   }
 
@@ -308,9 +366,13 @@ struct GRUCellFunction : torch::autograd::Function<GRUCellFunction> {
     gates_backward(grads[0].contiguous(), Tensor(), gates, hidden, d_input_gates, d_hidden_gates, d_hidden);
     const auto dgh_operand = operand(d_hidden_gates, precision_of(w));
     gemm(dgh_operand, false, w, false, 1.0f, d_hidden);  // += d gh W_hh
-    auto d_weight = torch::empty({3 * h, h}, hidden.options());
-    gemm(dgh_operand, true, ctx->saved_data["hidden_operand"].toTensor(), false, 0.0f, d_weight);
-    return {d_input_gates, d_hidden, d_weight, gru_bias_gradient(ctx, d_hidden_gates)};
+    Tensor d_weight;
+    if (ctx->needs_input_grad(2)) {
+      const auto hidden_operand = ctx->saved_data["hidden_operand"].toTensor();
+      d_weight = weight_gradient(ctx->saved_data["shared_gradient"].toTensor(), {3 * h, h}, hidden.options(),
+                                 [&](Tensor& out, float beta) { gemm(dgh_operand, true, hidden_operand, false, beta, out); });
+    }
+    return {d_input_gates, d_hidden, d_weight, gru_bias_gradient(ctx, d_hidden_gates), Tensor()};
   }
 };
 
@@ -379,7 +441,113 @@ struct GRULayerFunction : torch::autograd::Function<GRULayerFunction> {
   }
 };
 
+// The widest row the fused normalise-and-activate takes (its backward keeps one row on the stack).
+constexpr int64_t kMaxNormChannels = 256;
+
+// Rows [row_begin, row_end) of x (N, C): writes y and, for the backward, x_hat = (x - mean) / sigma
+// and 1 / sigma per row. Plain loops over a short row, which the compiler vectorises.
+void norm_activate_rows(int64_t row_begin, int64_t row_end, int64_t channels, const float* __restrict x,
+                        const float* __restrict weight, const float* __restrict bias, float eps, float slope,
+                        float* __restrict y, float* __restrict x_hat, float* __restrict inverse_sigma) {
+  for (int64_t row = row_begin; row < row_end; ++row) {
+    const float* in = x + row * channels;
+    float *out = y + row * channels, *normalised = x_hat + row * channels;
+    float sum = 0.0f;
+    for (int64_t c = 0; c < channels; ++c) sum += in[c];
+    const float mean = sum / channels;
+    float squares = 0.0f;
+    for (int64_t c = 0; c < channels; ++c) squares += (in[c] - mean) * (in[c] - mean);
+    const float inverse = 1.0f / std::sqrt(squares / channels + eps);  // biased variance, as LayerNorm
+    inverse_sigma[row] = inverse;
+    for (int64_t c = 0; c < channels; ++c) {
+      normalised[c] = (in[c] - mean) * inverse;
+      const float pre = normalised[c] * weight[c] + bias[c];
+      out[c] = pre > 0.0f ? pre : pre * slope;
+    }
+  }
+}
+
+// The backward of rows [row_begin, row_end): writes dx and adds the rows' weight and bias
+// gradients into d_weight and d_bias (double, C each).
+void norm_activate_rows_backward(int64_t row_begin, int64_t row_end, int64_t channels, const float* __restrict dy,
+                                 const float* __restrict x_hat, const float* __restrict inverse_sigma,
+                                 const float* __restrict weight, const float* __restrict bias, float slope,
+                                 float* __restrict dx, double* __restrict d_weight, double* __restrict d_bias) {
+  float d_normalised[kMaxNormChannels];
+  for (int64_t row = row_begin; row < row_end; ++row) {
+    const float *upstream = dy + row * channels, *normalised = x_hat + row * channels;
+    float* d_in = dx + row * channels;
+    float d_mean = 0.0f, d_projection = 0.0f;  // sums of d x_hat and of d x_hat * x_hat
+    for (int64_t c = 0; c < channels; ++c) {
+      const float pre = normalised[c] * weight[c] + bias[c];
+      const float d_pre = pre > 0.0f ? upstream[c] : upstream[c] * slope;
+      d_weight[c] += d_pre * normalised[c];
+      d_bias[c] += d_pre;
+      d_normalised[c] = d_pre * weight[c];
+      d_mean += d_normalised[c];
+      d_projection += d_normalised[c] * normalised[c];
+    }
+    d_mean /= channels;
+    d_projection /= channels;
+    for (int64_t c = 0; c < channels; ++c)
+      d_in[c] = inverse_sigma[row] * (d_normalised[c] - d_mean - normalised[c] * d_projection);
+  }
+}
+
+struct LayerNormLeakyReLU : torch::autograd::Function<LayerNormLeakyReLU> {
+  // x (N, C), weight and bias (C) -> (N, C)
+  static Tensor forward(AutogradContext* ctx, const Tensor& x, const Tensor& weight, const Tensor& bias, double eps,
+                        double slope) {
+    const auto input = x.contiguous(), gamma = weight.contiguous(), beta = bias.contiguous();
+    const int64_t rows = input.size(0), channels = input.size(1);
+    auto y = torch::empty_like(input), x_hat = torch::empty_like(input), inverse_sigma = torch::empty({rows}, input.options());
+    at::parallel_for(0, rows, /*grain_size=*/256, [&](int64_t begin, int64_t end) {
+      norm_activate_rows(begin, end, channels, input.data_ptr<float>(), gamma.data_ptr<float>(), beta.data_ptr<float>(),
+                         static_cast<float>(eps), static_cast<float>(slope), y.data_ptr<float>(),
+                         x_hat.data_ptr<float>(), inverse_sigma.data_ptr<float>());
+    });
+    ctx->saved_data["x_hat"] = x_hat;
+    ctx->saved_data["inverse_sigma"] = inverse_sigma;
+    ctx->saved_data["weight"] = gamma;
+    ctx->saved_data["bias"] = beta;
+    ctx->saved_data["slope"] = slope;
+    return y;
+  }
+
+  static variable_list backward(AutogradContext* ctx, variable_list grads) {
+    const auto x_hat = ctx->saved_data["x_hat"].toTensor(), inverse_sigma = ctx->saved_data["inverse_sigma"].toTensor();
+    const auto weight = ctx->saved_data["weight"].toTensor(), bias = ctx->saved_data["bias"].toTensor();
+    const float slope = static_cast<float>(ctx->saved_data["slope"].toDouble());
+    const auto dy = grads[0].contiguous();
+    const int64_t rows = x_hat.size(0), channels = x_hat.size(1);
+    auto dx = torch::empty_like(x_hat);
+    // Each chunk of rows sums its own weight and bias gradients; a fixed chunking (by thread
+    // count, not by scheduling) keeps the result the same from run to run.
+    const int64_t chunks = std::max<int64_t>(1, std::min<int64_t>(at::get_num_threads(), rows / 256));
+    auto partial = torch::zeros({chunks, 2, channels}, x_hat.options().dtype(torch::kFloat64));
+    at::parallel_for(0, chunks, /*grain_size=*/1, [&](int64_t begin, int64_t end) {
+      for (int64_t chunk = begin; chunk < end; ++chunk) {
+        double* sums = partial[chunk].data_ptr<double>();
+        norm_activate_rows_backward(rows * chunk / chunks, rows * (chunk + 1) / chunks, channels, dy.data_ptr<float>(),
+                                    x_hat.data_ptr<float>(), inverse_sigma.data_ptr<float>(), weight.data_ptr<float>(),
+                                    bias.data_ptr<float>(), slope, dx.data_ptr<float>(), sums, sums + channels);
+      }
+    });
+    const auto sums = partial.sum(0).to(torch::kFloat32);  // (2, C)
+    return {dx, sums[0], sums[1], Tensor(), Tensor()};
+  }
+};
+
 }  // namespace
+
+torch::Tensor layer_norm_leaky_relu(const torch::Tensor& x, const torch::Tensor& weight, const torch::Tensor& bias,
+                                    double eps, double negative_slope) {
+  const int64_t channels = x.size(-1);
+  if (!fused_passes_wanted || !dense_route({&x, &weight, &bias}) || !weight.defined() || !bias.defined() || channels > kMaxNormChannels ||
+      x.numel() == 0)
+    return torch::leaky_relu(torch::layer_norm(x, {channels}, weight, bias, eps), negative_slope);
+  return LayerNormLeakyReLU::apply(x.reshape({-1, channels}), weight, bias, eps, negative_slope).view(x.sizes());
+}
 
 GemmPrecision gemm_precision_from_name(const std::string& name, const std::string& source) {
   if (name == "fp32") return GemmPrecision::fp32;
@@ -416,8 +584,11 @@ bool fused_gates_available() {
 #endif
 }
 
-FusedGatesScope::FusedGatesScope(bool enabled) : previous(fused_gates_wanted) { fused_gates_wanted = enabled; }
-FusedGatesScope::~FusedGatesScope() { fused_gates_wanted = previous; }
+SharedWeightGradients::SharedWeightGradients() : previous(shared_weight_scope) { shared_weight_scope = this; }
+SharedWeightGradients::~SharedWeightGradients() { shared_weight_scope = previous; }
+
+FusedPassesScope::FusedPassesScope(bool enabled) : previous(fused_passes_wanted) { fused_passes_wanted = enabled; }
+FusedPassesScope::~FusedPassesScope() { fused_passes_wanted = previous; }
 
 bool dense_route(std::initializer_list<const torch::Tensor*> tensors) {
   for (const torch::Tensor* tensor : tensors)
@@ -428,8 +599,9 @@ bool dense_route(std::initializer_list<const torch::Tensor*> tensors) {
 torch::Tensor dense_linear(const torch::Tensor& input, const torch::Tensor& weight, const torch::Tensor& bias) {
   if (!dense_route({&input, &weight, &bias}) || input.dim() < 1) return torch::linear(input, weight, bias);
   const int64_t in_features = input.size(-1), out_features = weight.size(0);
-  auto out = DenseProduct::apply(input.reshape({-1, in_features}), weight, bias_or_empty(bias, input),
-                                 /*linear_weight=*/true);
+  const auto shared = product_weight(weight);
+  auto out = DenseProduct::apply(input.reshape({-1, in_features}), shared.weight, bias_or_empty(bias, input),
+                                 /*linear_weight=*/true, shared.gradient);
   std::vector<int64_t> shape = input.sizes().vec();
   shape.back() = out_features;
   return out.view(shape);
@@ -437,12 +609,14 @@ torch::Tensor dense_linear(const torch::Tensor& input, const torch::Tensor& weig
 
 torch::Tensor dense_addmm(const torch::Tensor& bias, const torch::Tensor& input, const torch::Tensor& matrix) {
   if (!dense_route({&bias, &input, &matrix})) return torch::addmm(bias, input, matrix);
-  return DenseProduct::apply(input, matrix, bias_or_empty(bias, input), /*linear_weight=*/false);
+  const auto shared = product_weight(matrix);
+  return DenseProduct::apply(input, shared.weight, bias_or_empty(bias, input), /*linear_weight=*/false, shared.gradient);
 }
 
 torch::Tensor gru_cell_from_gates(const torch::Tensor& input_gates, const torch::Tensor& hidden,
                                   const torch::Tensor& weight_hh, const torch::Tensor& bias_hh) {
-  return GRUCellFunction::apply(input_gates, hidden, weight_hh, bias_or_empty(bias_hh, hidden));
+  const auto shared = product_weight(weight_hh);
+  return GRUCellFunction::apply(input_gates, hidden, shared.weight, bias_or_empty(bias_hh, hidden), shared.gradient);
 }
 
 torch::Tensor gru_layer_from_gates(const torch::Tensor& input_gates, const torch::Tensor& initial_hidden,

@@ -1,5 +1,6 @@
 // Owns the models' dense matrix products and the GRU recurrence, forward and backward, on
-// oneDNN. libtorch 1.13 sends fp32 products to OpenBLAS, whose AVX2 kernels (OPENBLAS_CORETYPE
+// oneDNN, and the few fused elementwise passes beside them (GRU gates, the MS-GCN's
+// normalise-and-activate). libtorch 1.13 sends fp32 products to OpenBLAS, whose AVX2 kernels (OPENBLAS_CORETYPE
 // pins those, and posegen leaves it alone) run at about half the rate of oneDNN's AVX-512
 // sgemm here, and its CPU GRU is a chain of a dozen small autograd ops per frame. Here a Linear,
 // a GCN mixing product and a GRU cell or whole GRU layer are each one autograd node whose
@@ -12,6 +13,7 @@
 // Off the CPU or for other dtypes, libtorch's own ops run.
 #pragma once
 #include <string>
+#include <vector>
 
 #include <torch/torch.h>
 
@@ -46,16 +48,47 @@ torch::Tensor gru_cell_from_gates(const torch::Tensor& input_gates, const torch:
 torch::Tensor gru_layer_from_gates(const torch::Tensor& input_gates, const torch::Tensor& initial_hidden,
                                    const torch::Tensor& weight_hh, const torch::Tensor& bias_hh);
 // The GRU's elementwise part (gates, candidate, new state and their backward) runs as one pass
-// per batch row on CPUs with AVX-512, with glibc's vectorised exp and tanh; elsewhere, or inside
-// a FusedGatesScope(false) (tests and benchmarks compare the two), as libtorch's elementwise ops.
+// per batch row on CPUs with AVX-512, with glibc's vectorised exp and tanh; elsewhere as
+// libtorch's elementwise ops.
 bool fused_gates_available();
-struct FusedGatesScope {
-  explicit FusedGatesScope(bool enabled);
-  ~FusedGatesScope();
-  FusedGatesScope(const FusedGatesScope&) = delete;
-  FusedGatesScope& operator=(const FusedGatesScope&) = delete;
+// Inside a FusedPassesScope(false) this file's fused passes step aside for the plain libtorch
+// route they replace: the GRU gates and the normalise-and-activate run as libtorch's ops, and a
+// SharedWeightGradients scope shares nothing. Tests and benchmarks compare the two.
+struct FusedPassesScope {
+  explicit FusedPassesScope(bool enabled);
+  ~FusedPassesScope();
+  FusedPassesScope(const FusedPassesScope&) = delete;
+  FusedPassesScope& operator=(const FusedPassesScope&) = delete;
   bool previous;
 };
+// A frame-by-frame loop (the fed-back pass) puts the same weights into a product every frame,
+// and autograd would add up each weight's gradient one frame at a time: an add of the whole
+// weight per frame and use, about a tenth of the `proposed` step (its 384 x 384 GCN mixing
+// matrices). Within this scope (one per thread, nestable) the dense products and GRU cells that
+// take a weight wanting gradients accumulate that gradient into one buffer per weight, by their
+// GEMM's beta = 1, and autograd receives each buffer once, after the last frame's backward.
+// A graph built inside the scope can be backpropagated once (no retain_graph).
+struct SharedWeightGradients {
+  SharedWeightGradients();
+  ~SharedWeightGradients();
+  SharedWeightGradients(const SharedWeightGradients&) = delete;
+  SharedWeightGradients& operator=(const SharedWeightGradients&) = delete;
+  struct Entry {
+    torch::Tensor weight;    // as the caller passed it
+    torch::Tensor alias;     // what the products take: its autograd node hands on `gradient`
+    torch::Tensor gradient;  // the products' summed weight gradient
+  };
+  std::vector<Entry> entries;
+  SharedWeightGradients* previous;
+};
+
+// leaky_relu(layer_norm(x over its last dimension, weight, bias, eps), negative_slope), (..., C),
+// as one pass over each row forward and one backward; the MS-GCN's normalise-and-activate. Its
+// rows are short (C = 16), where libtorch's layer_norm, its backward and leaky_relu's two passes
+// cost a tenth of the `proposed` step. libtorch's ops off the dense route.
+torch::Tensor layer_norm_leaky_relu(const torch::Tensor& x, const torch::Tensor& weight, const torch::Tensor& bias,
+                                    double eps, double negative_slope);
+
 // Whether the oneDNN routes above serve these tensors (CPU float32); otherwise callers use libtorch's ops.
 bool dense_route(std::initializer_list<const torch::Tensor*> tensors);
 

@@ -176,6 +176,8 @@ MotionGeneratorImpl::Unrolled MotionGeneratorImpl::unroll(const FirstFrame& star
   const int64_t latent = config.latent_size, hidden = config.hidden_size;
   const int64_t first_latent_frame = config.initial_frame_vae ? 1 : 0;
   const bool latents_given = latents.defined();
+  // Every weight below enters a product once a frame: sum each one's gradient in one buffer.
+  SharedWeightGradients shared_weight_gradients;
   // Only the previous pose changes with what the model generates, so the rest of both input
   // projections (condition, and the given latents) is one product over all frames, and the
   // fed-back pose goes through both projections in one product per frame.

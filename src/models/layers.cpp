@@ -171,6 +171,10 @@ bool MSGCNImpl::dense_is_faster() const {
   return dense <= 3 * by_scale;
 }
 
+torch::Tensor MSGCNImpl::normalise_and_activate(const torch::Tensor& projected) {
+  return layer_norm_leaky_relu(projected, norm->weight, norm->bias, norm->options.eps(), 0.2);
+}
+
 torch::Tensor MSGCNImpl::forward(const torch::Tensor& x) {
   return dense_is_faster() ? forward(x, joint_mixing_matrix()) : forward_by_scale(x);
 }
@@ -184,7 +188,7 @@ torch::Tensor MSGCNImpl::forward(const torch::Tensor& x, const torch::Tensor& mi
   auto mixed = dense_addmm(projection->bias.repeat({joints}), flat, mixing);  // (N, J*C_out)
   std::vector<int64_t> shape = x.sizes().vec();
   shape.back() = out_channels;
-  return torch::leaky_relu(norm(mixed.view(shape)), 0.2);                                    // (..., J, C_out)
+  return normalise_and_activate(mixed.view(shape));                                          // (..., J, C_out)
 }
 
 torch::Tensor MSGCNImpl::forward_by_scale(const torch::Tensor& x) {
@@ -192,8 +196,7 @@ torch::Tensor MSGCNImpl::forward_by_scale(const torch::Tensor& x) {
   auto support = torch::einsum("kvu,...uc->...vkc", {graph, x});  // (..., J, K, C_in)
   std::vector<int64_t> shape = x.sizes().vec();
   shape.back() = -1;
-  auto projected = projection(support.reshape(shape));       // (..., J, C_out)
-  return torch::leaky_relu(norm(projected), 0.2);
+  return normalise_and_activate(projection(support.reshape(shape)));  // (..., J, C_out)
 }
 
 torch::Tensor bound_axis_angles(const torch::Tensor& raw_pose) {

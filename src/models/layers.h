@@ -84,6 +84,8 @@ struct MSGCNImpl : torch::nn::Module {
   bool dense_is_faster() const;
   // The layer's aggregation and projection as one (J*C_in, J*C_out) matrix.
   torch::Tensor joint_mixing_matrix();
+  // LayerNorm over the channels, then LeakyReLU(0.2), as one fused pass: (..., J, C_out).
+  torch::Tensor normalise_and_activate(const torch::Tensor& projected);
   int scales;
   torch::Tensor adjacency;       // (K, J, J) buffer
   torch::Tensor residual_mask;   // (K, J, J) parameter
