@@ -112,7 +112,8 @@ struct ProductWeight {
   Tensor weight, gradient;
 };
 ProductWeight product_weight(const Tensor& weight) {
-  if (!shared_weight_scope || !fused_passes_wanted || !weight.requires_grad() || !torch::GradMode::is_enabled() || !dense_route({&weight}))
+  if (!shared_weight_scope || !fused_passes_wanted || !weight.requires_grad() || !torch::GradMode::is_enabled() ||
+      !dense_route({&weight}))
     return {weight, torch::empty({0}, weight.options())};
   for (const auto& entry : shared_weight_scope->entries)
     if (entry.weight.unsafeGetTensorImpl() == weight.unsafeGetTensorImpl()) return {entry.alias, entry.gradient};
@@ -125,7 +126,8 @@ ProductWeight product_weight(const Tensor& weight) {
 // A product's weight gradient: into the shared buffer where there is one (then none goes to
 // autograd), else a fresh tensor of `shape`. `compute(out, beta)` writes it by one GEMM.
 template <typename Gemm>
-Tensor weight_gradient(Tensor shared, c10::IntArrayRef shape, const torch::TensorOptions& options, const Gemm& compute) {
+Tensor weight_gradient(Tensor shared, c10::IntArrayRef shape, const torch::TensorOptions& options,
+                       const Gemm& compute) {
   if (shared.numel() > 0) {
     compute(shared, 1.0f);
     return Tensor();
@@ -370,7 +372,9 @@ struct GRUCellFunction : torch::autograd::Function<GRUCellFunction> {
     if (ctx->needs_input_grad(2)) {
       const auto hidden_operand = ctx->saved_data["hidden_operand"].toTensor();
       d_weight = weight_gradient(ctx->saved_data["shared_gradient"].toTensor(), {3 * h, h}, hidden.options(),
-                                 [&](Tensor& out, float beta) { gemm(dgh_operand, true, hidden_operand, false, beta, out); });
+                                 [&](Tensor& out, float beta) {
+                                   gemm(dgh_operand, true, hidden_operand, false, beta, out);
+                                 });
     }
     return {d_input_gates, d_hidden, d_weight, gru_bias_gradient(ctx, d_hidden_gates), Tensor()};
   }
@@ -500,7 +504,8 @@ struct LayerNormLeakyReLU : torch::autograd::Function<LayerNormLeakyReLU> {
                         double slope) {
     const auto input = x.contiguous(), gamma = weight.contiguous(), beta = bias.contiguous();
     const int64_t rows = input.size(0), channels = input.size(1);
-    auto y = torch::empty_like(input), x_hat = torch::empty_like(input), inverse_sigma = torch::empty({rows}, input.options());
+    auto y = torch::empty_like(input), x_hat = torch::empty_like(input);
+    auto inverse_sigma = torch::empty({rows}, input.options());
     at::parallel_for(0, rows, /*grain_size=*/256, [&](int64_t begin, int64_t end) {
       norm_activate_rows(begin, end, channels, input.data_ptr<float>(), gamma.data_ptr<float>(), beta.data_ptr<float>(),
                          static_cast<float>(eps), static_cast<float>(slope), y.data_ptr<float>(),
@@ -543,8 +548,9 @@ struct LayerNormLeakyReLU : torch::autograd::Function<LayerNormLeakyReLU> {
 torch::Tensor layer_norm_leaky_relu(const torch::Tensor& x, const torch::Tensor& weight, const torch::Tensor& bias,
                                     double eps, double negative_slope) {
   const int64_t channels = x.size(-1);
-  if (!fused_passes_wanted || !dense_route({&x, &weight, &bias}) || !weight.defined() || !bias.defined() || channels > kMaxNormChannels ||
-      x.numel() == 0)
+  const bool fused = fused_passes_wanted && dense_route({&x, &weight, &bias}) && weight.defined() && bias.defined() &&
+                     channels <= kMaxNormChannels && x.numel() > 0;
+  if (!fused)
     return torch::leaky_relu(torch::layer_norm(x, {channels}, weight, bias, eps), negative_slope);
   return LayerNormLeakyReLU::apply(x.reshape({-1, channels}), weight, bias, eps, negative_slope).view(x.sizes());
 }
