@@ -319,8 +319,17 @@ TEST(Ablation, TheExtensionBarIsMetOnlyByThreeSeedsClearOfA2mAndProposed) {
     return out;
   };
   EXPECT_EQ(verdicts(), (std::vector<std::string>{"not met", "met", "met", "met", "met"}));
+  // Each item names the fewest seeds among the rows it compares, not the extension's own count.
+  const auto bar_line = [&](const std::string& start) {
+    const std::string markdown = ablation_markdown(load_ablation(dir));
+    const auto begin = markdown.find("- **" + start);
+    return begin == std::string::npos ? std::string() : markdown.substr(begin, markdown.find('\n', begin) - begin);
+  };
+  EXPECT_NE(bar_line("accuracy").find("(its rows' fewest seeds: two;"), std::string::npos) << bar_line("accuracy");
+  EXPECT_NE(bar_line("first-frame D").find("(its rows' fewest seeds: one;"), std::string::npos) << bar_line("first-frame D");
   write_evaluation(dir, "proposed-plus-seed3", 0.34, 0.064, 50000, -1, "matched", good);
   EXPECT_EQ(verdicts(), (std::vector<std::string>{"met", "met", "met", "met", "met"}));
+  EXPECT_EQ(bar_line("accuracy").find("fewest seeds"), std::string::npos) << bar_line("accuracy");
   // A third seed nearly as bad as a2m: the seed range reaches a2m's, so the FID item fails.
   write_evaluation(dir, "proposed-plus-seed3", 0.65, 0.064, 50000, -1, "matched", good);
   EXPECT_EQ(verdicts().back(), "not met");

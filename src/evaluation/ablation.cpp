@@ -472,7 +472,8 @@ std::string ablation_markdown(const AblationTable& table) {
         << " | " << fixed(row.metrics.at("diversity"), 3) << " | " << fixed(row.metrics.at("multimodality"), 3) << " |\n";
 
   const auto seeds_note = [](const ClaimVerdict& claim) {
-    return claim.fewest_seeds == 1 ? std::string(" (one seed: the sampling interval only, not the spread between training runs)")
+    return claim.fewest_seeds == 1 ? std::string(
+                                         " (a row of one seed: the sampling interval only, not the spread between training runs)")
                                    : std::string();
   };
   out << "\n### The paper's claims against these measurements\n\n"
@@ -488,8 +489,8 @@ std::string ablation_markdown(const AblationTable& table) {
     out << "\n### Issue #19's bar for `" << kExtension << "` (this project's extension)\n\n";
     for (const auto& item : table.extension_bar)
       out << "- **" << item.claim << "**: " << item.verdict
-          << (item.fewest_seeds == 1 ? " (on one seed; the bar asks for the mean of 3)"
-              : item.fewest_seeds == 2 ? " (on two seeds; the bar asks for the mean of 3)" : "")
+          << (item.fewest_seeds == 1 ? " (its rows' fewest seeds: one; the bar asks for the mean of 3)"
+              : item.fewest_seeds == 2 ? " (its rows' fewest seeds: two; the bar asks for the mean of 3)" : "")
           << "."
           << (item.evidence.empty() ? "" : " " + item.evidence + ".") << "\n";
   }
