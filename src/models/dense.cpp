@@ -5,7 +5,6 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
-#include <cstring>
 
 #include "util/error.h"
 
@@ -74,17 +73,7 @@ GemmPrecision precision_of(const Tensor& operand_tensor) {
 // bias.expand(...).contiguous() would be the bias itself, and the GEMM would accumulate into it.
 Tensor bias_rows(const Tensor& bias, int64_t rows, int64_t columns, const torch::TensorOptions& options) {
   if (!bias.defined() || bias.numel() == 0) return torch::zeros({rows, columns}, options);
-  auto out = torch::empty({rows, columns}, options);
-  // One memcpy a row writes the same bytes as copy_ from the expanded bias, without the few
-  // microseconds of TensorIterator set-up that copy_ costs: a training step makes hundreds of these.
-  if (bias.is_cpu() && out.is_cpu() && bias.scalar_type() == torch::kFloat32 && out.scalar_type() == torch::kFloat32 &&
-      bias.is_contiguous() && bias.numel() == columns) {
-    const float* source = bias.data_ptr<float>();
-    float* target = out.data_ptr<float>();
-    for (int64_t row = 0; row < rows; ++row) std::memcpy(target + row * columns, source, columns * sizeof(float));
-    return out;
-  }
-  return out.copy_(bias.expand({rows, columns}));
+  return torch::empty({rows, columns}, options).copy_(bias.expand({rows, columns}));
 }
 
 // libtorch's custom functions take no undefined tensor inputs, so "no bias" travels as an empty one.
