@@ -476,6 +476,12 @@ std::string ablation_markdown(const AblationTable& table) {
                                          " (a row of one seed: the sampling interval only, not the spread between training runs)")
                                    : std::string();
   };
+  // The bar asks for the mean of 3 seeds, so a bar item resting on fewer says how many it had.
+  const auto bar_seeds_note = [](const ClaimVerdict& item) {
+    if (item.fewest_seeds != 1 && item.fewest_seeds != 2) return std::string();
+    return std::string(" (its rows' fewest seeds: ") + (item.fewest_seeds == 1 ? "one" : "two") +
+           "; the bar asks for the mean of 3)";
+  };
   out << "\n### The paper's claims against these measurements\n\n"
          "\"agrees\": the difference has the claimed sign and the two 95% intervals do not overlap; "
          "\"agrees in direction only\": the sign is right but the intervals overlap; "
@@ -489,9 +495,7 @@ std::string ablation_markdown(const AblationTable& table) {
     out << "\n### Issue #19's bar for `" << kExtension << "` (this project's extension)\n\n";
     for (const auto& item : table.extension_bar)
       out << "- **" << item.claim << "**: " << item.verdict
-          << (item.fewest_seeds == 1 ? " (its rows' fewest seeds: one; the bar asks for the mean of 3)"
-              : item.fewest_seeds == 2 ? " (its rows' fewest seeds: two; the bar asks for the mean of 3)" : "")
-          << "."
+          << bar_seeds_note(item) << "."
           << (item.evidence.empty() ? "" : " " + item.evidence + ".") << "\n";
   }
   return out.str();
