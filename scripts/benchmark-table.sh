@@ -7,15 +7,20 @@
 #     worker processes of one thread (train --workers 2): 60 iterations each, timed over the last 40;
 #   - sampling 3000 x 60 for each variant, 2 threads.
 #   scripts/benchmark-table.sh [OUT.md]      (needs ../shared for the real data; build/ built)
+# PRESETS (default: all five) narrows the table, e.g. PRESETS=a2m for the reference ratios alone
+# in a few minutes.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out=${1:-/dev/stdout}
 data=${POSEGEN_SHARED:-../shared}/data/HumanAct12
 work=$(mktemp -d)  # kept, with the raw benchmark output, if the table cannot be made
-presets="a2m init gcn proposed proposed-plus"
+presets=${PRESETS:-a2m init gcn proposed proposed-plus}
+# Google Benchmark's names are "train_iteration/PRESET/PRECISION/iterations:20": the slash after
+# the preset keeps "proposed" from matching "proposed-plus".
+alternatives=$(echo $presets | tr ' ' '|')
 
 for threads in 1 2; do
-  POSEGEN_THREADS=$threads build/bench/posegen_bench --benchmark_filter='train_iteration/[^/]+/(fp32|bf16)/|sample_3000' \
+  POSEGEN_THREADS=$threads build/bench/posegen_bench --benchmark_filter="train_iteration/($alternatives)/(fp32|bf16)/|sample_3000x60/($alternatives)/" \
     --benchmark_out="$work/bench$threads.json" --benchmark_out_format=json > "$work/bench$threads.txt"
 done
 for preset in $presets; do
@@ -62,6 +67,13 @@ for threads in (1, 2):
     refs = reference(threads)
     cells = [f"{refs[p][1] / refs[p][0]:.2f}x ({refs[p][0]:.3f} vs {refs[p][1]:.3f} s)" if refs[p][1] else "n/a" for p in ("fp32", "bf16")]
     print(f"| {threads} thread{'s' if threads > 1 else ''} | " + " | ".join(cells) + " |")
+if "a2m" in presets:
+    # The whole machine each way: posegen's two one-thread workers (real HumanAct12 batches,
+    # their sampling and logging included) against the reference's one process of 2 threads.
+    refs = reference(2)
+    cells = [f"{refs[p][1] / training_run('a2m', p, 'workers'):.2f}x ({training_run('a2m', p, 'workers'):.3f} vs {refs[p][1]:.3f} s)"
+             if refs[p][1] else "n/a" for p in ("fp32", "bf16")]
+    print("| 2 cores: `train --workers 2` against the reference at 2 threads | " + " | ".join(cells) + " |")
 print()
 print("| sampling 3000 x 60, 2 threads (s) | " + " | ".join(f"`{p}`" for p in presets) + " |")
 print("| --- |" + " --- |" * len(presets))
