@@ -369,6 +369,7 @@ TEST(RealData, EachProtocolDrawsTheClassCountsItPromises) {
   const auto shipped = nlohmann::json::parse(read_file(sources.model_dir + "/config.json"))["config"];
   EXPECT_EQ(matched.settings["model_variant"], shipped["model"]["variant"]);
   EXPECT_EQ(matched.settings["model_seed"], shipped["training"]["seed"]);
+  EXPECT_EQ(matched.settings["temperature"], 1.0);
 
   config.protocol = EvaluationProtocol::actor;
   const EvaluationResult actor = evaluate(sources, config);
@@ -385,6 +386,33 @@ TEST(RealData, EachProtocolDrawsTheClassCountsItPromises) {
   for (int64_t count : scored) EXPECT_NEAR(count, 100, 40);
   EXPECT_LT(real[1], 80);
   EXPECT_GT(real[5], 160);
+}
+
+// A cooler temperature makes one label's samples more alike: the multimodality (the spread within
+// a label) of the shipped model falls, and the file says which temperature scored it. Real
+// motions have no sampling noise, so a temperature there is an error, not silently ignored.
+TEST(RealData, TemperatureNarrowsAModelsSamplesAndAppliesToModelsOnly) {
+  POSEGEN_REQUIRE_SHARED(shared);
+  EvaluationSources sources = real_data_sources(shared);
+  sources.model_dir = std::string(POSEGEN_SOURCE_DIR) + "/models/default";
+  EvaluationConfig config = one_replication();
+  config.samples = 1200;
+  const EvaluationResult trained = evaluate(sources, config);
+  config.temperature.frames = 0.25;
+  const EvaluationResult cooler = evaluate(sources, config);
+  std::cout << "multimodality " << trained.metrics.at("multimodality").mean << " at temperature 1, "
+            << cooler.metrics.at("multimodality").mean << " at 0.25\n";
+  EXPECT_LT(cooler.metrics.at("multimodality").mean, 0.8 * trained.metrics.at("multimodality").mean);
+  EXPECT_EQ(cooler.settings["temperature"], 0.25);
+  EXPECT_EQ(cooler.settings["initial_temperature"], 0.25);  // unset: the same as --temperature
+  sources.model_dir.clear();
+  sources.real = true;
+  try {
+    evaluate(sources, config);
+    ADD_FAILURE() << "a temperature was accepted for real motions";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("--temperature"), std::string::npos) << e.what();
+  }
 }
 
 TEST(RealData, RealVersusRealUnderEveryProtocolIsNearZero) {

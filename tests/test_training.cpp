@@ -1,5 +1,8 @@
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <optional>
+#include <tuple>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -56,6 +59,19 @@ TrainConfig small_training() {
   train.frames = 20;
   train.seed = 5;
   return train;
+}
+
+// A generator of `preset` trained 2 iterations on `dataset`, loaded back from its run folder.
+TrainedGenerator briefly_trained(const std::string& preset, const MotionDataset& dataset, const std::string& name) {
+  LoopConfig loop;
+  loop.iterations = 2;
+  loop.quiet = true;
+  loop.out_dir = fresh_dir(name);
+  {
+    GeneratorTrainingTask task(model_preset(preset), small_training(), dataset, torch::kCPU);
+    run_training(task, loop);
+  }
+  return load_generator(loop.out_dir, torch::kCPU);
 }
 
 }  // namespace
@@ -229,15 +245,7 @@ TEST(TrainLoop, CorruptCheckpointIsAClearError) {
 TEST(Sampling, DeterministicPerSeedAndFirstFramesVaryWithTheInitialFrameVAE) {
   const MotionDataset dataset = synthetic_dataset(8);
   for (const std::string preset : {"a2m", "init", "proposed"}) {
-    LoopConfig loop;
-    loop.iterations = 2;
-    loop.quiet = true;
-    loop.out_dir = fresh_dir("sampling_" + preset);
-    {
-      GeneratorTrainingTask task(model_preset(preset), small_training(), dataset, torch::kCPU);
-      run_training(task, loop);
-    }
-    TrainedGenerator generator = load_generator(loop.out_dir, torch::kCPU);
+    TrainedGenerator generator = briefly_trained(preset, dataset, "sampling_" + preset);
     auto labels = torch::full({6}, 3, torch::kLong);
     auto a = sample_joints(generator, labels, 30, 1), b = sample_joints(generator, labels, 30, 1);
     auto c = sample_joints(generator, labels, 30, 2);
@@ -259,6 +267,47 @@ TEST(Sampling, DeterministicPerSeedAndFirstFramesVaryWithTheInitialFrameVAE) {
       EXPECT_GT(steps.min().item<float>(), 0.0f) << preset;
     } else {
       EXPECT_THROW(interpolate_initial_latent(generator, 3, 30, 1, 2, 5), Error);
+    }
+  }
+}
+
+TEST(Sampling, TemperatureScalesTheNoise) {
+  const MotionDataset dataset = synthetic_dataset(8);
+  // a2m: per-frame noise only; proposed: z_f ~ N(0, I) too; proposed-plus: z_f from the class prior.
+  for (const std::string preset : {"a2m", "proposed", "proposed-plus"}) {
+    TrainedGenerator generator = briefly_trained(preset, dataset, "temperature_" + preset);
+    auto labels = torch::full({16}, 2, torch::kLong);
+    auto sample = [&](uint64_t seed, double temperature, std::optional<double> initial = std::nullopt) {
+      return sample_joints(generator, labels, 20, seed, torch::Tensor(), {temperature, initial});
+    };
+    EXPECT_TRUE(torch::equal(sample(5, 1.0), sample_joints(generator, labels, 20, 5))) << preset;
+    // At 0 every draw is the distribution's mean: one motion, whatever the seed.
+    EXPECT_TRUE(torch::equal(sample(5, 0.0), sample(6, 0.0))) << preset;
+    EXPECT_TRUE(torch::equal(sample(5, 0.0)[0], sample(5, 0.0)[15])) << preset;
+    // The spread between the 16 samples of one label grows with the temperature.
+    auto spread = [&](double temperature) { return sample(5, temperature).std(0).mean().item<double>(); };
+    const double cold = spread(0.0), warm = spread(0.5), trained = spread(1.0);
+    EXPECT_EQ(cold, 0.0) << preset;
+    EXPECT_GT(warm, 0.0) << preset;
+    EXPECT_LT(warm, trained) << preset;
+    // z_f's own temperature: at 0 with the per-frame noise as trained, every sample starts from
+    // the same first pose (the initial-frame VAE's) and then moves its own way; a2m has no z_f.
+    const auto fixed_start = sample(5, 1.0, 0.0);
+    if (generator.model_config.initial_frame_vae) {
+      EXPECT_EQ(fixed_start.select(1, 0).std(0).abs().max().item<float>(), 0.0f) << preset;
+      EXPECT_GT(fixed_start.select(1, 19).std(0).mean().item<float>(), 0.0f) << preset;
+    } else {
+      EXPECT_TRUE(torch::equal(fixed_start, sample(5, 1.0))) << preset;
+    }
+    for (const auto& [bad, initial, option] : {std::tuple{-0.1, 1.0, "--temperature"}, std::tuple{10.5, 1.0, "--temperature"},
+                                               std::tuple{std::nan(""), 1.0, "--temperature"},
+                                               std::tuple{1.0, -2.0, "--initial-temperature"}}) {
+      try {
+        sample(5, bad, initial);
+        ADD_FAILURE() << preset << ": temperature " << bad << ", " << initial << " was accepted";
+      } catch (const Error& e) {
+        EXPECT_EQ(std::string(e.what()).rfind(option, 0), 0u) << e.what();
+      }
     }
   }
 }
@@ -289,6 +338,14 @@ TEST(CommandLine, TrainGenerateAndBadInputs) {
   auto sample_lengths = bone_lengths(humanact12_skeleton(), read_npy(again).view({1, 60, 24, 3})[0][10]);
   EXPECT_TRUE(torch::allclose(sample_lengths, clip_lengths, 1e-4, 1e-4));
 
+  const std::string cooler = test::temp_path("cli_generated_cooler.npy");
+  ASSERT_EQ(test::run_posegen("generate --model " + run + " --action 4 --count 3 --frames 90 --seed 4 --temperature 0.5 --out " +
+                              cooler).exit_code, 0);
+  EXPECT_FALSE(torch::equal(read_npy(cooler), joints));
+  auto hot = test::run_posegen("generate --model " + run + " --action 4 --out " + out + " --temperature nan");
+  EXPECT_NE(hot.exit_code, 0);
+  EXPECT_NE(hot.output.find("--temperature"), std::string::npos) << hot.output;
+  EXPECT_EQ(std::count(hot.output.begin(), hot.output.end(), '\n'), 1) << hot.output;
   auto unknown = test::run_posegen("generate --model " + run + " --action moonwalk --out " + out);
   EXPECT_NE(unknown.exit_code, 0);
   EXPECT_NE(unknown.output.find("unknown action"), std::string::npos) << unknown.output;

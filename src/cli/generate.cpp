@@ -29,6 +29,15 @@ SampledMotions sample_motions(const GenerateOptions& options) {
   return sample_action_motions(generator, request);
 }
 
+void add_temperature_options(CLI::App* command, SamplingTemperature& temperature) {
+  command->add_option("--temperature", temperature.frames,
+                      "scale of the sampling noise (1: as trained; below 1: more typical, less varied motions; "
+                      "0: each action's most likely motion)")
+      ->capture_default_str();
+  command->add_option("--initial-temperature", temperature.initial_frame,
+                      "the initial-frame latent z_f's own scale (init, proposed, proposed-plus; default: --temperature)");
+}
+
 void add_generate_command(CLI::App& app, Action& selected) {
   auto* command = app.add_subcommand("generate", "Sample motions for an action from a trained model");
   auto options = std::make_shared<GenerateOptions>();
@@ -38,6 +47,7 @@ void add_generate_command(CLI::App& app, Action& selected) {
   command->add_option("--count", request.count, "sequences")->capture_default_str();
   command->add_option("--frames", request.frames, "frames per sequence (may exceed 60)")->capture_default_str();
   command->add_option("--seed", request.seed, "noise seed")->capture_default_str();
+  add_temperature_options(command, request.temperature);
   command->add_option("--out", options->output, "joints .npy, (N, T, 72) float32 metres")->required();
   command->add_option("--labels-out", options->labels_output, "labels .npy (default: OUT_labels.npy)");
   command->add_option("--bones-from", options->bones_from, "take bone lengths from frame 0 of this joints clip");

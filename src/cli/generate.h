@@ -2,6 +2,8 @@
 #pragma once
 #include <string>
 
+#include <CLI/CLI.hpp>
+
 #include "models/sampling.h"
 
 namespace posegen::cli {
@@ -14,6 +16,9 @@ struct GenerateOptions {
   std::string output;         // joints (N, T, 3J) float32
   std::string labels_output;  // (N,) int64; default: OUTPUT less .npy, then _labels.npy
 };
+// --temperature and --initial-temperature, one text for generate, render and evaluate.
+void add_temperature_options(CLI::App* command, SamplingTemperature& temperature);
+
 // Loads the model and samples options.request.
 SampledMotions sample_motions(const GenerateOptions& options);
 

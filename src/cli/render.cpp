@@ -69,6 +69,7 @@ void add_render_command(CLI::App& app, Action& selected) {
   command->add_option("--count", sampling->request.count, "sequences to sample")->capture_default_str();
   command->add_option("--frames", sampling->request.frames, "frames per sampled sequence")->capture_default_str();
   command->add_option("--seed", sampling->request.seed, "noise seed")->capture_default_str();
+  add_temperature_options(command, sampling->request.temperature);
   command->add_option("--out", options->output, "figure: .png, .svg or .pdf");
   command->add_option("--gif", options->gif, "animated GIF of sequence --index");
   command->add_option("--mp4", options->mp4, "MP4 of sequence --index (needs ffmpeg)");

@@ -126,7 +126,8 @@ MotionSet generated_motions(TrainedGenerator& generator, const MotionDataset& da
     const int size = std::min(chunk, count - start);
     const uint64_t seed = config.seed * 1000003ull + replication * 1009ull + start;
     chunks.push_back(sample_joints(generator, label_tensor.narrow(0, start, size), config.frames, seed,
-                                   lengths.defined() ? lengths.narrow(0, start, size) : torch::Tensor()));
+                                   lengths.defined() ? lengths.narrow(0, start, size) : torch::Tensor(),
+                                   config.temperature));
   }
   return {torch::cat(chunks), label_tensor, {}, {}};
 }
@@ -297,6 +298,9 @@ EvaluationResult evaluate(EvaluationInputs& inputs, const EvaluationConfig& requ
   if (config.samples < 2) fail("--samples", "must be at least 2");
   if (config.replications < 1) fail("--replications", "must be at least 1");
   if (!inputs.classifier && !inputs.recognizer) fail("evaluation", "needs a classifier or a recognizer for its features");
+  check_temperature(config.temperature);
+  if (!config.temperature.is_trained() && !inputs.generator)
+    fail("--temperature", "scales a model's sampling noise; it does not apply to given or real motions");
   const MotionDataset& dataset = inputs.real;
   const int classes = dataset.num_classes();
   const std::optional<ActionClassifier>& classifier = inputs.classifier;
@@ -434,6 +438,8 @@ EvaluationResult evaluate(EvaluationInputs& inputs, const EvaluationConfig& requ
     result.settings["model_iteration"] = generator->iteration;
     result.settings["model_variant"] = generator->model_config.variant;
     if (generator->training_seed >= 0) result.settings["model_seed"] = generator->training_seed;
+    result.settings["temperature"] = config.temperature.frames;
+    result.settings["initial_temperature"] = config.temperature.initial();
   }
   if (recognizer) result.settings["recognizer"] = inputs.recognizer_name;
   result.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();

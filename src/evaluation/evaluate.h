@@ -13,6 +13,7 @@
 #include "data/dataset.h"
 #include "evaluation/classifier.h"
 #include "models/checkpoint.h"
+#include "models/sampling.h"
 
 namespace posegen {
 
@@ -41,6 +42,7 @@ struct EvaluationConfig {
   uint64_t seed = 0;
   InitialHidden initial_hidden = InitialHidden::randn;
   bool mean_bone_lengths = false;  // generated FK: dataset mean instead of a real clip's first frame
+  SamplingTemperature temperature;  // a model's sampling noise scale (models/sampling.h); 1: as trained
 };
 
 // What is scored and in which features, loaded and checked against each other.

@@ -1,6 +1,8 @@
 #include "models/sampling.h"
 
+#include <cmath>
 #include <filesystem>
+#include <sstream>
 
 #include "data/humanact12.h"
 #include "data/motion_file.h"
@@ -24,15 +26,37 @@ torch::Tensor sample_joints_with_noise(TrainedGenerator& generator, const torch:
   return joints.to(torch::kCPU);
 }
 
+void check_temperature(const SamplingTemperature& temperature) {
+  for (const auto& [value, option] : {std::pair{temperature.frames, "--temperature"},
+                                      std::pair{temperature.initial(), "--initial-temperature"}})
+    if (!std::isfinite(value) || value < 0 || value > 10) {
+      std::ostringstream given;
+      given << value;
+      fail(option, "must be a number in [0, 10] (1: as trained), got " + given.str());
+    }
+}
+
+namespace {
+// The noise is drawn at unit scale and then scaled, so that one seed's motions at two
+// temperatures share their draws (and temperature 1 is bit-identical to no scaling).
+SampleNoise scaled(SampleNoise noise, const SamplingTemperature& temperature) {
+  check_temperature(temperature);
+  if (temperature.initial() != 1.0) noise.initial = noise.initial * temperature.initial();
+  if (temperature.frames != 1.0) noise.frames = noise.frames * temperature.frames;
+  return noise;
+}
+}  // namespace
+
 torch::Tensor sample_joints(TrainedGenerator& generator, const torch::Tensor& labels, int frames, uint64_t seed,
-                            const torch::Tensor& bone_lengths) {
+                            const torch::Tensor& bone_lengths, const SamplingTemperature& temperature) {
   auto rng = at::detail::createCPUGenerator(seed);
   SampleNoise noise = draw_sample_noise(labels.size(0), frames, generator.model_config.latent_size, rng);
-  return sample_joints_with_noise(generator, labels, noise, bone_lengths);
+  return sample_joints_with_noise(generator, labels, scaled(std::move(noise), temperature), bone_lengths);
 }
 
 torch::Tensor interpolate_initial_latent(TrainedGenerator& generator, int label, int frames, uint64_t seed_a,
-                                         uint64_t seed_b, int steps, const torch::Tensor& bone_lengths) {
+                                         uint64_t seed_b, int steps, const torch::Tensor& bone_lengths,
+                                         const SamplingTemperature& temperature) {
   if (!generator.model_config.initial_frame_vae)
     fail("--interpolate", "the '" + generator.model_config.variant +
                               "' model has no initial-frame latent z_f (use init, proposed or proposed-plus, "
@@ -46,12 +70,13 @@ torch::Tensor interpolate_initial_latent(TrainedGenerator& generator, int label,
   noise.initial = (1 - weights) * a.initial + weights * b.initial;  // (K, Z)
   noise.frames = a.frames.expand({steps, frames, latent}).contiguous();
   auto labels = torch::full({steps}, label, torch::kLong);
-  return sample_joints_with_noise(generator, labels, noise, bone_lengths);
+  return sample_joints_with_noise(generator, labels, scaled(std::move(noise), temperature), bone_lengths);
 }
 
 SampledMotions sample_action_motions(TrainedGenerator& generator, const SamplingRequest& request) {
   if (request.count < 1) fail("--count", "must be at least 1");
   if (request.frames < 2) fail("--frames", "must be at least 2");
+  check_temperature(request.temperature);
   const std::vector<std::string> actions = generator.model_config.action_names();
   const int label = class_index(request.action, actions);
   if (label >= generator.model_config.num_classes)
@@ -64,10 +89,11 @@ SampledMotions sample_action_motions(TrainedGenerator& generator, const Sampling
   if (!request.interpolate.empty()) {
     if (request.interpolate.size() != 2) fail("--interpolate", "needs two seeds: SEED_A SEED_B");
     sampled.joints = interpolate_initial_latent(generator, label, request.frames, request.interpolate[0],
-                                                request.interpolate[1], request.steps, lengths);
+                                                request.interpolate[1], request.steps, lengths, request.temperature);
   } else {
     sampled.joints =
-        sample_joints(generator, torch::full({request.count}, label, torch::kLong), request.frames, request.seed, lengths);
+        sample_joints(generator, torch::full({request.count}, label, torch::kLong), request.frames, request.seed, lengths,
+                      request.temperature);
   }
   sampled.skeleton = generator.skeleton;
   sampled.labels = torch::full({sampled.joints.size(0)}, label, torch::kLong);

@@ -111,12 +111,14 @@ class Model {
   const posegen::TrainedGenerator& generator() const { return generator_; }
 
   py::array generate(const py::handle& action, int count, int frames, uint64_t seed,
-                     const std::optional<std::string>& bones_from) {
+                     const std::optional<std::string>& bones_from, double temperature,
+                     std::optional<double> initial_temperature) {
     posegen::SamplingRequest request;
     request.action = action_argument(action);
     request.count = count;
     request.frames = frames;
     request.seed = seed;
+    request.temperature = {temperature, initial_temperature};
     if (bones_from) request.bone_lengths = posegen::bone_lengths_from_clip(*bones_from, generator_.skeleton, 0);
     return sample(request);
   }
@@ -172,10 +174,13 @@ class Evaluator {
   }
 
   py::object evaluate_model(const std::optional<std::string>& model, const std::string& protocol, int replications,
-                            int samples, uint64_t seed, const std::string& h0) {
+                            int samples, uint64_t seed, const std::string& h0, double temperature,
+                            std::optional<double> initial_temperature) {
     posegen::EvaluationSources sources = sources_;
     sources.model_dir = model.value_or(posegen::default_model_dir());
-    return run(sources, with_protocol(protocol, replications, samples, seed, h0));
+    posegen::EvaluationConfig config = with_protocol(protocol, replications, samples, seed, h0);
+    config.temperature = {temperature, initial_temperature};
+    return run(sources, config);
   }
 
   py::object evaluate_real(const std::string& protocol, int replications, int samples, uint64_t seed,
@@ -288,9 +293,12 @@ PYBIND11_MODULE(posegen, m) {
       .def_property_readonly("skeleton", [](const Model& model) { return model.generator().skeleton.name; })
       .def_property_readonly("config", [](const Model& model) { return dict_from_json(posegen::to_json(model.generator().model_config)); })
       .def("generate", &Model::generate, py::arg("action"), py::arg("count") = 1, py::arg("frames") = 60,
-           py::arg("seed") = 0, py::arg("bones_from") = py::none(),
+           py::arg("seed") = 0, py::arg("bones_from") = py::none(), py::arg("temperature") = 1.0,
+           py::arg("initial_temperature") = py::none(),
            "Joints (count, frames, J, 3) float32 in metres, frame 0's root at the origin; the same numbers as "
-           "`posegen generate` with the same seed. bones_from: a clip (.npy) whose frame 0 gives the bone lengths.")
+           "`posegen generate` with the same seed. bones_from: a clip (.npy) whose frame 0 gives the bone lengths. "
+           "temperature: the noise's scale, as `posegen generate --temperature` (1: as trained); "
+           "initial_temperature: z_f's own (None: temperature).")
       .def("interpolate", &Model::interpolate, py::arg("action"), py::arg("seed_a"), py::arg("seed_b"),
            py::arg("steps") = 8, py::arg("frames") = 60,
            "Joints (steps, frames, J, 3): z_f moved linearly from seed_a's to seed_b's (models with an initial-frame VAE: init, proposed, proposed-plus).");
@@ -307,7 +315,8 @@ PYBIND11_MODULE(posegen, m) {
            "--motions --json` writes. Motions are scored as given unless recenter=True.")
       .def("evaluate_model", &Evaluator::evaluate_model, py::arg("model") = py::none(), py::arg("protocol") = "matched",
            py::arg("replications") = 20, py::arg("samples") = 3000, py::arg("seed") = 0, py::arg("h0") = "randn",
-           "Scores a trained model (None: the bundled default) as `posegen evaluate --model`.")
+           py::arg("temperature") = 1.0, py::arg("initial_temperature") = py::none(),
+           "Scores a trained model (None: the bundled default) as `posegen evaluate --model [--temperature] [--initial-temperature]`.")
       .def("evaluate_real", &Evaluator::evaluate_real, py::arg("protocol") = "matched", py::arg("replications") = 20,
            py::arg("samples") = 3000, py::arg("seed") = 0, py::arg("h0") = "randn",
            "Real motions against real motions, as `posegen evaluate --real`.");

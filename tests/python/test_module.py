@@ -85,6 +85,11 @@ class ModuleTest(unittest.TestCase):
         self.assertEqual(from_python.shape, (5, 40, 24, 3))
         self.assertTrue(np.array_equal(from_python.reshape(5, 40, 72), from_cli))
         np.testing.assert_array_equal(np.load(out.replace(".npy", "_labels.npy")), np.full(5, posegen.actions().index("run")))
+        # And at another temperature, which changes the motions.
+        cli("generate", "--action", "run", "--count", "5", "--frames", "40", "--seed", "11", "--temperature", "0.6", "--out", out)
+        cooler = self.model.generate("run", 5, frames=40, seed=11, temperature=0.6)
+        self.assertTrue(np.array_equal(cooler.reshape(5, 40, 72), np.load(out)))
+        self.assertFalse(np.array_equal(cooler, from_python))
 
     def test_action_by_index_and_seeds(self):
         by_name = self.model.generate("run", 2, seed=3)
@@ -157,6 +162,8 @@ class ModuleTest(unittest.TestCase):
             self.model.generate(1.5)
         with self.assertRaises(ValueError):  # posegen.Error is a ValueError
             self.model.generate("walk", frames=1)
+        with self.assertRaisesRegex(posegen.Error, "^--temperature: must be a number in"):
+            self.model.generate("walk", temperature=-1.0)
         pose = np.zeros((2, 24, 3))
         with self.assertRaisesRegex(posegen.Error, r"^pose: expected shape \(\.\.\., 24, 3\)"):
             posegen.fk(np.zeros((2, 23, 3)), np.ones(24))
