@@ -76,7 +76,6 @@ torch::Tensor interpolate_initial_latent(TrainedGenerator& generator, int label,
 SampledMotions sample_action_motions(TrainedGenerator& generator, const SamplingRequest& request) {
   if (request.count < 1) fail("--count", "must be at least 1");
   if (request.frames < 2) fail("--frames", "must be at least 2");
-  check_temperature(request.temperature);
   const std::vector<std::string> actions = generator.model_config.action_names();
   const int label = class_index(request.action, actions);
   if (label >= generator.model_config.num_classes)
