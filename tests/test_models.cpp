@@ -1,3 +1,4 @@
+#include <cmath>
 #include <algorithm>
 #include <optional>
 
@@ -191,6 +192,70 @@ TEST(InitialFrame, ClassPriorSamplesAndScoresAgainstTheActionsGaussian) {
   auto expected = gaussian_kl(q[0], q[1], model->initial_prior_mu.index_select(0, in.labels),
                               model->initial_prior_logvar.index_select(0, in.labels)).mean();
   EXPECT_NEAR(out.kld_f.item<double>(), expected.item<double>(), 1e-5 * expected.item<double>());
+}
+
+// initial_prior_components > 1: each action's prior is a mixture. Sampling picks a component by
+// its weight; training's kld_f is the one-sample estimate log q(z_f) - log p(z_f | c).
+TEST(InitialFrame, MixturePriorSamplesComponentsByWeightAndScoresTheDrawnLatent) {
+  torch::manual_seed(0);
+  ModelConfig config = model_preset("proposed-plus");
+  config.initial_prior_components = 3;
+  MotionGenerator model(config, humanact12_skeleton());
+  EXPECT_EQ(model->initial_prior_mu.sizes(), (std::vector<int64_t>{36, 30}));
+  EXPECT_EQ(model->initial_prior_log_weights.sizes(), (std::vector<int64_t>{12, 3}));
+  EXPECT_GT(model->initial_prior_mu.abs().sum().item<double>(), 0.0);  // components start apart
+  {
+    torch::NoGradGuard no_grad;
+    model->initial_prior_mu.copy_(torch::randn({36, 30}) * 2.0);
+    model->initial_prior_logvar.fill_(-40.0);  // a draw is its component's mean
+    model->initial_prior_log_weights[3].copy_(torch::tensor({0.7, 0.2, 0.1}).log());
+    auto labels = torch::full({4000}, 3, torch::kLong);
+    auto rng = at::detail::createCPUGenerator(2);
+    auto noise = draw_sample_noise(4000, 1, 30, rng, 3);
+    ASSERT_TRUE(noise.component.defined());
+    auto z = model->initial_latent(labels, noise);                                      // (4000, 30)
+    auto distance = (z.unsqueeze(1) - model->initial_prior_mu.narrow(0, 9, 3).unsqueeze(0)).abs().amax(-1);  // (4000, 3)
+    auto [nearest, component] = distance.min(1);
+    EXPECT_LT(nearest.max().item<float>(), 1e-4);  // every draw is one of action 3's components
+    auto share = torch::bincount(component, {}, 3).to(torch::kFloat64) / 4000.0;
+    EXPECT_TRUE(torch::allclose(share, torch::tensor({0.7, 0.2, 0.1}, torch::kFloat64), 0, 0.03)) << share;
+    noise.component = torch::Tensor();
+    EXPECT_ERROR_CONTAINING(model->initial_latent(labels, noise), "component");
+    model->initial_prior_logvar.fill_(0.3);
+  }
+  auto in = random_inputs(4, 6);
+  auto rng = at::detail::createCPUGenerator(5);
+  auto training_noise = draw_training_noise(model->config, 4, 6, rng);
+  auto out = model->forward_train(in.poses, in.labels, false, training_noise);
+  torch::Tensor expected;
+  {
+    torch::NoGradGuard no_grad;
+    auto c1 = frame_conditions(in.labels, 12, 6).select(1, 0);
+    auto q = model->initial_encoder->forward(torch::cat({in.poses.reshape({4, 6, 72}).select(1, 0), c1}, -1)).chunk(2, -1);
+    auto z = q[0] + (0.5 * q[1]).exp() * training_noise.initial;
+    std::vector<double> terms;
+    for (int b = 0; b < 4; ++b) {
+      const int64_t label = in.labels[b].item<int64_t>();
+      auto weights = torch::softmax(model->initial_prior_log_weights[label], 0);
+      double density = 0;
+      for (int m = 0; m < 3; ++m)
+        density += weights[m].item<double>() *
+                   std::exp(gaussian_log_density(z[b], model->initial_prior_mu[label * 3 + m],
+                                                 model->initial_prior_logvar[label * 3 + m]).item<double>());
+      terms.push_back(gaussian_log_density(z[b], q[0][b], q[1][b]).item<double>() - std::log(density));
+    }
+    expected = torch::tensor(terms).mean();
+  }
+  EXPECT_NEAR(out.kld_f.item<double>(), expected.item<double>(), 1e-3 * std::abs(expected.item<double>()) + 1e-3);
+  out.kld_f.backward();
+  ASSERT_TRUE(model->initial_prior_log_weights.grad().defined());
+  EXPECT_GT(model->initial_prior_log_weights.grad().abs().sum().item<double>(), 0.0);
+
+  ModelConfig standard = model_preset("proposed");
+  standard.initial_prior_components = 2;
+  EXPECT_ERROR_CONTAINING(model_config_from_json(to_json(standard), "test"), "initial_prior_components");
+  config.initial_prior_components = 0;
+  EXPECT_ERROR_CONTAINING(model_config_from_json(to_json(config), "test"), "initial_prior_components");
 }
 
 // initial_encoder_input "sequence" is E_f(P, c_1): z_f's posterior depends on later frames of the

@@ -12,6 +12,7 @@
 #include "skeleton/kinematics.h"
 #include "test_helpers.h"
 #include "training/generator_training.h"
+#include "training/prior_fit.h"
 #include "util/error.h"
 
 using namespace posegen;
@@ -550,4 +551,89 @@ TEST(TrainingData, CropOfTheClipsIKIsTheIKOfTheCrop) {
       }
     }
   }
+}
+
+// Issue #19, session 32: `posegen fit-prior`. EM's one-component fit is the moment match the KL
+// term trains towards, and with several components it finds separated clusters.
+TEST(PriorFit, OneComponentIsTheMomentMatchAndSeveralFindSeparatedClusters) {
+  torch::manual_seed(3);
+  FirstFramePosteriors data;
+  data.mu = torch::randn({50, 4}, torch::kFloat64);
+  data.variance = torch::rand({50, 4}, torch::kFloat64) + 0.1;
+  data.weight = torch::rand({50}, torch::kFloat64) + 0.5;
+  data.clip = torch::arange(50);
+  data.clips = 50;
+  const auto single = fit_gaussian_mixture(data, 1, 1);
+  auto weight = (data.weight / data.weight.sum()).unsqueeze(1);
+  auto mean = (weight * data.mu).sum(0);
+  auto variance = (weight * ((data.mu - mean).pow(2) + data.variance)).sum(0);
+  EXPECT_TRUE(torch::allclose(single.mu[0], mean, 1e-12, 1e-12));
+  EXPECT_TRUE(torch::allclose(single.logvar[0].exp(), variance, 1e-10, 1e-12));
+  // For one Gaussian the bound is exact: the weighted mean of the closed-form KLs.
+  auto kl = gaussian_kl(data.mu, data.variance.log(), single.mu[0], single.logvar[0]);
+  EXPECT_NEAR(mixture_kl_bound(single, data), (weight.squeeze(1) * kl).sum().item<double>(), 1e-10);
+
+  // Three tight clusters, weights 0.5 / 0.3 / 0.2 of the mass.
+  auto centres = torch::tensor({{-5.0, 0.0}, {0.0, 4.0}, {6.0, -2.0}}, torch::kFloat64);
+  auto members = torch::cat({torch::zeros({50}, torch::kLong), torch::ones({30}, torch::kLong),
+                             torch::full({20}, 2, torch::kLong)});
+  FirstFramePosteriors clusters;
+  clusters.mu = centres.index_select(0, members) + 0.1 * torch::randn({100, 2}, torch::kFloat64);
+  clusters.variance = torch::full({100, 2}, 0.01, torch::kFloat64);
+  clusters.weight = torch::ones({100}, torch::kFloat64);
+  clusters.clip = torch::arange(100);
+  clusters.clips = 100;
+  const auto three = fit_gaussian_mixture(clusters, 3, 7);
+  auto order = std::get<1>(three.mu.select(1, 0).sort());
+  EXPECT_TRUE(torch::allclose(three.mu.index_select(0, order), centres, 0, 0.1)) << three.mu;
+  EXPECT_TRUE(torch::allclose(three.log_weights.index_select(0, order).exp(),
+                              torch::tensor({0.5, 0.3, 0.2}, torch::kFloat64), 0, 1e-6));
+  EXPECT_LT(mixture_kl_bound(three, clusters), mixture_kl_bound(fit_gaussian_mixture(clusters, 1, 7), clusters) - 3.0);
+  EXPECT_ERROR_CONTAINING(fit_gaussian_mixture(clusters, 0, 7), "--components");
+}
+
+// The refitted model is the trained one but for its prior: it samples from the mixture, its
+// interpolation runs from seed A's sample to seed B's first pose, and its config records the fit.
+TEST(PriorFit, RefittedModelKeepsItsWeightsAndSamplesFromTheMixture) {
+  const MotionDataset dataset = synthetic_dataset(36);
+  TrainedGenerator trained = briefly_trained("proposed-plus", dataset, "prior_fit_run");
+  PriorFitOptions options;
+  options.candidates = {1, 2};
+  options.crop_length = small_training().frames;
+  const PriorFit chosen = fit_initial_prior(trained, dataset, options);
+  ASSERT_EQ(chosen.held_out_kl.size(), 2u);
+  EXPECT_TRUE(chosen.components == 1 || chosen.components == 2);
+  EXPECT_TRUE(std::isfinite(chosen.training_kl));
+  options.components = 2;
+  const PriorFit fit = fit_initial_prior(trained, dataset, options);
+  EXPECT_TRUE(fit.held_out_kl.empty());
+  ASSERT_EQ(fit.per_action.size(), 12u);
+  const std::string out = fresh_dir("prior_fit_refitted");
+  write_refitted_model(test::temp_path("prior_fit_run"), trained, fit, out);
+  TrainedGenerator refitted = load_generator(out, torch::kCPU, "proposed-plus");
+  EXPECT_EQ(refitted.model_config.initial_prior_components, 2);
+  EXPECT_EQ(refitted.model->initial_prior_log_weights.sizes(), (std::vector<int64_t>{12, 2}));
+  auto before = trained.model->named_parameters();
+  for (const auto& item : refitted.model->named_parameters())
+    if (item.key().rfind("initial_prior_", 0) != 0) EXPECT_TRUE(torch::equal(item.value(), before[item.key()])) << item.key();
+  EXPECT_TRUE(torch::allclose(refitted.model->initial_prior_mu.narrow(0, 6, 2), fit.per_action[3].mu.to(torch::kFloat32)));
+  std::ifstream config_file(out + "/config.json");
+  const auto config = nlohmann::json::parse(config_file);
+  EXPECT_EQ(config["config"]["initial_prior_fit"]["components"], 2);
+  EXPECT_EQ(config["config"]["model"]["initial_prior_components"], 2);
+
+  auto labels = torch::full({6}, 3, torch::kLong);
+  auto a = sample_joints(refitted, labels, 30, 1), b = sample_joints(refitted, labels, 30, 1);
+  EXPECT_TRUE(torch::equal(a, b));
+  EXPECT_TRUE(torch::isfinite(a).all().item<bool>());
+  auto path = interpolate_initial_latent(refitted, 3, 30, 1, 2, 4);
+  auto first = sample_joints(refitted, labels.narrow(0, 0, 1), 30, 1), last = sample_joints(refitted, labels.narrow(0, 0, 1), 30, 2);
+  EXPECT_LT((path[0] - first[0]).abs().max().item<float>(), 1e-4);
+  // The far end has seed B's z_f (seed A's per-frame noise is held), so seed B's first pose.
+  EXPECT_LT((path[3][0] - last[0][0]).abs().max().item<float>(), 1e-4);
+
+  TrainedGenerator standard = briefly_trained("proposed", dataset, "prior_fit_standard");
+  EXPECT_ERROR_CONTAINING(fit_initial_prior(standard, dataset, options), "no class prior");
+  options.components = -1;
+  EXPECT_ERROR_CONTAINING(fit_initial_prior(trained, dataset, options), "--components");
 }

@@ -14,6 +14,7 @@ void register_commands(CLI::App& app, int argc, char** argv) {
   add_convert_command(app, g_selected);
   add_train_command(app, g_selected, g_command_line);
   add_package_command(app, g_selected);
+  add_fit_prior_command(app, g_selected);
   add_plot_logs_command(app, g_selected);
   add_generate_command(app, g_selected);
   add_evaluate_command(app, g_selected);

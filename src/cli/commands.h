@@ -24,6 +24,7 @@ void add_convert_command(CLI::App& app, Action& selected);
 // command_line: this process's own, for `--workers N` to start its workers with.
 void add_train_command(CLI::App& app, Action& selected, const std::vector<std::string>& command_line);
 void add_package_command(CLI::App& app, Action& selected);
+void add_fit_prior_command(CLI::App& app, Action& selected);
 void add_plot_logs_command(CLI::App& app, Action& selected);
 void add_generate_command(CLI::App& app, Action& selected);
 void add_evaluate_command(CLI::App& app, Action& selected);

@@ -131,11 +131,8 @@ TrainedGenerator load_generator_or_default(const std::string& model_dir, const t
   return load_generator(dir, device);
 }
 
-std::string package_generator(const std::string& run_dir, const std::string& out_dir) {
-  const std::string source = checkpoint_path(run_dir);
-  torch::serialize::InputArchive in;
-  const CheckpointHeader header = open_checkpoint(source, in, "generator");
-  TrainedGenerator trained = load_generator(run_dir, torch::kCPU);
+std::string write_generator_package(const TrainedGenerator& trained, const CheckpointHeader& header,
+                                    const std::string& run_dir, const std::string& out_dir) {
   torch::serialize::OutputArchive out;
   write_checkpoint_header(out, header);
   save_module(*trained.model, out, "model");
@@ -153,6 +150,15 @@ std::string package_generator(const std::string& run_dir, const std::string& out
       write_atomically((fs::path(out_dir) / name).string(), [&](std::ostream& stream) { stream << bytes; });
     }
   }
+  return target;
+}
+
+std::string package_generator(const std::string& run_dir, const std::string& out_dir) {
+  const std::string source = checkpoint_path(run_dir);
+  torch::serialize::InputArchive in;
+  const CheckpointHeader header = open_checkpoint(source, in, "generator");
+  TrainedGenerator trained = load_generator(run_dir, torch::kCPU);
+  const std::string target = write_generator_package(trained, header, run_dir, out_dir);
   return "packaged the '" + trained.model_config.variant + "' model at iteration " + std::to_string(header.iteration) +
          " into " + out_dir + " (" + std::to_string(fs::file_size(target) / 1024) + " KiB)";
 }

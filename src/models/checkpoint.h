@@ -61,6 +61,11 @@ TrainedGenerator load_generator_or_default(const std::string& model_dir, const t
 // (a third of the size; it samples but cannot be resumed), plus config.json,
 // log.csv and loss.png. Returns a one-line summary.
 std::string package_generator(const std::string& run_dir, const std::string& out_dir);
+// The writing half of package_generator, for a generator changed after training: `trained` with
+// `header` as its checkpoint, config.json, and log.csv and loss.png copied from `run_dir` where
+// present. Returns the checkpoint's path.
+std::string write_generator_package(const TrainedGenerator& trained, const CheckpointHeader& header,
+                                    const std::string& run_dir, const std::string& out_dir);
 
 // A trained action recognizer (the paper's GCN metric network) restored from its run directory.
 struct TrainedRecognizer {

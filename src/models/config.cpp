@@ -36,7 +36,7 @@ std::vector<std::string> ModelConfig::action_names() const {
 
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE(ModelConfig, variant, skeleton, num_joints, num_classes, actions, initial_frame_vae,
                                    learnable_initial_hidden, gcn_decoder, initial_prior,
-                                   initial_encoder_input, hidden_size, latent_size, prior_layers,
+                                   initial_prior_components, initial_encoder_input, hidden_size, latent_size, prior_layers,
                                    posterior_layers, decoder_layers, initial_frame_hidden, gcn_channels, gcn_scales,
                                    gcn_layers, gcn_projection_hidden)
 
@@ -46,6 +46,11 @@ ModelConfig model_config_from_json(const nlohmann::json& json, const std::string
   ModelConfig config = read_config<ModelConfig>(json, source, "model");
   if (config.initial_prior != "standard" && config.initial_prior != "class")
     fail(source, "model config key 'initial_prior' must be \"standard\" or \"class\", got \"" + config.initial_prior + "\"");
+  if (config.initial_prior_components < 1 || config.initial_prior_components > 1024)
+    fail(source, "model config key 'initial_prior_components' must be in [1, 1024], got " +
+                     std::to_string(config.initial_prior_components));
+  if (config.initial_prior_components > 1 && config.initial_prior != "class")
+    fail(source, "initial_prior_components above 1 needs initial_prior \"class\"");
   if (config.initial_encoder_input != "first_frame" && config.initial_encoder_input != "sequence")
     fail(source, "model config key 'initial_encoder_input' must be \"first_frame\" or \"sequence\", got \"" +
                      config.initial_encoder_input + "\"");

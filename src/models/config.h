@@ -26,6 +26,10 @@ struct ModelConfig {
   // the defaults. initial_prior: "standard", z_f ~ N(0, I) as in the paper, or "class", a learned
   // Gaussian per action p(z_f | c), so a sampled first pose belongs to the action asked for.
   std::string initial_prior = "standard";
+  // With initial_prior "class": how many diagonal Gaussians make each action's p(z_f | c). 1 is one
+  // Gaussian; more make a mixture, whose KL in training is a one-sample estimate. `posegen
+  // fit-prior` sets it when it refits a trained model's prior to E_f's aggregate posterior.
+  int initial_prior_components = 1;
   // initial_encoder_input: "first_frame", E_f sees [p_1, c_1] (an MLP), or "sequence", E_f(P, c_1)
   // as the paper's formula writes it: a GRU over [p_t, c_1] of the whole crop.
   std::string initial_encoder_input = "first_frame";

@@ -1,5 +1,9 @@
 #include "models/generator.h"
 
+#include <cmath>
+
+#include "util/error.h"
+
 namespace posegen {
 torch::Tensor frame_conditions(const torch::Tensor& labels, int num_classes, int frames) {
   const int64_t batch = labels.size(0);
@@ -22,10 +26,16 @@ torch::Tensor standard_normal_kl(const torch::Tensor& mu, const torch::Tensor& l
   return -0.5 * (1.0 + logvar - mu.pow(2) - logvar.exp()).sum(-1);
 }
 
-SampleNoise draw_sample_noise(int64_t batch, int frames, int latent_size, at::Generator& generator) {
+torch::Tensor gaussian_log_density(const torch::Tensor& z, const torch::Tensor& mu, const torch::Tensor& logvar) {
+  return -0.5 * (logvar + (z - mu).pow(2) / logvar.exp() + std::log(2.0 * M_PI)).sum(-1);
+}
+
+SampleNoise draw_sample_noise(int64_t batch, int frames, int latent_size, at::Generator& generator,
+                              int prior_components) {
   SampleNoise noise;
   noise.initial = torch::randn({batch, latent_size}, generator, torch::kFloat32);
   noise.frames = torch::randn({batch, frames, latent_size}, generator, torch::kFloat32);
+  if (prior_components > 1) noise.component = torch::rand({batch}, generator, torch::kFloat32);
   return noise;
 }
 
@@ -67,14 +77,43 @@ MotionGeneratorImpl::MotionGeneratorImpl(const ModelConfig& config_, const Skele
     }
     initial_decoder = register_module("initial_decoder", MLP(latent, config.initial_frame_hidden, pose));
     if (config.initial_prior == "class") {
-      initial_prior_mu = register_parameter("initial_prior_mu", torch::zeros({config.num_classes, latent}));
-      initial_prior_logvar = register_parameter("initial_prior_logvar", torch::zeros({config.num_classes, latent}));
+      const int64_t components = config.initial_prior_components, rows = config.num_classes * components;
+      // A mixture's components start apart: identical ones would get identical gradients forever.
+      initial_prior_mu = register_parameter(
+          "initial_prior_mu", components == 1 ? torch::zeros({rows, latent}) : 0.5 * torch::randn({rows, latent}));
+      initial_prior_logvar = register_parameter("initial_prior_logvar", torch::zeros({rows, latent}));
+      if (components > 1)
+        initial_prior_log_weights =
+            register_parameter("initial_prior_log_weights", torch::zeros({config.num_classes, components}));
     }
   }
 }
 
 Gaussian MotionGeneratorImpl::class_initial_prior(const torch::Tensor& labels) {
   return Gaussian{torch::Tensor(), initial_prior_mu.index_select(0, labels), initial_prior_logvar.index_select(0, labels)};
+}
+
+torch::Tensor MotionGeneratorImpl::class_prior_log_density(const torch::Tensor& z, const torch::Tensor& labels) {
+  const int64_t components = config.initial_prior_components, latent = config.latent_size;
+  auto mu = initial_prior_mu.view({config.num_classes, components, latent}).index_select(0, labels);  // (B, M, Z)
+  auto logvar = initial_prior_logvar.view({config.num_classes, components, latent}).index_select(0, labels);
+  auto log_weights = torch::log_softmax(initial_prior_log_weights.index_select(0, labels), -1);  // (B, M)
+  return torch::logsumexp(log_weights + gaussian_log_density(z.unsqueeze(1), mu, logvar), -1);  // (B,)
+}
+
+torch::Tensor MotionGeneratorImpl::initial_latent(const torch::Tensor& labels, const SampleNoise& noise) {
+  auto unit = noise.initial.to(labels.device());  // (B, Z)
+  if (!initial_prior_mu.defined()) return unit;   // the paper's N(0, I)
+  const int64_t components = config.initial_prior_components;
+  torch::Tensor rows = labels;
+  if (components > 1) {
+    if (!noise.component.defined()) fail("sampling", "a mixture class prior needs the component draws (draw_sample_noise)");
+    // Action c's component m is row c * M + m; m by the inverse of the weights' cumulative sum.
+    auto cumulative = torch::softmax(initial_prior_log_weights.index_select(0, labels), -1).cumsum(-1);  // (B, M)
+    auto component = (cumulative < noise.component.to(labels.device()).unsqueeze(1)).sum(-1).clamp_max(components - 1);
+    rows = labels * components + component;
+  }
+  return reparameterise(initial_prior_mu.index_select(0, rows), initial_prior_logvar.index_select(0, rows), unit).z;
 }
 
 std::vector<torch::Tensor> MotionGeneratorImpl::prepare_decoder() {
@@ -87,8 +126,7 @@ torch::Tensor MotionGeneratorImpl::decode(const torch::Tensor& hidden, const std
 
 MotionGeneratorImpl::FirstFrame MotionGeneratorImpl::first_frame(const torch::Tensor& poses,
                                                                 const torch::Tensor& conditions,
-                                                                const torch::Tensor& labels,
-                                                                const torch::Tensor& initial_noise) {
+                                                                const torch::Tensor& initial) {
   FirstFrame result;
   const auto first_condition = conditions.select(1, 0);  // (B, C)
   const int64_t batch = first_condition.size(0);
@@ -103,18 +141,12 @@ MotionGeneratorImpl::FirstFrame MotionGeneratorImpl::first_frame(const torch::Te
     auto& encoder = *initial_sequence_encoder;
     auto last_hidden = encoder.gru->sequence(encoder.embed(inputs)).select(1, -1);  // (B, H)
     auto stats = encoder.heads(last_hidden).chunk(2, -1);                            // (B, Z) x 2
-    result.initial = reparameterise(stats[0], stats[1], initial_noise);
+    result.initial = reparameterise(stats[0], stats[1], initial);
   } else if (poses.defined()) {
     auto stats = initial_encoder->forward(torch::cat({poses.select(1, 0), first_condition}, -1)).chunk(2, -1);
-    result.initial = reparameterise(stats[0], stats[1], initial_noise);
-  } else if (initial_prior_mu.defined()) {
-    // Sampling from the class prior: z_f = mu_c + sigma_c * noise.
-    Gaussian class_prior = class_initial_prior(labels);
-    result.initial = Gaussian{reparameterise(class_prior.mu, class_prior.logvar, initial_noise).z, torch::Tensor(),
-                              torch::Tensor()};
+    result.initial = reparameterise(stats[0], stats[1], initial);
   } else {
-    // Sampling: z_f ~ N(0, I).
-    result.initial = Gaussian{initial_noise, torch::Tensor(), torch::Tensor()};
+    result.initial = Gaussian{initial, torch::Tensor(), torch::Tensor()};  // sampling: z_f as drawn
   }
   result.previous_pose = initial_decoder->forward(result.initial.z);  // p0_hat, (B, P)
   return result;
@@ -134,7 +166,7 @@ TrainingForward MotionGeneratorImpl::forward_train(const torch::Tensor& poses, c
 
   auto initial_noise = noise.initial.to(device);  // (B, Z)
   auto frame_noise = noise.frames.to(device);     // (B, T', Z)
-  FirstFrame start = first_frame(flat, conditions, labels, initial_noise);
+  FirstFrame start = first_frame(flat, conditions, initial_noise);
 
   auto posterior_inputs = torch::cat({flat, conditions}, -1).narrow(1, first_latent_frame, latent_frames);
   Gaussian q = posterior->sequence(posterior_inputs, frame_noise);  // (B, T', Z)
@@ -159,6 +191,10 @@ TrainingForward MotionGeneratorImpl::forward_train(const torch::Tensor& poses, c
   result.kld = gaussian_kl(q.mu, q.logvar, prior_mu, prior_logvar).mean(0).sum();
   if (!config.initial_frame_vae) {
     result.kld_f = torch::zeros({}, poses.options());
+  } else if (initial_prior_mu.defined() && config.initial_prior_components > 1) {
+    // A mixture has no closed-form KL: the one-sample estimate log q(z_f) - log p(z_f | c) at the z_f drawn above.
+    const auto& q = start.initial;
+    result.kld_f = (gaussian_log_density(q.z, q.mu, q.logvar) - class_prior_log_density(q.z, labels)).mean();
   } else if (initial_prior_mu.defined()) {
     Gaussian class_prior = class_initial_prior(labels);
     result.kld_f = gaussian_kl(start.initial.mu, start.initial.logvar, class_prior.mu, class_prior.logvar).mean();
@@ -232,7 +268,10 @@ MotionGeneratorImpl::Unrolled MotionGeneratorImpl::unroll(const FirstFrame& star
 torch::Tensor MotionGeneratorImpl::sample(const torch::Tensor& labels, const SampleNoise& noise) {
   const int frames = static_cast<int>(noise.frames.size(1));
   auto conditions = frame_conditions(labels, config.num_classes, frames);
-  FirstFrame start = first_frame(torch::Tensor(), conditions, labels, noise.initial.to(labels.device()));
+  torch::Tensor initial;
+  if (config.initial_frame_vae)
+    initial = noise.initial_latent.defined() ? noise.initial_latent.to(labels.device()) : initial_latent(labels, noise);
+  FirstFrame start = first_frame(torch::Tensor(), conditions, initial);
   return unroll(start, conditions, torch::Tensor(), noise.frames.to(labels.device())).poses;  // (B, T, J, 3)
 }
 

@@ -20,6 +20,8 @@ torch::Tensor gaussian_kl(const torch::Tensor& mu_q, const torch::Tensor& logvar
                           const torch::Tensor& logvar_p);
 // KL(N(mu, var) || N(0, I)) = -1/2 sum_j (1 + log var_j - mu_j^2 - var_j): (..., Z) -> (...).
 torch::Tensor standard_normal_kl(const torch::Tensor& mu, const torch::Tensor& logvar);
+// log N(z; mu, diag(exp(logvar))), summed over the latent dims: (..., Z) -> (...).
+torch::Tensor gaussian_log_density(const torch::Tensor& z, const torch::Tensor& mu, const torch::Tensor& logvar);
 
 struct TrainingForward {
   torch::Tensor poses;  // (B, T, J, 3) predicted poses
@@ -32,8 +34,14 @@ struct TrainingForward {
 struct SampleNoise {
   torch::Tensor initial;  // (B, Z): z_f for the initial-frame VAE
   torch::Tensor frames;   // (B, T, Z): per-frame prior noise
+  // (B,) uniform in [0, 1): which component of a mixture class prior z_f comes from; drawn
+  // after the rest, and only for initial_prior_components > 1, so other models' draws stay put.
+  torch::Tensor component;
+  // (B, Z) or undefined: z_f itself, which then bypasses the prior (interpolation sets it).
+  torch::Tensor initial_latent;
 };
-SampleNoise draw_sample_noise(int64_t batch, int frames, int latent_size, at::Generator& generator);
+SampleNoise draw_sample_noise(int64_t batch, int frames, int latent_size, at::Generator& generator,
+                              int prior_components = 1);
 
 // The reparameterisation noise of one training batch, drawn for the whole batch in a fixed order
 // (z_f's, then the per-frame posterior's), so that workers each taking rows of one batch use the
@@ -57,6 +65,9 @@ struct MotionGeneratorImpl : torch::nn::Module {
 
   // Samples poses (B, T, J, 3) for labels (B,) from the learned prior.
   torch::Tensor sample(const torch::Tensor& labels, const SampleNoise& noise);
+  // z_f (B, Z) drawn from the prior with `noise` (initial, and component for a mixture):
+  // N(0, I), or the action's Gaussian, or a component of the action's mixture.
+  torch::Tensor initial_latent(const torch::Tensor& labels, const SampleNoise& noise);
 
   ModelConfig config;
   Skeleton skeleton;
@@ -69,8 +80,10 @@ struct MotionGeneratorImpl : torch::nn::Module {
   GaussianGRU initial_sequence_encoder{nullptr};  // E_f with initial_encoder_input "sequence": [p_t, c_1] over the crop
   MLP initial_decoder{nullptr};    // D_f: z_f -> p0_hat
   // initial_prior "class": p(z_f | c) = N(mu_c, exp(logvar_c)), one row per action, both (K, Z).
-  // Zero at initialisation, so training starts from the paper's N(0, I).
-  torch::Tensor initial_prior_mu, initial_prior_logvar;
+  // Zero at initialisation, so training starts from the paper's N(0, I). With M =
+  // initial_prior_components > 1 both are (K * M, Z), row c * M + m being action c's component m,
+  // and the mixture weights are softmax(initial_prior_log_weights[c]), (K, M).
+  torch::Tensor initial_prior_mu, initial_prior_logvar, initial_prior_log_weights;
 
  private:
   // (..., H) -> (..., J, 3); `mixing` is the GCN head's per-sequence precomputation (empty for a2m).
@@ -81,12 +94,14 @@ struct MotionGeneratorImpl : torch::nn::Module {
     torch::Tensor previous_pose;  // (B, P)
     Gaussian initial;             // undefined without the initial-frame VAE
   };
-  // `poses` (B, T, P) are the ground truth in training (z_f from E_f) and undefined when sampling
-  // (z_f from the prior); `conditions` (B, T, C).
-  FirstFrame first_frame(const torch::Tensor& poses, const torch::Tensor& conditions, const torch::Tensor& labels,
-                         const torch::Tensor& initial_noise);
-  // initial_prior "class": p(z_f | c) for labels (B,), mu and logvar (B, Z).
+  // `poses` (B, T, P) are the ground truth in training, where z_f comes from E_f with
+  // reparameterisation noise `initial` (B, Z); when sampling `poses` is undefined and `initial`
+  // is z_f itself. `conditions` (B, T, C).
+  FirstFrame first_frame(const torch::Tensor& poses, const torch::Tensor& conditions, const torch::Tensor& initial);
+  // initial_prior "class" with one component: p(z_f | c) for labels (B,), mu and logvar (B, Z).
   Gaussian class_initial_prior(const torch::Tensor& labels);
+  // log p(z_f | c) under a mixture class prior: z (B, Z), labels (B,) -> (B,).
+  torch::Tensor class_prior_log_density(const torch::Tensor& z, const torch::Tensor& labels);
   // The frame-by-frame pass shared by sampling and the fed-back training pass: each frame's prior
   // sees [previous pose, c_t] and the decoder [previous pose, c_t, z_t]. Given `latents` (B, T, Z)
   // (training: z_f then the posterior's) the decoder uses them and the prior only scores; otherwise

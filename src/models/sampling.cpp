@@ -50,7 +50,8 @@ SampleNoise scaled(SampleNoise noise, const SamplingTemperature& temperature) {
 torch::Tensor sample_joints(TrainedGenerator& generator, const torch::Tensor& labels, int frames, uint64_t seed,
                             const torch::Tensor& bone_lengths, const SamplingTemperature& temperature) {
   auto rng = at::detail::createCPUGenerator(seed);
-  SampleNoise noise = draw_sample_noise(labels.size(0), frames, generator.model_config.latent_size, rng);
+  SampleNoise noise = draw_sample_noise(labels.size(0), frames, generator.model_config.latent_size, rng,
+                                        generator.model_config.initial_prior_components);
   return sample_joints_with_noise(generator, labels, scaled(std::move(noise), temperature), bone_lengths);
 }
 
@@ -62,15 +63,22 @@ torch::Tensor interpolate_initial_latent(TrainedGenerator& generator, int label,
                               "' model has no initial-frame latent z_f (use init, proposed or proposed-plus, "
                               "e.g. --model models/proposed)");
   if (steps < 2) fail("--steps", "must be at least 2");
-  const int latent = generator.model_config.latent_size;
+  const int latent = generator.model_config.latent_size, components = generator.model_config.initial_prior_components;
   auto rng_a = at::detail::createCPUGenerator(seed_a), rng_b = at::detail::createCPUGenerator(seed_b);
-  SampleNoise a = draw_sample_noise(1, frames, latent, rng_a), b = draw_sample_noise(1, frames, latent, rng_b);
+  SampleNoise a = scaled(draw_sample_noise(1, frames, latent, rng_a, components), temperature);
+  SampleNoise b = scaled(draw_sample_noise(1, frames, latent, rng_b, components), temperature);
+  // z_f itself moves along the line, so the two ends are the two seeds' samples even where they
+  // come from different components of a mixture prior.
+  torch::NoGradGuard no_grad;
+  const auto device = generator.model->initial_decoder->parameters().front().device();
+  auto one_label = torch::full({1}, label, torch::TensorOptions().dtype(torch::kLong).device(device));
+  auto z_a = generator.model->initial_latent(one_label, a).cpu(), z_b = generator.model->initial_latent(one_label, b).cpu();
   auto weights = torch::linspace(0, 1, steps).unsqueeze(1);  // (K, 1)
   SampleNoise noise;
-  noise.initial = (1 - weights) * a.initial + weights * b.initial;  // (K, Z)
+  noise.initial_latent = (1 - weights) * z_a + weights * z_b;  // (K, Z)
   noise.frames = a.frames.expand({steps, frames, latent}).contiguous();
   auto labels = torch::full({steps}, label, torch::kLong);
-  return sample_joints_with_noise(generator, labels, scaled(std::move(noise), temperature), bone_lengths);
+  return sample_joints_with_noise(generator, labels, noise, bone_lengths);
 }
 
 SampledMotions sample_action_motions(TrainedGenerator& generator, const SamplingRequest& request) {
