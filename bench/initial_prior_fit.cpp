@@ -25,8 +25,8 @@ int main(int argc, char** argv) try {
   const MotionDataset dataset = load_dataset(humanact12_manifest(argv[2]));
   // The training crop (training.frames defaults to the manifest's).
   const auto posteriors = first_frame_posteriors(trained, dataset, dataset.crop_length);
-  std::printf("%-20s %5s %12s %24s %8s %8s %8s %6s %13s\n", "action", "clips", "mean_offset",
-              "log_var_ratio mean [min,max]", "within", "prior_sd", "agg_sd", "active", "within_active");
+  std::printf("%-20s %5s %12s %24s %8s %8s %8s %6s %13s %21s\n", "action", "clips", "mean_offset",
+              "log_var_ratio mean [min,max]", "within", "prior_sd", "agg_sd", "active", "within_active", "log_var_ratio_active");
   for (int k = 0; k < dataset.num_classes(); ++k) {
     const auto& action = posteriors[k];
     const auto moments = fit_gaussian_mixture(action, 1, 1);  // one component: the moment match
@@ -43,15 +43,17 @@ int main(int argc, char** argv) try {
     const int64_t active = active_mask.sum().item<int64_t>();
     // On those, the posteriors' own share of the aggregate variance: small means the aggregate is
     // tight clusters with room between them, which a single Gaussian fills.
+    // The prior's variance against the refit's on those dimensions, where the first pose is.
+    const double active_log_ratio = active ? log_ratio.masked_select(active_mask).mean().item<double>() : 0.0;
     const double active_within =
         active ? (within.masked_select(active_mask).sum() / aggregate.masked_select(active_mask).sum()).item<double>()
                : 1.0;
-    std::printf("%-20s %5lld %12.3f %+8.3f [%+.3f, %+.3f] %8.3f %8.3f %8.3f %3lld/%lld %13.3f\n",
+    std::printf("%-20s %5lld %12.3f %+8.3f [%+.3f, %+.3f] %8.3f %8.3f %8.3f %3lld/%lld %13.3f %+21.3f\n",
                 dataset.class_names[k].c_str(), static_cast<long long>(action.clips), offset,
                 log_ratio.mean().item<double>(), log_ratio.min().item<double>(), log_ratio.max().item<double>(),
                 (within.sum() / aggregate.sum()).item<double>(), prior_logvar.mul(0.5).exp().mean().item<double>(),
                 aggregate.sqrt().mean().item<double>(), static_cast<long long>(active),
-                static_cast<long long>(within.size(0)), active_within);
+                static_cast<long long>(within.size(0)), active_within, active_log_ratio);
   }
   return 0;
 } catch (const Error& error) {

@@ -5,6 +5,7 @@
 #
 #   scripts/temperature-study.sh OUT_DIR MODEL_DIR:T:T_F ...
 #     writes OUT_DIR/NAME-tT-iT_F.json (NAME: the model folder's name) and OUT_DIR/table.md
+# (At 1.0:1.0 it is a plain `matched` comparison of models: results/humanact12/prior-fit/ is one.)
 #
 # REPLICATIONS (default 20), SAMPLES (3000), THREADS (0: all cores), POSEGEN_BIN, POSEGEN_SHARED.
 # A file already there is kept (delete it to redo it); the table covers every JSON in OUT_DIR.
