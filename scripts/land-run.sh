@@ -11,6 +11,7 @@
 #   evaluations  results/humanact12/evaluations-50000/PROTOCOL/VARIANT[-seedN].json
 #   first frames results/humanact12/first-frame-nearest-VARIANT-50k[-seedN].json
 #   tables       results/humanact12/{ablation,table}-50000-PROTOCOL.{json,md} (posegen ablation --partial)
+#   refits       with a class prior (proposed-plus): scripts/refit-prior.sh on the model
 # PROTOCOLS (default "matched actor"), POSEGEN_BIN, THREADS and POSEGEN_SHARED as for
 # scripts/evaluate-protocols.sh; RESULTS (default results/humanact12) moves all of the above.
 # Rerunning it keeps evaluations of the same weights. (The 20,000-iteration results predate this
@@ -45,3 +46,8 @@ for protocol in $protocols; do
     --json "$results/ablation-$budget-$protocol.json" \
     --markdown "$results/table-$budget-$protocol.md"
 done
+# A class prior is refitted after training too, and the refits evaluated beside it (session 32).
+config_prior=$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["config"]["model"].get("initial_prior", "standard"))' "$model/config.json")
+if [ "$config_prior" = class ]; then
+  POSEGEN_BIN="$bin" POSEGEN_SHARED="$shared" RESULTS="$results" THREADS="${THREADS:-1}" scripts/refit-prior.sh "$model"
+fi

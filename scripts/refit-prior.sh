@@ -1,0 +1,32 @@
+#!/usr/bin/env bash
+# Refits a trained model's class prior after training (`posegen fit-prior`; results README,
+# session 32) and evaluates the refits beside the model as trained:
+#
+#   scripts/refit-prior.sh MODEL_DIR
+#     writes MODEL_DIR-mixture (components chosen on held-out clips) and MODEL_DIR-refit1 (one
+#     component: the control, only the weight-decay bias removed), their `matched` rows and
+#     MODEL_DIR's in RESULTS/prior-fit/ (scripts/temperature-study.sh at 1.0:1.0, with its table),
+#     and the refits' `actor` rows in RESULTS/prior-fit/protocols/actor/ (scripts/evaluate-protocols.sh).
+#
+# For models with initial_prior "class" (proposed-plus); scripts/land-run.sh calls it for them.
+# THREADS (default 1), POSEGEN_BIN, POSEGEN_SHARED, RESULTS (default results/humanact12). A refit
+# already written is kept, and so is an evaluation already made of it.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+model=${1:?MODEL_DIR (a trained model with a class prior)}
+model=${model%/}
+shared="${POSEGEN_SHARED:-../shared}"
+bin="${POSEGEN_BIN:-./build/posegen}"
+results=${RESULTS:-results/humanact12}
+threads=${THREADS:-1}
+name=$(basename "$model")
+for refit in mixture:0 refit1:1; do
+  out="$model-${refit%%:*}"
+  [ -f "$out/checkpoint.pt" ] && { echo "$out: kept"; continue; }
+  "$bin" --threads "$threads" fit-prior --model "$model" --data "$shared/data/HumanAct12" \
+    --components "${refit##*:}" --out "$out"
+done
+THREADS=$threads scripts/temperature-study.sh "$results/prior-fit" \
+  "$model:1.0:1.0" "$model-mixture:1.0:1.0" "$model-refit1:1.0:1.0"
+THREADS=$threads RECOGNIZER= PROTOCOLS=actor scripts/evaluate-protocols.sh "$results/prior-fit/protocols" \
+  "$name-mixture=$model-mixture" "$name-refit1=$model-refit1"
