@@ -355,6 +355,11 @@ TEST(CommandLine, TrainGenerateAndBadInputs) {
   EXPECT_NE(wrong.exit_code, 0);
   EXPECT_NE(wrong.output.find("'init' model, not 'gcn'"), std::string::npos) << wrong.output;
   EXPECT_EQ(std::count(wrong.output.begin(), wrong.output.end(), '\n'), 1) << wrong.output;
+  auto no_prior = test::run_posegen("fit-prior --model " + run + " --data " + test::humanact12_dir() + " --out " +
+                                    test::temp_path("cli_refit"));
+  EXPECT_NE(no_prior.exit_code, 0);
+  EXPECT_NE(no_prior.output.find("no class prior"), std::string::npos) << no_prior.output;
+  EXPECT_EQ(std::count(no_prior.output.begin(), no_prior.output.end(), '\n'), 1) << no_prior.output;
   auto missing = test::run_posegen("generate --model /nonexistent/run --action walk --out " + out);
   EXPECT_NE(missing.exit_code, 0);
   EXPECT_NE(missing.output.find("/nonexistent/run"), std::string::npos) << missing.output;
