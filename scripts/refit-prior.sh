@@ -6,7 +6,8 @@
 #     writes MODEL_DIR-mixture (components chosen on held-out clips) and MODEL_DIR-refit1 (one
 #     component: the control, only the weight-decay bias removed), their `matched` rows and
 #     MODEL_DIR's in RESULTS/prior-fit/ (scripts/temperature-study.sh at 1.0:1.0, with its table),
-#     and the refits' `actor` rows in RESULTS/prior-fit/protocols/actor/ (scripts/evaluate-protocols.sh).
+#     the refits' `actor` rows in RESULTS/prior-fit/protocols/actor/ (scripts/evaluate-protocols.sh),
+#     and the mixture's first-frame nearest-class share, RESULTS/first-frame-nearest-NAME-mixture.json.
 #
 # For models with initial_prior "class" (proposed-plus); scripts/land-run.sh calls it for them.
 # THREADS (default 1), POSEGEN_BIN, POSEGEN_SHARED, RESULTS (default results/humanact12). A refit
@@ -30,3 +31,6 @@ THREADS=$threads scripts/temperature-study.sh "$results/prior-fit" \
   "$model:1.0:1.0" "$model-mixture:1.0:1.0" "$model-refit1:1.0:1.0"
 THREADS=$threads RECOGNIZER= PROTOCOLS=actor scripts/evaluate-protocols.sh "$results/prior-fit/protocols" \
   "$name-mixture=$model-mixture" "$name-refit1=$model-refit1"
+# How often the mixture's first poses have a nearest real first frame of the class asked for.
+PYTHONPATH=build/python /usr/bin/python3 scripts/first-frame-nearest.py --data "$shared/data/HumanAct12" \
+  --model "$name-mixture=$model-mixture" --count 100 --json "$results/first-frame-nearest-$name-mixture.json"
