@@ -116,6 +116,12 @@ torch::Tensor MotionGeneratorImpl::initial_latent(const torch::Tensor& labels, c
   return reparameterise(initial_prior_mu.index_select(0, rows), initial_prior_logvar.index_select(0, rows), unit).z;
 }
 
+Gaussian MotionGeneratorImpl::first_frame_posterior(const torch::Tensor& first_poses,
+                                                   const torch::Tensor& first_conditions) {
+  auto stats = initial_encoder->forward(torch::cat({first_poses, first_conditions}, -1)).chunk(2, -1);  // (B, Z) x 2
+  return Gaussian{torch::Tensor(), stats[0], stats[1]};
+}
+
 std::vector<torch::Tensor> MotionGeneratorImpl::prepare_decoder() {
   return config.gcn_decoder ? gcn_head->mixing_matrices() : std::vector<torch::Tensor>();
 }
@@ -143,8 +149,8 @@ MotionGeneratorImpl::FirstFrame MotionGeneratorImpl::first_frame(const torch::Te
     auto stats = encoder.heads(last_hidden).chunk(2, -1);                            // (B, Z) x 2
     result.initial = reparameterise(stats[0], stats[1], initial);
   } else if (poses.defined()) {
-    auto stats = initial_encoder->forward(torch::cat({poses.select(1, 0), first_condition}, -1)).chunk(2, -1);
-    result.initial = reparameterise(stats[0], stats[1], initial);
+    Gaussian q = first_frame_posterior(poses.select(1, 0), first_condition);
+    result.initial = reparameterise(q.mu, q.logvar, initial);
   } else {
     result.initial = Gaussian{initial, torch::Tensor(), torch::Tensor()};  // sampling: z_f as drawn
   }

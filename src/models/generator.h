@@ -68,6 +68,9 @@ struct MotionGeneratorImpl : torch::nn::Module {
   // z_f (B, Z) drawn from the prior with `noise` (initial, and component for a mixture):
   // N(0, I), or the action's Gaussian, or a component of the action's mixture.
   torch::Tensor initial_latent(const torch::Tensor& labels, const SampleNoise& noise);
+  // E_f's q(z_f | p_1, c_1) (initial_encoder_input "first_frame"): first poses (B, P) and their
+  // conditions c_1 (B, C) -> mu and logvar (B, Z), z undefined.
+  Gaussian first_frame_posterior(const torch::Tensor& first_poses, const torch::Tensor& first_conditions);
 
   ModelConfig config;
   Skeleton skeleton;

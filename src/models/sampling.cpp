@@ -14,12 +14,17 @@
 
 namespace posegen {
 
+namespace {
+torch::Device model_device(TrainedGenerator& generator) {
+  auto parameters = generator.model->parameters();
+  return parameters.empty() ? torch::Device(torch::kCPU) : parameters.front().device();
+}
+}  // namespace
+
 torch::Tensor sample_joints_with_noise(TrainedGenerator& generator, const torch::Tensor& labels,
                                        const SampleNoise& noise, const torch::Tensor& bone_lengths) {
   torch::NoGradGuard no_grad;
-  auto parameters = generator.model->parameters();
-  const auto model_device = parameters.empty() ? torch::Device(torch::kCPU) : parameters.front().device();
-  auto poses = generator.model->sample(labels.to(model_device), noise);  // (N, T, J, 3)
+  auto poses = generator.model->sample(labels.to(model_device(generator)), noise);  // (N, T, J, 3)
   auto lengths = (bone_lengths.defined() ? bone_lengths : generator.mean_bone_lengths).to(poses.options());
   auto joints = forward_kinematics(generator.skeleton, poses, lengths);
   joints = joints - joints.select(1, 0).select(1, 0).unsqueeze(1).unsqueeze(1);  // frame 0's root at the origin
@@ -70,8 +75,7 @@ torch::Tensor interpolate_initial_latent(TrainedGenerator& generator, int label,
   // z_f itself moves along the line, so the two ends are the two seeds' samples even where they
   // come from different components of a mixture prior.
   torch::NoGradGuard no_grad;
-  const auto device = generator.model->initial_decoder->parameters().front().device();
-  auto one_label = torch::full({1}, label, torch::TensorOptions().dtype(torch::kLong).device(device));
+  auto one_label = torch::full({1}, label, torch::TensorOptions().dtype(torch::kLong).device(model_device(generator)));
   auto z_a = generator.model->initial_latent(one_label, a).cpu(), z_b = generator.model->initial_latent(one_label, b).cpu();
   auto weights = torch::linspace(0, 1, steps).unsqueeze(1);  // (K, 1)
   SampleNoise noise;

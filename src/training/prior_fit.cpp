@@ -29,11 +29,10 @@ std::vector<FirstFramePosteriors> first_frame_posteriors(TrainedGenerator& gener
     first.select(1, 0).zero_();                        // the crop's root, re-offset to the origin
     auto labels = torch::full({starts}, clip.label, torch::kLong);
     auto conditions = frame_conditions(labels, classes, crop_length).select(1, 0);  // (S, C)
-    auto inputs = torch::cat({first.reshape({starts, -1}), conditions}, -1).to(device);
-    auto stats = model->initial_encoder->forward(inputs).chunk(2, -1);  // (S, Z) x 2
+    Gaussian q = model->first_frame_posterior(first.reshape({starts, -1}).to(device), conditions.to(device));  // (S, Z)
     FirstFramePosteriors& action = result[clip.label];
-    mus[clip.label].push_back(stats[0].cpu().to(torch::kFloat64));
-    variances[clip.label].push_back(stats[1].cpu().to(torch::kFloat64).exp());
+    mus[clip.label].push_back(q.mu.cpu().to(torch::kFloat64));
+    variances[clip.label].push_back(q.logvar.cpu().to(torch::kFloat64).exp());
     weights[clip.label].push_back(torch::full({starts}, 1.0 / starts, torch::kFloat64));
     clips[clip.label].push_back(torch::full({starts}, action.clips, torch::kLong));
     ++action.clips;
