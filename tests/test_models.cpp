@@ -641,50 +641,94 @@ TEST(DenseKernels, FusedGatesMatchLibtorchOps) {
   }
 }
 
-// Inside a SharedWeightGradients scope a frame loop's weights (a Linear's, a GCN-style matrix and a
-// GRU cell's recurrent weight, each used every frame) get the same gradients as without it, up to
-// the order of fp32 additions, through one buffer each; every input's gradient is checked.
+namespace {
+// A frame loop whose weights (a Linear's, a GCN-style matrix and a GRU cell's recurrent weight)
+// each enter a product every frame, run inside a SharedWeightGradients scope or not.
+struct FrameLoop {
+  torch::Tensor outputs;                               // (T, B, H)
+  std::vector<torch::Tensor> gradients;                // one per input
+  std::vector<SharedWeightGradients::Entry> entries;   // the scope's, where there was one
+};
+// inputs: x0 (B, H), a Linear's weight and bias, a matrix (H, H), w_ih, w_hh, b_ih, b_hh
+std::vector<torch::Tensor> frame_loop_inputs(int64_t batch, int64_t h) {
+  return leaves({torch::randn({batch, h}), torch::randn({3 * h, h}) * 0.3, torch::randn({3 * h}),
+                 torch::randn({h, h}) * 0.3, torch::randn({3 * h, h}) * 0.3, torch::randn({3 * h, h}) * 0.3,
+                 torch::randn({3 * h}), torch::randn({3 * h})});
+}
+FrameLoop run_frame_loop(const std::vector<torch::Tensor>& inputs, bool shared, int64_t frames = 6) {
+  auto copies = leaves(inputs);
+  std::optional<SharedWeightGradients> scope;
+  if (shared) scope.emplace();
+  const int64_t batch = inputs[0].size(0), h = inputs[0].size(1);
+  auto matrix = copies[3] * 1.0;  // not a leaf, as the GCN's mixing matrices are not
+  auto x = copies[0], hidden = torch::zeros({batch, h});
+  std::vector<torch::Tensor> outputs;
+  for (int64_t t = 0; t < frames; ++t) {
+    auto gates = dense_linear(x, copies[1], copies[2]).narrow(1, 0, h);
+    x = dense_addmm(torch::Tensor(), torch::tanh(gates), matrix);
+    hidden = gru_cell_from_gates(dense_linear(x, copies[4], copies[6]), hidden, copies[5], copies[7]);
+    x = x + hidden;
+    outputs.push_back(x);
+  }
+  FrameLoop result;
+  result.outputs = torch::stack(outputs);
+  if (scope) result.entries = scope->entries;
+  result.gradients = gradients(result.outputs, copies);
+  return result;
+}
+}  // namespace
+
+// Inside a SharedWeightGradients scope the frame loop's weights get the same gradients as without
+// it, up to the order of fp32 additions, through one buffer each; every input's gradient is checked.
 TEST(DenseKernels, SharedWeightGradientsMatchPerFrameAccumulation) {
   torch::manual_seed(9);
-  const int64_t frames = 6, batch = 5, h = 12;
-  // x0 (B, H), a Linear's weight and bias, a matrix (H, H), w_ih, w_hh, b_ih, b_hh
-  const auto inputs = leaves({torch::randn({batch, h}), torch::randn({3 * h, h}) * 0.3, torch::randn({3 * h}),
-                              torch::randn({h, h}) * 0.3, torch::randn({3 * h, h}) * 0.3,
-                              torch::randn({3 * h, h}) * 0.3, torch::randn({3 * h}), torch::randn({3 * h})});
-  const auto run = [&](bool shared, size_t* entries) {
-    auto copies = leaves(inputs);
-    std::optional<SharedWeightGradients> scope;
-    if (shared) scope.emplace();
-    auto matrix = copies[3] * 1.0;  // not a leaf, as the GCN's mixing matrices are not
-    auto x = copies[0], hidden = torch::zeros({batch, h});
-    std::vector<torch::Tensor> outputs;
-    for (int64_t t = 0; t < frames; ++t) {
-      auto gates = dense_linear(x, copies[1], copies[2]).narrow(1, 0, h);
-      x = dense_addmm(torch::Tensor(), torch::tanh(gates), matrix);
-      hidden = gru_cell_from_gates(dense_linear(x, copies[4], copies[6]), hidden, copies[5], copies[7]);
-      x = x + hidden;
-      outputs.push_back(x);
-    }
-    if (entries) *entries = scope ? scope->entries.size() : 0;
-    return gradients(torch::stack(outputs), copies);
-  };
-  size_t entries = 0;
-  const auto shared = run(true, &entries), per_frame = run(false, nullptr);
-  EXPECT_EQ(entries, 4u);  // the Linear's weight, the matrix, w_ih and w_hh
-  for (size_t i = 0; i < shared.size(); ++i) {
-    const double scale = per_frame[i].abs().max().item<double>();
-    EXPECT_LE((shared[i] - per_frame[i]).abs().max().item<double>(), 1e-5 * scale) << "input " << i;
+  const auto inputs = frame_loop_inputs(5, 12);
+  const auto shared = run_frame_loop(inputs, true), per_frame = run_frame_loop(inputs, false);
+  EXPECT_EQ(shared.entries.size(), 4u);  // the Linear's weight, the matrix, w_ih and w_hh
+  for (const auto& entry : shared.entries) EXPECT_FALSE(entry.bf16_operand.defined());  // fp32: nothing rounded
+  for (size_t i = 0; i < shared.gradients.size(); ++i) {
+    const double scale = per_frame.gradients[i].abs().max().item<double>();
+    EXPECT_LE((shared.gradients[i] - per_frame.gradients[i]).abs().max().item<double>(), 1e-5 * scale)
+        << "input " << i;
   }
   // Without gradients, or with the fused passes off, nothing is shared.
   {
     FusedPassesScope unfused(false);
-    EXPECT_EQ(run(true, &entries).size(), per_frame.size());
-    EXPECT_EQ(entries, 0u);
+    EXPECT_EQ(run_frame_loop(inputs, true).entries.size(), 0u);
   }
   torch::NoGradGuard no_grad;
   SharedWeightGradients scope;
   dense_linear(inputs[0], inputs[1], inputs[2]);
   EXPECT_TRUE(scope.entries.empty());
+}
+
+// In bf16 the scope rounds each shared weight once and every frame's product takes that copy: the
+// outputs are bit for bit those of products that round the weight themselves, the gradients agree
+// up to the order of fp32 additions, and each kept copy is its weight's bf16 rounding.
+TEST(DenseKernels, SharedScopeRoundsEachWeightToBf16Once) {
+  try {
+    gemm_precision_from_name("bf16", "test");
+  } catch (const Error& e) {
+    GTEST_SKIP() << e.what();
+  }
+  torch::manual_seed(10);
+  const auto inputs = frame_loop_inputs(5, 12);
+  GemmPrecisionScope bf16(GemmPrecision::bf16);
+  const auto shared = run_frame_loop(inputs, true), per_product = run_frame_loop(inputs, false);
+  EXPECT_TRUE(torch::equal(shared.outputs, per_product.outputs));
+  for (size_t i = 0; i < shared.gradients.size(); ++i) {
+    const double scale = per_product.gradients[i].abs().max().item<double>();
+    EXPECT_LE((shared.gradients[i] - per_product.gradients[i]).abs().max().item<double>(), 1e-5 * scale)
+        << "input " << i;
+  }
+  ASSERT_EQ(shared.entries.size(), 4u);
+  for (const auto& entry : shared.entries) {
+    ASSERT_TRUE(entry.bf16_operand.defined());
+    EXPECT_TRUE(torch::equal(entry.bf16_operand, entry.weight.detach().to(torch::kBFloat16).contiguous()));
+  }
+  // The fp32 run of the same loop differs: the products above did run in bf16.
+  GemmPrecisionScope fp32(GemmPrecision::fp32);
+  EXPECT_FALSE(torch::equal(run_frame_loop(inputs, true).outputs, shared.outputs));
 }
 
 // The fused LayerNorm + LeakyReLU (the MS-GCN's) computes libtorch's layer_norm then leaky_relu,

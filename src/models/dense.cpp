@@ -106,21 +106,39 @@ struct ShareWeight : torch::autograd::Function<ShareWeight> {
   }
 };
 
-// The weight a product should take, and the buffer its weight gradient accumulates in (empty:
-// none, the gradient goes to autograd as usual).
+// The weight a product should take, the buffer its weight gradient accumulates in (empty: none,
+// the gradient goes to autograd as usual), and its GEMM operand where the scope keeps one for
+// this precision (empty: the product makes its own from `weight`).
 struct ProductWeight {
-  Tensor weight, gradient;
+  Tensor weight, gradient, operand;
 };
 ProductWeight product_weight(const Tensor& weight) {
+  const auto none = torch::empty({0}, weight.options().requires_grad(false));
   if (!shared_weight_scope || !fused_passes_wanted || !weight.requires_grad() || !torch::GradMode::is_enabled() ||
       !dense_route({&weight}))
-    return {weight, torch::empty({0}, weight.options())};
-  for (const auto& entry : shared_weight_scope->entries)
-    if (entry.weight.unsafeGetTensorImpl() == weight.unsafeGetTensorImpl()) return {entry.alias, entry.gradient};
-  auto gradient = torch::zeros(weight.sizes(), weight.options().requires_grad(false));
-  auto alias = ShareWeight::apply(weight, gradient);
-  shared_weight_scope->entries.push_back({weight, alias, gradient});
-  return {alias, gradient};
+    return {weight, none, none};
+  SharedWeightGradients::Entry* entry = nullptr;
+  for (auto& candidate : shared_weight_scope->entries)
+    if (candidate.weight.unsafeGetTensorImpl() == weight.unsafeGetTensorImpl()) {
+      entry = &candidate;
+      break;
+    }
+  if (!entry) {
+    auto gradient = torch::zeros(weight.sizes(), weight.options().requires_grad(false));
+    auto alias = ShareWeight::apply(weight, gradient);
+    shared_weight_scope->entries.push_back({weight, alias, gradient, Tensor()});
+    entry = &shared_weight_scope->entries.back();
+  }
+  if (gemm_precision() != GemmPrecision::bf16) return {entry->alias, entry->gradient, none};
+  // detach(): the rounded copy is an operand, not a node of the graph (the products' backward
+  // sends the weight's gradient).
+  if (!entry->bf16_operand.defined()) entry->bf16_operand = operand(weight.detach(), GemmPrecision::bf16);
+  return {entry->alias, entry->gradient, entry->bf16_operand};
+}
+
+// A product's weight operand: the scope's where it keeps one, else made here.
+Tensor weight_operand(const Tensor& weight, const Tensor& kept, GemmPrecision precision) {
+  return kept.numel() > 0 ? kept : operand(weight, precision);
 }
 
 // A product's weight gradient: into the shared buffer where there is one (then none goes to
@@ -138,12 +156,12 @@ Tensor weight_gradient(Tensor shared, c10::IntArrayRef shape, const torch::Tenso
 }
 
 // y (M, N) = x (M, K) op(w) + bias, op(w) = w^T for a Linear weight (N, K), w for a matrix (K, N).
-// `shared_gradient`: product_weight's buffer, or empty.
+// `shared_gradient` and `kept_operand`: product_weight's buffer and operand, or empty.
 struct DenseProduct : torch::autograd::Function<DenseProduct> {
   static Tensor forward(AutogradContext* ctx, const Tensor& x, const Tensor& w, const Tensor& bias, bool linear_weight,
-                        const Tensor& shared_gradient) {
+                        const Tensor& shared_gradient, const Tensor& kept_operand) {
     const GemmPrecision precision = gemm_precision();
-    auto x_operand = operand(x, precision), w_operand = operand(w, precision);
+    auto x_operand = operand(x, precision), w_operand = weight_operand(w, kept_operand, precision);
     auto y = bias_rows(bias, x.size(0), linear_weight ? w.size(0) : w.size(1), x.options());
     gemm(x_operand, false, w_operand, linear_weight, 1.0f, y);
     ctx->saved_data["x"] = x_operand;
@@ -175,7 +193,7 @@ struct DenseProduct : torch::autograd::Function<DenseProduct> {
                            });
     }
     if (ctx->saved_data["has_bias"].toBool() && ctx->needs_input_grad(2)) dbias = dy.sum(0);
-    return {dx, dw, dbias, Tensor(), Tensor()};
+    return {dx, dw, dbias, Tensor(), Tensor(), Tensor()};
   }
 };
 
@@ -336,11 +354,11 @@ void gates_backward(const Tensor& d_next, const Tensor& d_carry, const GateBuffe
 struct GRUCellFunction : torch::autograd::Function<GRUCellFunction> {
   // input_gates (B, 3H), hidden (B, H) -> (B, H)
   static Tensor forward(AutogradContext* ctx, const Tensor& input_gates, const Tensor& hidden, const Tensor& weight_hh,
-                        const Tensor& bias_hh, const Tensor& shared_gradient) {
+                        const Tensor& bias_hh, const Tensor& shared_gradient, const Tensor& kept_operand) {
     const GemmPrecision precision = gemm_precision();
     const int64_t batch = hidden.size(0), h = hidden.size(1);
     const auto options = hidden.options();
-    auto w = operand(weight_hh, precision), hidden_operand = operand(hidden, precision);
+    auto w = weight_operand(weight_hh, kept_operand, precision), hidden_operand = operand(hidden, precision);
     GateBuffers gates{torch::empty({batch, 2 * h}, options), torch::empty({batch, h}, options),
                       bias_rows(bias_hh, batch, 3 * h, options)};
     gemm(hidden_operand, false, w, true, 1.0f, gates.hidden_gates);
@@ -376,7 +394,7 @@ struct GRUCellFunction : torch::autograd::Function<GRUCellFunction> {
                                    gemm(dgh_operand, true, hidden_operand, false, beta, out);
                                  });
     }
-    return {d_input_gates, d_hidden, d_weight, gru_bias_gradient(ctx, d_hidden_gates), Tensor()};
+    return {d_input_gates, d_hidden, d_weight, gru_bias_gradient(ctx, d_hidden_gates), Tensor(), Tensor()};
   }
 };
 
@@ -607,7 +625,7 @@ torch::Tensor dense_linear(const torch::Tensor& input, const torch::Tensor& weig
   const int64_t in_features = input.size(-1), out_features = weight.size(0);
   const auto shared = product_weight(weight);
   auto out = DenseProduct::apply(input.reshape({-1, in_features}), shared.weight, bias_or_empty(bias, input),
-                                 /*linear_weight=*/true, shared.gradient);
+                                 /*linear_weight=*/true, shared.gradient, shared.operand);
   std::vector<int64_t> shape = input.sizes().vec();
   shape.back() = out_features;
   return out.view(shape);
@@ -616,13 +634,15 @@ torch::Tensor dense_linear(const torch::Tensor& input, const torch::Tensor& weig
 torch::Tensor dense_addmm(const torch::Tensor& bias, const torch::Tensor& input, const torch::Tensor& matrix) {
   if (!dense_route({&bias, &input, &matrix})) return torch::addmm(bias, input, matrix);
   const auto shared = product_weight(matrix);
-  return DenseProduct::apply(input, shared.weight, bias_or_empty(bias, input), /*linear_weight=*/false, shared.gradient);
+  return DenseProduct::apply(input, shared.weight, bias_or_empty(bias, input), /*linear_weight=*/false, shared.gradient,
+                             shared.operand);
 }
 
 torch::Tensor gru_cell_from_gates(const torch::Tensor& input_gates, const torch::Tensor& hidden,
                                   const torch::Tensor& weight_hh, const torch::Tensor& bias_hh) {
   const auto shared = product_weight(weight_hh);
-  return GRUCellFunction::apply(input_gates, hidden, shared.weight, bias_or_empty(bias_hh, hidden), shared.gradient);
+  return GRUCellFunction::apply(input_gates, hidden, shared.weight, bias_or_empty(bias_hh, hidden), shared.gradient,
+                                shared.operand);
 }
 
 torch::Tensor gru_layer_from_gates(const torch::Tensor& input_gates, const torch::Tensor& initial_hidden,

@@ -67,7 +67,9 @@ struct FusedPassesScope {
 // matrices). Within this scope (one per thread, nestable) the dense products and GRU cells that
 // take a weight wanting gradients accumulate that gradient into one buffer per weight, by their
 // GEMM's beta = 1, and autograd receives each buffer once, after the last frame's backward.
-// A graph built inside the scope can be backpropagated once (no retain_graph).
+// A graph built inside the scope can be backpropagated once (no retain_graph). In bf16 the scope
+// also rounds each such weight to bf16 once, and all its products take and save that one copy
+// instead of a copy each frame: the same values, a tenth less peak memory in a `proposed` step.
 struct SharedWeightGradients {
   SharedWeightGradients();
   ~SharedWeightGradients();
@@ -77,6 +79,7 @@ struct SharedWeightGradients {
     torch::Tensor weight;    // as the caller passed it
     torch::Tensor alias;     // what the products take: its autograd node hands on `gradient`
     torch::Tensor gradient;  // the products' summed weight gradient
+    torch::Tensor bf16_operand;  // the weight in bf16, made by the first bf16 product (undefined before)
   };
   std::vector<Entry> entries;
   SharedWeightGradients* previous;
