@@ -60,13 +60,23 @@ if why:
 # A variant made with --set model.variant=NAME has no preset of its name: the "config" object of its
 # config.json, saved as a file, is the recipe.
 preset = os.path.exists(f"configs/{variant}.json")
+# A model whose class prior was refitted after training (posegen fit-prior) says so, with the line.
+fit = checkpoint["config"].get("initial_prior_fit")
+refit = ""
+if fit:
+    chosen = "chosen by the lowest KL bound on held-out clips" if fit.get("held_out_kl_bound") else "as asked"
+    refit = (f" then its class prior p(z_f | c) was refitted to E_f's posteriors on the training crops, a mixture of "
+             f"{fit['components']} Gaussians per action ({chosen}), by\n\n"
+             f"    posegen fit-prior --model {fit['from']} --data ../shared/data/HumanAct12 "
+             f"--components {0 if fit.get('held_out_kl_bound') else fit['components']} --out {source}\n\n"
+             "(weights unchanged, only the prior replaced; results README, session 32),")
 recipe = f"--preset {variant}" if preset else "--config RECIPE.json"
 print(f"Trained {iterations} iterations with the `{variant}` {'preset' if preset else 'config'} (seed {training['seed']}, batch "
       f"{training['batch_size']}, {training.get('precision', 'fp32')}, {training['frames']}-frame crops of HumanAct12), as\n\n"
       f"    posegen train {recipe} --data ../shared/data/HumanAct12 --out RUN --iters {iterations} "
       f"--seed {training['seed']}\n\n"
       + ("does (`scripts/train-ablation.sh` runs that line, resuming from checkpoints)," if preset else
-         "does, with RECIPE.json the `config` object of `config.json` here,") +
+         "does, with RECIPE.json the `config` object of `config.json` here,") + refit +
       " and shipped by\n\n"
       f"    scripts/ship-model.sh {source} {out} {row}"
       + ("" if evaluations == os.environ["DEFAULT_EVALUATIONS"] else f" {evaluations}") + "\n\n"
