@@ -26,6 +26,7 @@ struct Recorded {
   std::string variant;     // empty: a file from before variants were recorded
   int64_t seed = -1;       // -1: none recorded
   double accuracy = 0.8, multimodality = 3.0;
+  int64_t prior_refit_components = 0;  // 0: the class prior as trained
 };
 
 // Writes DIR/FILE.json in exactly the format `posegen evaluate --json` writes; FILE is the
@@ -50,6 +51,7 @@ void write_evaluation(const std::string& dir, const std::string& file, double fi
   if (name != "real") result.settings["model_iteration"] = iterations;
   if (!recorded.variant.empty()) result.settings["model_variant"] = recorded.variant;
   if (recorded.seed >= 0) result.settings["model_seed"] = recorded.seed;
+  if (recorded.prior_refit_components > 0) result.settings["model_initial_prior_refit"] = recorded.prior_refit_components;
   write_text_atomically(dir + "/" + name + ".json", to_json(result).dump());
 }
 
@@ -333,4 +335,30 @@ TEST(Ablation, TheExtensionBarIsMetOnlyByThreeSeedsClearOfA2mAndProposed) {
   // A third seed nearly as bad as a2m: the seed range reaches a2m's, so the FID item fails.
   write_evaluation(dir, "proposed-plus-seed3", 0.65, 0.064, 50000, -1, "matched", good);
   EXPECT_EQ(verdicts().back(), "not met");
+}
+
+// A class prior refitted after training (posegen fit-prior) is a step of the recipe: such a row
+// says so in its label, the JSON and the bar's heading, and a row mixing refitted and as-trained
+// seeds is refused, while the refit's chosen components may differ by seed.
+TEST(Ablation, RowsOfRefittedPriorsSayItAndDoNotMixWithTheTrainedOnes) {
+  const std::vector<RowFigures> rows = {{"real", 0.05, 0.03, 0}, {"a2m", 3.0, 0.02, 5000}, {"init", 2.9, 0.02, 5000},
+                                        {"gcn", 2.0, 0.01, 5000}, {"proposed", 2.0, 0.02, 5000}};
+  std::string dir = write_evaluations("refit_rows", rows);
+  write_evaluation(dir, "proposed-plus", 1.0, 0.02, 5000, -1, "matched", {"proposed-plus", 1, 0.9, 2.8, 2});
+  write_evaluation(dir, "proposed-plus-seed2", 1.1, 0.02, 5000, -1, "matched", {"proposed-plus", 2, 0.9, 2.8, 3});
+  const AblationTable table = load_ablation(dir);
+  EXPECT_TRUE(table.rows.back().initial_prior_refitted);
+  EXPECT_FALSE(table.rows[1].initial_prior_refitted);
+  const std::string markdown = ablation_markdown(table);
+  EXPECT_NE(markdown.find("| extension, not the paper's (`proposed-plus`), class prior refitted | 5000 | 2 |"),
+            std::string::npos) << markdown;
+  EXPECT_NE(markdown.find("### Issue #19's bar for `proposed-plus` (this project's extension, its class prior refitted"),
+            std::string::npos) << markdown;
+  EXPECT_EQ(ablation_json(table)["measured"]["proposed-plus"]["initial_prior_refitted"], true);
+  EXPECT_FALSE(ablation_json(table)["measured"]["a2m"].contains("initial_prior_refitted"));
+
+  write_evaluation(dir, "proposed-plus-seed3", 1.2, 0.02, 5000, -1, "matched", {"proposed-plus", 3, 0.9, 2.8, 0});
+  EXPECT_ERROR_CONTAINING(load_ablation(dir), dir + "/proposed-plus-seed3.json: has its class prior as trained and " +
+                                                    dir + "/proposed-plus.json a refitted one (posegen fit-prior): "
+                                                          "one row is one recipe");
 }

@@ -617,6 +617,8 @@ TEST(PriorFit, RefittedModelKeepsItsWeightsAndSamplesFromTheMixture) {
   write_refitted_model(test::temp_path("prior_fit_run"), trained, fit, out);
   TrainedGenerator refitted = load_generator(out, torch::kCPU, "proposed-plus");
   EXPECT_EQ(refitted.model_config.initial_prior_components, 2);
+  EXPECT_EQ(refitted.initial_prior_refit_components, 2);  // what evaluations record, so ablation rows keep recipes apart
+  EXPECT_EQ(trained.initial_prior_refit_components, 0);
   EXPECT_EQ(refitted.model->initial_prior_log_weights.sizes(), (std::vector<int64_t>{12, 2}));
   auto before = trained.model->named_parameters();
   for (const auto& item : refitted.model->named_parameters())

@@ -109,6 +109,7 @@ std::vector<std::pair<std::string, int64_t>> seed_files(const std::string& dir, 
 struct EvaluationFile {
   std::map<std::string, MetricSummary> metrics;
   int64_t iterations = -1, seed = -1;
+  int64_t prior_refit_components = 0;  // 0: the class prior as trained (or none)
   std::string protocol, variant;
 };
 
@@ -129,6 +130,7 @@ EvaluationFile read_evaluation_file(const std::string& path, bool is_real) {
     file.protocol = settings.value("protocol", "a2m-uniform");
     file.variant = settings.value("model_variant", "");  // files from before session 23 lack both
     file.seed = settings.value("model_seed", int64_t{-1});
+    file.prior_refit_components = settings.value("model_initial_prior_refit", int64_t{0});
   } catch (const nlohmann::json::exception& e) {
     fail(path, std::string("not an evaluation JSON: ") + e.what());
   }
@@ -171,6 +173,13 @@ AblationRow read_row(const std::string& name, const std::vector<std::pair<std::s
     if (!parsed.empty() && file.iterations != parsed.front().iterations)
       fail(path, "is of a model trained for " + std::to_string(file.iterations) + " iterations, " + row.sources.front() +
                      " for " + std::to_string(parsed.front().iterations) + ": the seeds of one row must share the budget");
+    // A refit is a step of the recipe; its number of components may differ by seed (it is chosen on held-out clips).
+    if (!parsed.empty() && (file.prior_refit_components > 0) != (parsed.front().prior_refit_components > 0))
+      fail(path, file.prior_refit_components > 0
+                     ? "has a class prior refitted after training (posegen fit-prior) and " + row.sources.front() +
+                           " has its prior as trained: one row is one recipe"
+                     : "has its class prior as trained and " + row.sources.front() +
+                           " a refitted one (posegen fit-prior): one row is one recipe");
     if (!parsed.empty() && file.protocol != parsed.front().protocol)
       fail(path, "was evaluated under protocol " + file.protocol + ", " + row.sources.front() + " under " +
                      parsed.front().protocol);
@@ -180,6 +189,7 @@ AblationRow read_row(const std::string& name, const std::vector<std::pair<std::s
   }
   row.iterations = parsed.front().iterations;
   row.protocol = parsed.front().protocol;
+  row.initial_prior_refitted = parsed.front().prior_refit_components > 0;
   for (const auto& entry : parsed.front().metrics) {
     const std::string& metric = entry.first;
     std::vector<MetricSummary> seeds;
@@ -402,6 +412,7 @@ nlohmann::json ablation_json(const AblationTable& table) {
       for (const auto& seed : row.per_seed.at(name)) per_seed[name].push_back(summary_json(seed));
     }
     rows[row.name] = {{"sources", row.sources}, {"seeds", row.seeds}, {"metrics", metrics}};
+    if (row.initial_prior_refitted) rows[row.name]["initial_prior_refitted"] = true;
     if (row.sources.size() > 1) rows[row.name]["per_seed"] = per_seed;
     if (row.iterations >= 0) rows[row.name]["iterations"] = row.iterations;
   }
@@ -446,7 +457,8 @@ std::string ablation_markdown(const AblationTable& table) {
     if (shown(column)) out << " --- |";
   out << "\n";
   for (const auto& row : table.rows) {
-    out << "| " << display_name(row.name) << " | " << (row.iterations < 0 ? std::string("-") : std::to_string(row.iterations))
+    out << "| " << display_name(row.name) << (row.initial_prior_refitted ? ", class prior refitted" : "") << " | "
+        << (row.iterations < 0 ? std::string("-") : std::to_string(row.iterations))
         << " | " << (row.name == "real" ? std::string("-") : std::to_string(row.sources.size())) << " |";
     for (const auto& column : kColumns)
       if (shown(column)) out << " " << describe(row, column.key, column.decimals) << " |";
@@ -492,7 +504,11 @@ std::string ablation_markdown(const AblationTable& table) {
     out << "- **" << claim.claim << "**: " << claim.verdict << seeds_note(claim) << "."
         << (claim.evidence.empty() ? "" : " " + claim.evidence + ".") << "\n";
   if (!table.extension_bar.empty()) {
-    out << "\n### Issue #19's bar for `" << kExtension << "` (this project's extension)\n\n";
+    const AblationRow* extension = find_row(table, kExtension);
+    out << "\n### Issue #19's bar for `" << kExtension << "` (this project's extension"
+        << (extension && extension->initial_prior_refitted ? ", its class prior refitted after training by `posegen fit-prior`"
+                                                           : "")
+        << ")\n\n";
     for (const auto& item : table.extension_bar)
       out << "- **" << item.claim << "**: " << item.verdict
           << bar_seeds_note(item) << "."

@@ -20,6 +20,8 @@ struct AblationRow {
   std::vector<int64_t> seeds;        // each file's training seed; -1 where the file predates recording it
   int64_t iterations = -1;  // the model's training iterations (-1 for real); every seed's
   std::string protocol;     // the evaluation protocol (files from before protocols existed: a2m-uniform)
+  // Its models' class prior was refitted after training (posegen fit-prior): every seed's or none.
+  bool initial_prior_refitted = false;
   // fid, accuracy, diversity, multimodality, first_frame_diversity, ...: one summary per seed,
   // in the order of `sources`.
   std::map<std::string, std::vector<MetricSummary>> per_seed;
@@ -51,7 +53,8 @@ struct AblationTable {
 // DIR/VARIANT.json plus any DIR/VARIANT-seedN.json (more training seeds of the same variant);
 // each file comes from posegen evaluate --json. A malformed file, one of another protocol than
 // real.json, a file whose recorded variant or seed contradicts its name, two files of one training
-// seed, or seeds of one variant at different budgets: an Error naming the file. A missing variant
+// seed, seeds of one variant at different budgets, or a row mixing models with a refitted class
+// prior and models without: an Error naming the file. A missing variant
 // is an Error too, unless `partial`: then its claims read "not judged".
 AblationTable load_ablation(const std::string& evaluations_dir, bool partial = false);
 

@@ -438,6 +438,8 @@ EvaluationResult evaluate(EvaluationInputs& inputs, const EvaluationConfig& requ
     result.settings["model_iteration"] = generator->iteration;
     result.settings["model_variant"] = generator->model_config.variant;
     if (generator->training_seed >= 0) result.settings["model_seed"] = generator->training_seed;
+    if (generator->initial_prior_refit_components > 0)
+      result.settings["model_initial_prior_refit"] = generator->initial_prior_refit_components;
     result.settings["temperature"] = config.temperature.frames;
     result.settings["initial_temperature"] = config.temperature.initial();
   }

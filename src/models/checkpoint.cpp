@@ -121,6 +121,14 @@ TrainedGenerator load_generator(const std::string& run_dir, const torch::Device&
     if (!seed.is_number_integer()) fail(path, "training.seed is not an integer");
     trained.training_seed = seed.get<int64_t>();
   }
+  // A refitted prior is another recipe than the trained one (posegen ablation keeps them apart).
+  if (header.config.contains("initial_prior_fit")) {
+    const auto& fit = header.config["initial_prior_fit"];
+    if (!fit.is_object() || !fit.contains("components") || !fit["components"].is_number_integer() ||
+        fit["components"].get<int64_t>() < 1)
+      fail(path, "initial_prior_fit has no positive integer 'components'");
+    trained.initial_prior_refit_components = fit["components"].get<int64_t>();
+  }
   return trained;
 }
 

@@ -49,6 +49,9 @@ struct TrainedGenerator {
   torch::Tensor mean_bone_lengths;  // (J,) float32, the training set's mean
   int64_t iteration = 0;
   int64_t training_seed = -1;  // the run's --seed; -1 where the checkpoint's config has none
+  // The components of the class prior `posegen fit-prior` put in after training (its config's
+  // initial_prior_fit); 0 where the prior is the one trained.
+  int64_t initial_prior_refit_components = 0;
 };
 // `expected_variant` empty accepts any; otherwise a checkpoint of another variant is an error.
 TrainedGenerator load_generator(const std::string& run_dir, const torch::Device& device,
