@@ -7,7 +7,11 @@
 #     component: the control, only the weight-decay bias removed), their `matched` rows and
 #     MODEL_DIR's in RESULTS/prior-fit/ (scripts/temperature-study.sh at 1.0:1.0, with its table),
 #     the refits' `actor` rows in RESULTS/prior-fit/protocols/actor/ (scripts/evaluate-protocols.sh),
-#     and the mixture's first-frame nearest-class share, RESULTS/first-frame-nearest-NAME-mixture.json.
+#     the mixture's first-frame nearest-class share, RESULTS/first-frame-nearest-NAME-mixture.json,
+#     and the mixture as its recipe's row of the ablation: RESULTS/evaluations-BUDGET-refit/PROTOCOL/
+#     VARIANT[-seedN].json (`matched` and `actor`, with the GCN recognizer as the ablation's rows),
+#     beside links to the other variants' as-trained rows of the same budget, and the tables
+#     RESULTS/{ablation,table}-BUDGET-refit-PROTOCOL.{json,md} (posegen ablation labels the row refitted).
 #
 # For models with initial_prior "class" (proposed-plus); scripts/land-run.sh calls it for them.
 # THREADS (default 1), POSEGEN_BIN, POSEGEN_SHARED, RESULTS (default results/humanact12). A refit
@@ -34,3 +38,23 @@ THREADS=$threads RECOGNIZER= PROTOCOLS=actor scripts/evaluate-protocols.sh "$res
 # How often the mixture's first poses have a nearest real first frame of the class asked for.
 PYTHONPATH=build/python /usr/bin/python3 scripts/first-frame-nearest.py --data "$shared/data/HumanAct12" \
   --model "$name-mixture=$model-mixture" --count 100 --json "$results/first-frame-nearest-$name-mixture.json"
+
+# The mixture as the extension's row of the ablation, the paper's variants as trained beside it.
+read -r variant seed iteration < <(python3 -c 'import json,sys; c=json.load(open(sys.argv[1]))
+print(c["config"]["model"]["variant"], c["config"]["training"]["seed"], c["iteration"])' "$model-mixture/config.json")
+suffix=""; [ "$seed" = 1 ] || suffix="-seed$seed"
+refit_evaluations="$results/evaluations-$iteration-refit"
+for protocol in matched actor; do
+  mkdir -p "$refit_evaluations/$protocol"
+  for file in "$results/evaluations-$iteration/$protocol"/*.json; do
+    base=$(basename "$file")
+    [[ $base == "$variant.json" || $base == "$variant"-seed*.json ]] && continue
+    ln -sfn "../../evaluations-$iteration/$protocol/$base" "$refit_evaluations/$protocol/$base"
+  done
+done
+THREADS=$threads PROTOCOLS="matched actor" POSEGEN_BIN="$bin" scripts/evaluate-protocols.sh "$refit_evaluations" \
+  "$variant$suffix=$model-mixture"
+for protocol in matched actor; do
+  "$bin" ablation --partial --evaluations "$refit_evaluations/$protocol" \
+    --json "$results/ablation-$iteration-refit-$protocol.json" --markdown "$results/table-$iteration-refit-$protocol.md"
+done
