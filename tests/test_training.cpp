@@ -628,6 +628,14 @@ TEST(PriorFit, RefittedModelKeepsItsWeightsAndSamplesFromTheMixture) {
   const auto config = nlohmann::json::parse(config_file);
   EXPECT_EQ(config["config"]["initial_prior_fit"]["components"], 2);
   EXPECT_EQ(config["config"]["model"]["initial_prior_components"], 2);
+  {  // A package whose fit record is malformed is refused by name, not read as "not refitted".
+    torch::serialize::InputArchive archive;
+    CheckpointHeader header = open_checkpoint(checkpoint_path(out), archive, "generator");
+    header.config["initial_prior_fit"]["components"] = "two";
+    const std::string bad = fresh_dir("prior_fit_bad_record");
+    write_generator_package(refitted, header, out, bad);
+    EXPECT_ERROR_CONTAINING(load_generator(bad, torch::kCPU), "initial_prior_fit has no positive integer 'components'");
+  }
 
   auto labels = torch::full({6}, 3, torch::kLong);
   auto a = sample_joints(refitted, labels, 30, 1), b = sample_joints(refitted, labels, 30, 1);
