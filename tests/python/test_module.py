@@ -98,18 +98,26 @@ class ModuleTest(unittest.TestCase):
         self.assertFalse(np.array_equal(by_name, self.model.generate("run", 2, seed=4)))
 
     def test_interpolate_matches_the_cli(self):
-        # The paper's model has an initial-frame latent to move; the default may not.
-        proposed_dir = os.path.join(REPO, "models", "proposed")
-        proposed = posegen.Model(proposed_dir)
-        self.assertEqual(proposed.variant, "proposed")
+        # The paper's model and the default (no --model) each against the CLI; a default without an
+        # initial-frame latent must refuse on both sides, so neither check drops out when the default changes.
         out = os.path.join(self.scratch.name, "interpolated.npy")
-        cli("generate", "--model", proposed_dir, "--action", "walk", "--interpolate", "1", "2", "--steps", "5",
-            "--out", out)
-        from_python = proposed.interpolate("walk", 1, 2, steps=5)
-        self.assertTrue(np.array_equal(from_python.reshape(5, 60, 72), np.load(out)))
-        if not self.model.config["initial_frame_vae"]:
-            with self.assertRaisesRegex(posegen.Error, "no initial-frame latent"):
-                self.model.interpolate("walk", 1, 2)
+        proposed_dir = os.path.join(REPO, "models", "proposed")
+        for model, model_option in ((posegen.Model(proposed_dir), ["--model", proposed_dir]), (self.model, [])):
+            command = [BINARY, "generate", *model_option, "--action", "walk", "--interpolate", "1", "2",
+                       "--steps", "5", "--out", out]
+            if not model.config["initial_frame_vae"]:
+                self.assertNotEqual(subprocess.run(command, capture_output=True).returncode, 0)
+                with self.assertRaisesRegex(posegen.Error, "no initial-frame latent"):
+                    model.interpolate("walk", 1, 2)
+                continue
+            subprocess.run(command, check=True, capture_output=True)
+            from_python = model.interpolate("walk", 1, 2, steps=5)
+            self.assertTrue(np.array_equal(from_python.reshape(5, 60, 72), np.load(out)), model_option)
+        # A model without z_f has nothing to interpolate: a packaged one, tested every time.
+        without_latent = posegen.Model(os.path.join(REPO, "results", "humanact12", "models", "gcn-50k"))
+        self.assertFalse(without_latent.config["initial_frame_vae"])
+        with self.assertRaisesRegex(posegen.Error, "no initial-frame latent"):
+            without_latent.interpolate("walk", 1, 2)
 
     def test_ik_then_fk_reproduces_generated_joints(self):
         joints = self.model.generate("jump", 3, seed=2).astype(np.float64)
