@@ -389,22 +389,27 @@ TEST(RealData, EachProtocolDrawsTheClassCountsItPromises) {
 }
 
 // A cooler temperature makes one label's samples more alike: the multimodality (the spread within
-// a label) of the shipped model falls, and the file says which temperature scored it. Real
-// motions have no sampling noise, so a temperature there is an error, not silently ignored.
+// a label) of the shipped model falls step by step as the temperature falls, and the file says which
+// temperature scored it. At 0 a mixture class prior (the default's) still draws its component, so
+// the spread does not vanish, but it is well below the trained one's. Real motions have no sampling
+// noise, so a temperature there is an error, not silently ignored.
 TEST(RealData, TemperatureNarrowsAModelsSamplesAndAppliesToModelsOnly) {
   POSEGEN_REQUIRE_SHARED(shared);
   EvaluationSources sources = real_data_sources(shared);
   sources.model_dir = std::string(POSEGEN_SOURCE_DIR) + "/models/default";
   EvaluationConfig config = one_replication();
   config.samples = 1200;
-  const EvaluationResult trained = evaluate(sources, config);
-  config.temperature.frames = 0.25;
-  const EvaluationResult cooler = evaluate(sources, config);
-  std::cout << "multimodality " << trained.metrics.at("multimodality").mean << " at temperature 1, "
-            << cooler.metrics.at("multimodality").mean << " at 0.25\n";
-  EXPECT_LT(cooler.metrics.at("multimodality").mean, 0.8 * trained.metrics.at("multimodality").mean);
-  EXPECT_EQ(cooler.settings["temperature"], 0.25);
-  EXPECT_EQ(cooler.settings["initial_temperature"], 0.25);  // unset: the same as --temperature
+  std::vector<double> multimodality;
+  for (double temperature : {1.0, 0.5, 0.25, 0.0}) {
+    config.temperature.frames = temperature;
+    const EvaluationResult result = evaluate(sources, config);
+    EXPECT_EQ(result.settings["temperature"], temperature);
+    EXPECT_EQ(result.settings["initial_temperature"], temperature);  // unset: the same as --temperature
+    multimodality.push_back(result.metrics.at("multimodality").mean);
+    std::cout << "multimodality " << multimodality.back() << " at temperature " << temperature << "\n";
+  }
+  for (size_t i = 1; i < multimodality.size(); ++i) EXPECT_LT(multimodality[i], multimodality[i - 1]) << i;
+  EXPECT_LT(multimodality.back(), 0.8 * multimodality.front());
   sources.model_dir.clear();
   sources.real = true;
   try {
