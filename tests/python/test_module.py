@@ -110,7 +110,7 @@ class ModuleTest(unittest.TestCase):
                 with self.assertRaisesRegex(posegen.Error, "no initial-frame latent"):
                     model.interpolate("walk", 1, 2)
                 continue
-            subprocess.run(command, check=True, capture_output=True)
+            cli(*command[1:])
             from_python = model.interpolate("walk", 1, 2, steps=5)
             self.assertTrue(np.array_equal(from_python.reshape(5, 60, 72), np.load(out)), model_option)
         # A model without z_f has nothing to interpolate: a packaged one, tested every time.
