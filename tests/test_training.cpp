@@ -178,6 +178,20 @@ TEST(Resume, WrongVariantOrExistingRunIsAClearError) {
   EXPECT_THROW(load_generator(loop.out_dir, torch::kCPU, "proposed"), Error);
 }
 
+// bf16 is oneDNN's CPU route: on another device the products would run in fp32 without saying so.
+TEST(Precision, Bf16OffTheCpuIsAClearError) {
+  const MotionDataset dataset = synthetic_dataset(4);
+  TrainConfig train = small_training();
+  train.precision = "bf16";
+  try {
+    GeneratorTrainingTask task(model_preset("a2m"), train, dataset, torch::Device(torch::kCUDA, 0));
+    FAIL() << "expected an error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("--precision bf16: runs on the CPU only"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("--device cuda:0 use fp32"), std::string::npos) << e.what();
+  }
+}
+
 namespace {
 
 // A one-parameter task whose loss turns NaN at a chosen iteration.

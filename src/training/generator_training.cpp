@@ -61,6 +61,18 @@ torch::Tensor reconstruction_loss(const Skeleton& skeleton, const torch::Tensor&
   return (predicted_joints - target_joints).pow(2).mean({0, 2, 3}).sum();
 }
 
+namespace {
+
+// bf16 is a CPU route (oneDNN's AVX-512 BF16 GEMM in models/dense); on another device the products
+// run in libtorch's own fp32 kernels, so asking for bf16 there would silently train in fp32.
+GemmPrecision training_precision(const std::string& name, const torch::Device& device) {
+  if (name == "bf16" && !device.is_cpu())
+    fail("--precision bf16", "runs on the CPU only (oneDNN); with --device " + device.str() + " use fp32");
+  return gemm_precision_from_name(name, "--precision");
+}
+
+}  // namespace
+
 GeneratorTrainingTask::GeneratorTrainingTask(const ModelConfig& model_config, const TrainConfig& train_config,
                                              const MotionDataset& dataset, const torch::Device& device)
     : model_config_(model_config),
@@ -68,7 +80,7 @@ GeneratorTrainingTask::GeneratorTrainingTask(const ModelConfig& model_config, co
       dataset_(dataset),
       device_(device),
       sampler_(dataset, train_config.frames, train_config.seed),
-      precision_(gemm_precision_from_name(train_config.precision, "--precision")),
+      precision_(training_precision(train_config.precision, device)),
       noise_(at::detail::createCPUGenerator(train_config.seed + 1)) {
   if (model_config_.num_classes != dataset.num_classes())
     fail("--data", "model has " + std::to_string(model_config_.num_classes) + " classes, data set has " +
