@@ -176,6 +176,22 @@ TEST(Resume, WrongVariantOrExistingRunIsAClearError) {
     EXPECT_NE(std::string(e.what()).find("'gcn' model, not 'a2m'"), std::string::npos) << e.what();
   }
   EXPECT_THROW(load_generator(loop.out_dir, torch::kCPU, "proposed"), Error);
+
+  // Same variant, other training settings: resuming would silently make it another run.
+  TrainConfig other_training = small_training();
+  other_training.seed = 6;
+  other_training.learning_rate = 0.001;
+  GeneratorTrainingTask same_variant(model_preset("gcn"), other_training, dataset, torch::kCPU);
+  try {
+    run_training(same_variant, loop);
+    FAIL() << "expected an error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("was trained with training.learning_rate=0.0002, not 0.001, training.seed=5, not 6"),
+              std::string::npos) << e.what();
+  }
+  GeneratorTrainingTask same_run(model_preset("gcn"), small_training(), dataset, torch::kCPU);
+  loop.iterations = 2;
+  EXPECT_NO_THROW(run_training(same_run, loop));
 }
 
 // bf16 is oneDNN's CPU route: on another device the products would run in fp32 without saying so.

@@ -173,6 +173,17 @@ void GeneratorTrainingTask::check_compatible(const nlohmann::json& saved, const 
     fail(source, "model config differs from this run's (" + to_json(other).dump() + ")");
   if (saved.at("skeleton") != skeleton_to_json(dataset_.skeleton))
     fail(source, "was trained on another skeleton ('" + saved.at("skeleton").value("name", "?") + "')");
+  // A resumed run goes on as it started: another precision, seed or learning rate would make it a
+  // different run under the old one's name (and end bit-for-bit resume).
+  const nlohmann::json saved_training =
+      to_json(train_config_from_json(saved.value("training", nlohmann::json::object()), source));
+  const nlohmann::json training = to_json(train_config_);
+  std::string differences;
+  for (const auto& [key, value] : training.items())
+    if (saved_training.at(key) != value)
+      differences += (differences.empty() ? "" : ", ") + ("training." + key + "=" + saved_training.at(key).dump() +
+                                                            ", not " + value.dump());
+  if (!differences.empty()) fail(source, "was trained with " + differences + " (resume with the run's own settings)");
 }
 
 void GeneratorTrainingTask::save_state(torch::serialize::OutputArchive& archive) {
