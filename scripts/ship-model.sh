@@ -74,7 +74,7 @@ recipe = f"--preset {variant}" if preset else "--config RECIPE.json"
 print(f"Trained {iterations} iterations with the `{variant}` {'preset' if preset else 'config'} (seed {training['seed']}, batch "
       f"{training['batch_size']}, {training.get('precision', 'fp32')}, {training['frames']}-frame crops of HumanAct12), as\n\n"
       f"    posegen train {recipe} --data ../shared/data/HumanAct12 --out RUN --iters {iterations} "
-      f"--seed {training['seed']}\n\n"
+      f"--seed {training['seed']} --precision {training.get('precision', 'fp32')}\n\n"
       + ("does (`scripts/train-ablation.sh` runs that line, resuming from checkpoints)," if preset else
          "does, with RECIPE.json the `config` object of `config.json` here,") + refit +
       " and shipped by\n\n"

@@ -15,8 +15,9 @@
 # resumes bit for bit only in the mode it started with, so keep WORKERS the same across a run.
 # SEED=N trains with --seed N (default 1, the ablation's); give each seed its own RUNS_DIR, e.g.
 #   SEED=2 WORKERS=2 PRESETS="a2m" nohup scripts/train-ablation.sh runs/humanact12-50k-seed2 50000 50000 > a2m-seed2.log 2>&1 &
-# PRECISION=bf16 trains with --precision bf16 (default: the config's, fp32); the ablation itself is
-# fp32, so give a bf16 run its own RUNS_DIR too (issue #18's quality check, e.g. runs/humanact12-50k-bf16).
+# PRECISION=bf16 trains with --precision bf16 (default fp32, not posegen's "auto": the ablation's
+# runs are all fp32, so its later seeds stay comparable); give a bf16 run its own RUNS_DIR too
+# (issue #18's quality check, e.g. runs/humanact12-50k-bf16).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 runs=${1:?runs directory}
@@ -34,6 +35,6 @@ while [ "$target" -lt "$total" ]; do
     [ -f "$runs/$preset/checkpoint.pt" ] && resume="--resume"
     echo "$(date -u +%FT%TZ) $preset -> $target"
     "${POSEGEN_BIN:-./build/posegen}" "${train[@]}" --preset "$preset" --data "$data" --out "$runs/$preset" \
-      --iters "$target" --seed "${SEED:-1}" ${PRECISION:+--precision "$PRECISION"} --checkpoint-every 250 $resume
+      --iters "$target" --seed "${SEED:-1}" --precision "${PRECISION:-fp32}" --checkpoint-every 250 $resume
   done
 done

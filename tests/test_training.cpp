@@ -13,6 +13,7 @@
 #include "test_helpers.h"
 #include "training/generator_training.h"
 #include "training/prior_fit.h"
+#include "util/config_json.h"
 #include "util/error.h"
 
 using namespace posegen;
@@ -194,6 +195,17 @@ TEST(Resume, WrongVariantOrExistingRunIsAClearError) {
   EXPECT_NO_THROW(run_training(same_run, loop));
 }
 
+// With --workers, rank 0 creates the run folder while another worker checks for a checkpoint in it;
+// the file they look for must not depend on whether the folder exists yet (it once named the
+// folder itself, and a fresh two-worker run failed with "already exists" when rank 0 won the race).
+TEST(TrainLoop, ARunsCheckpointIsTheSameFileBeforeAndAfterItsFolderExists) {
+  const std::string dir = fresh_dir("checkpoint_path_race");
+  const std::string before = run_checkpoint_path(dir);
+  fs::create_directories(dir);
+  EXPECT_EQ(before, run_checkpoint_path(dir));
+  EXPECT_EQ(before, (fs::path(dir) / "checkpoint.pt").string());
+}
+
 // bf16 is oneDNN's CPU route: on another device the products would run in fp32 without saying so.
 TEST(Precision, Bf16OffTheCpuIsAClearError) {
   const MotionDataset dataset = synthetic_dataset(4);
@@ -205,6 +217,58 @@ TEST(Precision, Bf16OffTheCpuIsAClearError) {
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("--precision bf16: runs on the CPU only"), std::string::npos) << e.what();
     EXPECT_NE(std::string(e.what()).find("--device cuda:0 use fp32"), std::string::npos) << e.what();
+  }
+}
+
+// "auto" (the default) is bf16 only where the CPU has AVX-512 BF16 instructions; a run records the
+// precision it trained in, and a resumed run keeps it whatever this machine's "auto" would pick.
+TEST(Precision, AutoIsRecordedAndAResumedRunKeepsItsOwn) {
+  const std::string native = __builtin_cpu_supports("avx512bf16") ? "bf16" : "fp32";
+  EXPECT_EQ(TrainConfig().precision, "auto");
+  EXPECT_EQ(gemm_precision_name(gemm_precision_from_name("auto", "test")), native);
+  const MotionDataset dataset = synthetic_dataset(8);
+  const auto trained_precision = [](const std::string& dir) {
+    return read_json_file(dir + "/config.json").at("config").at("training").at("precision").get<std::string>();
+  };
+  LoopConfig loop;
+  loop.iterations = 1;
+  loop.quiet = true;
+  loop.out_dir = fresh_dir("precision_auto");
+  {
+    GeneratorTrainingTask task(model_preset("a2m"), small_training(), dataset, torch::kCPU);
+    run_training(task, loop);
+  }
+  EXPECT_EQ(trained_precision(loop.out_dir), native);
+
+  loop.out_dir = fresh_dir("precision_fp32");
+  TrainConfig fp32 = small_training();
+  fp32.precision = "fp32";
+  {
+    GeneratorTrainingTask task(model_preset("a2m"), fp32, dataset, torch::kCPU);
+    run_training(task, loop);
+  }
+  loop.resume = true;
+  loop.iterations = 2;
+  const TrainConfig resumed = training_for_resume(small_training(), loop.out_dir);
+  EXPECT_EQ(resumed.precision, "fp32");
+  {
+    GeneratorTrainingTask task(model_preset("a2m"), resumed, dataset, torch::kCPU);
+    EXPECT_NO_THROW(run_training(task, loop));
+  }
+  EXPECT_EQ(trained_precision(loop.out_dir), "fp32");
+  EXPECT_EQ(read_json_file(loop.out_dir + "/config.json").at("iteration"), 2);
+  if (native == "bf16") {  // asking for the other precision by name is the resume check's error
+    TrainConfig bf16 = small_training();
+    bf16.precision = "bf16";
+    EXPECT_EQ(training_for_resume(bf16, loop.out_dir).precision, "bf16");
+    loop.iterations = 3;
+    GeneratorTrainingTask task(model_preset("a2m"), bf16, dataset, torch::kCPU);
+    try {
+      run_training(task, loop);
+      FAIL() << "expected an error";
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find("training.precision=\"fp32\", not \"bf16\""), std::string::npos) << e.what();
+    }
   }
 }
 

@@ -74,7 +74,9 @@ void train_generator(const TrainOptions& options) {
   const MotionDataset dataset = load_dataset_from(options.data_dir, options.dataset_manifest);
   const GeneratorConfigs configs = resolved_configs(options, &dataset);
   const torch::Device device = parse_device(options.device);
-  GeneratorTrainingTask task(configs.model, configs.training, dataset, device);
+  const TrainConfig training =
+      options.loop.resume ? training_for_resume(configs.training, options.loop.out_dir) : configs.training;
+  GeneratorTrainingTask task(configs.model, training, dataset, device);
   const DistributedConfig& group = options.distributed;
   std::unique_ptr<DataParallel> parallel;
   std::vector<pid_t> workers;
@@ -140,7 +142,7 @@ void add_train_command(CLI::App& app, Action& selected, const std::vector<std::s
       ->capture_default_str();
   command->add_option("--log-every", options->loop.log_every, "iterations between log rows")->capture_default_str();
   command->add_option("--batch-size", *batch_size, "training.batch_size: clips per batch (default 128)");
-  command->add_option("--precision", *precision, "training.precision: GEMM operands, fp32 (default) or bf16");
+  command->add_option("--precision", *precision, "training.precision: GEMM operands, fp32, bf16 or auto (default: bf16 where the CPU has AVX-512 BF16, else fp32; a resumed run keeps its own)");
   command->add_option("--workers", options->distributed.workers,
                       "local worker processes, one thread each, splitting each batch (data-parallel, c10d Gloo)")
       ->capture_default_str();

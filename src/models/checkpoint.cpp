@@ -14,6 +14,8 @@ std::string checkpoint_path(const std::string& run_dir_or_file) {
                                            : run_dir_or_file;
 }
 
+std::string run_checkpoint_path(const std::string& run_dir) { return (fs::path(run_dir) / "checkpoint.pt").string(); }
+
 torch::Tensor read_tensor(torch::serialize::InputArchive& archive, const std::string& key, const std::string& source) {
   torch::Tensor tensor;
   if (!archive.try_read(key, tensor)) fail(source, "checkpoint has no '" + key + "'");

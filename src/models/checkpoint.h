@@ -18,6 +18,9 @@ namespace posegen {
 
 // A run directory's checkpoint.pt, or the path itself when it is a file.
 std::string checkpoint_path(const std::string& run_dir_or_file);
+// RUN_DIR/checkpoint.pt, whether or not RUN_DIR exists yet: a training run's own checkpoint (with
+// --workers, rank 0 may create RUN_DIR while another worker looks for the file).
+std::string run_checkpoint_path(const std::string& run_dir);
 struct CheckpointHeader {
   std::string kind;  // "generator" or "recognizer"
   nlohmann::json config;

@@ -575,13 +575,16 @@ torch::Tensor layer_norm_leaky_relu(const torch::Tensor& x, const torch::Tensor&
 
 GemmPrecision gemm_precision_from_name(const std::string& name, const std::string& source) {
   if (name == "fp32") return GemmPrecision::fp32;
-  if (name != "bf16") fail(source, "unknown precision '" + name + "' (use fp32 or bf16)");
+  if (name != "bf16" && name != "auto") fail(source, "unknown precision '" + name + "' (use fp32, bf16 or auto)");
   // Probe once: oneDNN reports "unimplemented" on CPUs without AVX-512 bf16 support.
   static const dnnl_status_t probe = [] {
     const uint16_t one = 0x3f80;  // 1.0 in bf16
     float out = 0.0f;
     return dnnl_gemm_bf16bf16f32('N', 'N', 1, 1, 1, 1.0f, &one, 1, &one, 1, 0.0f, &out, 1);
   }();
+  // On plain AVX-512 oneDNN emulates the bf16 products (no gain expected over fp32), so "auto" is fp32 there.
+  if (name == "auto")
+    return probe == dnnl_success && __builtin_cpu_supports("avx512bf16") ? GemmPrecision::bf16 : GemmPrecision::fp32;
   if (probe != dnnl_success)
     fail(source, "bf16 needs a CPU with AVX-512 (oneDNN's bf16 GEMM reports status " +
                      std::to_string(static_cast<int>(probe)) + " here); use fp32");

@@ -10,7 +10,8 @@
 
 namespace posegen {
 
-// Read with util/config_json.h: checkpoints from before `precision` existed trained in fp32 and still load.
+// Read with util/config_json.h. Checkpoints from before `precision` existed trained in fp32 (the
+// resume check and training_for_resume read a missing key so).
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE(TrainConfig, batch_size, frames, learning_rate, beta1, beta2, weight_decay,
                                    lambda_kld, lambda_kld_f, feed_predictions_probability, seed, precision)
 
@@ -63,9 +64,15 @@ torch::Tensor reconstruction_loss(const Skeleton& skeleton, const torch::Tensor&
 
 namespace {
 
+// A saved run's training precision; runs from before the key existed trained in fp32.
+std::string saved_precision(const nlohmann::json& saved_training) {
+  return saved_training.value("precision", std::string("fp32"));
+}
+
 // bf16 is a CPU route (oneDNN's AVX-512 BF16 GEMM in models/dense); on another device the products
 // run in libtorch's own fp32 kernels, so asking for bf16 there would silently train in fp32.
 GemmPrecision training_precision(const std::string& name, const torch::Device& device) {
+  if (name == "auto" && !device.is_cpu()) return GemmPrecision::fp32;
   if (name == "bf16" && !device.is_cpu())
     fail("--precision bf16", "runs on the CPU only (oneDNN); with --device " + device.str() + " use fp32");
   return gemm_precision_from_name(name, "--precision");
@@ -88,6 +95,7 @@ GeneratorTrainingTask::GeneratorTrainingTask(const ModelConfig& model_config, co
   if (model_config_.num_joints != dataset.skeleton.num_joints())
     fail("--data", "model has " + std::to_string(model_config_.num_joints) + " joints, the data set's skeleton " +
                        std::to_string(dataset.skeleton.num_joints()));
+  train_config_.precision = gemm_precision_name(precision_);  // what "auto" picked, for config.json
   torch::manual_seed(train_config.seed);  // parameter initialisation
   model_ = MotionGenerator(model_config_, dataset.skeleton);
   model_->to(device_);
@@ -175,8 +183,10 @@ void GeneratorTrainingTask::check_compatible(const nlohmann::json& saved, const 
     fail(source, "was trained on another skeleton ('" + saved.at("skeleton").value("name", "?") + "')");
   // A resumed run goes on as it started: another precision, seed or learning rate would make it a
   // different run under the old one's name (and end bit-for-bit resume).
-  const nlohmann::json saved_training =
-      to_json(train_config_from_json(saved.value("training", nlohmann::json::object()), source));
+  nlohmann::json saved_training = saved.value("training", nlohmann::json::object());
+  const std::string precision = saved_precision(saved_training);
+  saved_training = to_json(train_config_from_json(saved_training, source));
+  saved_training["precision"] = precision;
   const nlohmann::json training = to_json(train_config_);
   std::string differences;
   for (const auto& [key, value] : training.items())
@@ -199,6 +209,16 @@ void GeneratorTrainingTask::load_state(torch::serialize::InputArchive& archive, 
   load_optimizer(*optimizer_, archive, source);
   sampler_.set_state(read_string(archive, "sampler_state", source));
   noise_.set_state(read_tensor(archive, "noise_state", source));
+}
+
+TrainConfig training_for_resume(TrainConfig requested, const std::string& run_dir) {
+  const std::string config_path = (std::filesystem::path(run_dir) / "config.json").string();
+  if (requested.precision != "auto" || !std::filesystem::exists(config_path)) return requested;
+  const nlohmann::json run = read_json_file(config_path);
+  if (run.contains("config") && run["config"].is_object() && run["config"].contains("training") &&
+      run["config"]["training"].is_object())
+    requested.precision = saved_precision(run["config"]["training"]);
+  return requested;  // a config.json of another shape: the checkpoint's own check names the problem
 }
 
 std::vector<std::string> dataset_overrides(const MotionDataset& dataset) {

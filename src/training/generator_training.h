@@ -28,8 +28,9 @@ struct TrainConfig {
   double lambda_kld_f = 0.001;  // weight of the initial-frame KL
   double feed_predictions_probability = 0.6;  // per batch: feed the model's own previous pose
   uint64_t seed = 0;
-  // GEMM operands: "fp32", or "bf16" (fp32 weights, Adam state, losses, FK and KL; models/dense).
-  std::string precision = "fp32";
+  // GEMM operands: "fp32", "bf16" (fp32 weights, Adam state, losses, FK and KL; models/dense), or
+  // "auto", bf16 where the CPU has AVX-512 BF16 and fp32 elsewhere. A run records which it trained.
+  std::string precision = "auto";
 };
 nlohmann::json to_json(const TrainConfig& config);
 TrainConfig train_config_from_json(const nlohmann::json& json, const std::string& source);
@@ -43,6 +44,11 @@ struct GeneratorConfigs {
 // order (VALUE is JSON or a bare string). Exactly one of preset and config_file; an unknown section or key is an error naming it.
 GeneratorConfigs resolve_generator_configs(const std::string& preset, const std::string& config_file,
                                            const std::vector<std::string>& overrides);
+
+// The training config with which `--resume` continues the run in `run_dir`: `requested`, except that
+// an "auto" precision is the run's own (a run keeps the precision it started with, whatever this
+// machine's "auto" would pick).
+TrainConfig training_for_resume(TrainConfig requested, const std::string& run_dir);
 
 // The reconstruction loss: sum over frames of the per-frame MSE between
 // FK(predicted poses) and the target joints, FK batched over all frames.

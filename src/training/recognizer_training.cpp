@@ -219,7 +219,7 @@ std::string train_recognizer(const MotionDataset& dataset, const RecognizerTrain
   effective.classes = dataset.name != "humanact12" ? "manifest " + dataset.name
                       : dataset.level == LabelLevel::coarse ? "coarse" : "fine";
   if (effective.schedule_iterations <= 0) effective.schedule_iterations = options.loop.iterations;
-  const std::string checkpoint = checkpoint_path(options.loop.out_dir);
+  const std::string checkpoint = run_checkpoint_path(options.loop.out_dir);
   if (options.loop.resume && std::filesystem::exists(checkpoint)) {
     // The learning-rate schedule is part of the run: resuming to a later --iters keeps it.
     torch::serialize::InputArchive archive;

@@ -97,7 +97,7 @@ void save_checkpoint(TrainingTask& task, const LoopConfig& config, int64_t itera
   // Whatever draws from libtorch's default generator (dropout) resumes where it left off.
   archive.write("default_rng_state", at::detail::getDefaultCPUGenerator().get_state());
   task.save_state(archive);
-  const std::string path = checkpoint_path(config.out_dir);
+  const std::string path = run_checkpoint_path(config.out_dir);
   write_atomically(path, [&](std::ostream& out) { archive.save_to(out); });
   // config.json is rewritten with each checkpoint, so that it always describes the checkpoint beside it
   // (a launch killed before its first checkpoint leaves the last one's config, not its own target).
@@ -127,7 +127,7 @@ std::map<std::string, double> TrainingTask::loss_values(const std::map<std::stri
 void run_training(TrainingTask& task, const LoopConfig& config) {
   const bool writer = task.writes_outputs();
   if (writer) fs::create_directories(config.out_dir);
-  const std::string checkpoint = checkpoint_path(config.out_dir);
+  const std::string checkpoint = run_checkpoint_path(config.out_dir);
   LogTable log;
   log.columns.push_back("iteration");
   for (const auto& name : task.loss_names()) log.columns.push_back(name);
