@@ -63,17 +63,32 @@ TrainConfig small_training() {
   return train;
 }
 
-// A generator of `preset` trained 2 iterations on `dataset`, loaded back from its run folder.
-TrainedGenerator briefly_trained(const std::string& preset, const MotionDataset& dataset, const std::string& name) {
+// Trains `preset` with `train` for `iterations` into a fresh run folder; returns the loop's
+// config, so that a test can resume the run or train another task into it.
+LoopConfig trained_run(const std::string& preset, const TrainConfig& train, const MotionDataset& dataset,
+                       const std::string& name, int iterations) {
   LoopConfig loop;
-  loop.iterations = 2;
+  loop.iterations = iterations;
   loop.quiet = true;
   loop.out_dir = fresh_dir(name);
-  {
-    GeneratorTrainingTask task(model_preset(preset), small_training(), dataset, torch::kCPU);
+  GeneratorTrainingTask task(model_preset(preset), train, dataset, torch::kCPU);
+  run_training(task, loop);
+  return loop;
+}
+
+// Running `task`'s loop fails with an Error whose message contains `fragment`.
+void expect_training_error(GeneratorTrainingTask& task, const LoopConfig& loop, const std::string& fragment) {
+  try {
     run_training(task, loop);
+    ADD_FAILURE() << "expected an error containing: " << fragment;
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos) << e.what();
   }
-  return load_generator(loop.out_dir, torch::kCPU);
+}
+
+// A generator of `preset` trained 2 iterations on `dataset`, loaded back from its run folder.
+TrainedGenerator briefly_trained(const std::string& preset, const MotionDataset& dataset, const std::string& name) {
+  return load_generator(trained_run(preset, small_training(), dataset, name, 2).out_dir, torch::kCPU);
 }
 
 }  // namespace
@@ -159,23 +174,11 @@ TEST(Package, PackagedRunSamplesTheSameAndCannotBeResumed) {
 
 TEST(Resume, WrongVariantOrExistingRunIsAClearError) {
   const MotionDataset dataset = synthetic_dataset(8);
-  LoopConfig loop;
-  loop.iterations = 1;
-  loop.quiet = true;
-  loop.out_dir = fresh_dir("wrong_variant");
-  {
-    GeneratorTrainingTask task(model_preset("gcn"), small_training(), dataset, torch::kCPU);
-    run_training(task, loop);
-  }
+  LoopConfig loop = trained_run("gcn", small_training(), dataset, "wrong_variant", 1);
   GeneratorTrainingTask other(model_preset("a2m"), small_training(), dataset, torch::kCPU);
   EXPECT_THROW(run_training(other, loop), Error);  // exists, no --resume
   loop.resume = true;
-  try {
-    run_training(other, loop);
-    FAIL() << "expected an error";
-  } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("'gcn' model, not 'a2m'"), std::string::npos) << e.what();
-  }
+  expect_training_error(other, loop, "'gcn' model, not 'a2m'");
   EXPECT_THROW(load_generator(loop.out_dir, torch::kCPU, "proposed"), Error);
 
   // Same variant, other training settings: resuming would silently make it another run.
@@ -183,13 +186,8 @@ TEST(Resume, WrongVariantOrExistingRunIsAClearError) {
   other_training.seed = 6;
   other_training.learning_rate = 0.001;
   GeneratorTrainingTask same_variant(model_preset("gcn"), other_training, dataset, torch::kCPU);
-  try {
-    run_training(same_variant, loop);
-    FAIL() << "expected an error";
-  } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("was trained with training.learning_rate=0.0002, not 0.001, training.seed=5, not 6"),
-              std::string::npos) << e.what();
-  }
+  expect_training_error(same_variant, loop,
+                        "was trained with training.learning_rate=0.0002, not 0.001, training.seed=5, not 6");
   GeneratorTrainingTask same_run(model_preset("gcn"), small_training(), dataset, torch::kCPU);
   loop.iterations = 2;
   EXPECT_NO_THROW(run_training(same_run, loop));
@@ -230,23 +228,11 @@ TEST(Precision, AutoIsRecordedAndAResumedRunKeepsItsOwn) {
   const auto trained_precision = [](const std::string& dir) {
     return read_json_file(dir + "/config.json").at("config").at("training").at("precision").get<std::string>();
   };
-  LoopConfig loop;
-  loop.iterations = 1;
-  loop.quiet = true;
-  loop.out_dir = fresh_dir("precision_auto");
-  {
-    GeneratorTrainingTask task(model_preset("a2m"), small_training(), dataset, torch::kCPU);
-    run_training(task, loop);
-  }
-  EXPECT_EQ(trained_precision(loop.out_dir), native);
+  EXPECT_EQ(trained_precision(trained_run("a2m", small_training(), dataset, "precision_auto", 1).out_dir), native);
 
-  loop.out_dir = fresh_dir("precision_fp32");
   TrainConfig fp32 = small_training();
   fp32.precision = "fp32";
-  {
-    GeneratorTrainingTask task(model_preset("a2m"), fp32, dataset, torch::kCPU);
-    run_training(task, loop);
-  }
+  LoopConfig loop = trained_run("a2m", fp32, dataset, "precision_fp32", 1);
   loop.resume = true;
   loop.iterations = 2;
   const TrainConfig resumed = training_for_resume(small_training(), loop.out_dir);
@@ -263,12 +249,7 @@ TEST(Precision, AutoIsRecordedAndAResumedRunKeepsItsOwn) {
     EXPECT_EQ(training_for_resume(bf16, loop.out_dir).precision, "bf16");
     loop.iterations = 3;
     GeneratorTrainingTask task(model_preset("a2m"), bf16, dataset, torch::kCPU);
-    try {
-      run_training(task, loop);
-      FAIL() << "expected an error";
-    } catch (const Error& e) {
-      EXPECT_NE(std::string(e.what()).find("training.precision=\"fp32\", not \"bf16\""), std::string::npos) << e.what();
-    }
+    expect_training_error(task, loop, "training.precision=\"fp32\", not \"bf16\"");
   }
 }
 
