@@ -183,11 +183,10 @@ void GeneratorTrainingTask::check_compatible(const nlohmann::json& saved, const 
     fail(source, "was trained on another skeleton ('" + saved.at("skeleton").value("name", "?") + "')");
   // A resumed run goes on as it started: another precision, seed or learning rate would make it a
   // different run under the old one's name (and end bit-for-bit resume).
-  nlohmann::json saved_training = saved.value("training", nlohmann::json::object());
-  const std::string precision = saved_precision(saved_training);
-  saved_training = to_json(train_config_from_json(saved_training, source));
-  saved_training["precision"] = precision;
-  const nlohmann::json training = to_json(train_config_);
+  const nlohmann::json saved_json = saved.value("training", nlohmann::json::object());
+  TrainConfig saved_config = train_config_from_json(saved_json, source);
+  saved_config.precision = saved_precision(saved_json);
+  const nlohmann::json saved_training = to_json(saved_config), training = to_json(train_config_);
   std::string differences;
   for (const auto& [key, value] : training.items())
     if (saved_training.at(key) != value)
@@ -215,9 +214,8 @@ TrainConfig training_for_resume(TrainConfig requested, const std::string& run_di
   const std::string config_path = (std::filesystem::path(run_dir) / "config.json").string();
   if (requested.precision != "auto" || !std::filesystem::exists(config_path)) return requested;
   const nlohmann::json run = read_json_file(config_path);
-  if (run.contains("config") && run["config"].is_object() && run["config"].contains("training") &&
-      run["config"]["training"].is_object())
-    requested.precision = saved_precision(run["config"]["training"]);
+  const nlohmann::json::json_pointer training("/config/training");
+  if (run.contains(training) && run.at(training).is_object()) requested.precision = saved_precision(run.at(training));
   return requested;  // a config.json of another shape: the checkpoint's own check names the problem
 }
 
