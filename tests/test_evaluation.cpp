@@ -1,7 +1,10 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <fstream>
+#include <iterator>
 #include <random>
+#include <sstream>
 
 #include "data/humanact12.h"
 #include "data/npy.h"
@@ -226,6 +229,63 @@ TEST(CommandLine, EvaluateWritesJsonAndPredictionsAndRejectsBadInput) {
                                           wrong_labels);
   EXPECT_NE(bad_classifier.exit_code, 0);
   EXPECT_NE(bad_classifier.output.find(wrong_labels), std::string::npos) << bad_classifier.output;
+}
+
+// The classifier's GRU reads every frame, so given motions are scored against real crops of their
+// own length; a --frames that disagrees is refused rather than compared unlike with like. A class
+// with no scored motions has no figure (null, "-"), not a 0 that reads as a perfect FID.
+TEST(CommandLine, GivenMotionsSetTheCropLengthAndUnscoredClassesHaveNoFigure) {
+  POSEGEN_REQUIRE_SHARED(shared);
+  const std::string samples = shared + "/data/action2motion-samples/";
+  const std::string common = " --data " + test::humanact12_dir() + " --classifier " + classifier_path(shared) +
+                             " --replications 2";
+  const torch::Tensor motions = read_npy(samples + "joints_motion_joints500000.npy");  // (20, 60, 72)
+  ASSERT_EQ(motions.size(1), 60);
+  const std::string short_motions = test::temp_path("short_motions.npy"), walk_labels = test::temp_path("walk_labels.npy");
+  write_npy(short_motions, motions.narrow(1, 0, 40).contiguous());
+  write_npy(walk_labels, torch::ones({20}, torch::kLong));  // every motion labelled walk
+  const std::string json = test::temp_path("short_eval.json");
+  auto scored = test::run_posegen("evaluate --motions " + short_motions + " --labels " + walk_labels + common +
+                                  " --json " + json);
+  ASSERT_EQ(scored.exit_code, 0) << scored.output;
+  const auto parsed = nlohmann::json::parse(read_file(json));
+  EXPECT_EQ(parsed["settings"]["frames"], 40);
+  EXPECT_TRUE(parsed["per_class"]["walk"]["fid"]["mean"].is_number());
+  EXPECT_TRUE(parsed["per_class"]["run"]["fid"]["mean"].is_null());
+  EXPECT_TRUE(parsed["per_class"]["run"]["accuracy"]["values"].empty());
+  // The table's row for run: its name, then "-" in each of the three columns.
+  std::istringstream lines(scored.output);
+  std::string line, run_row;
+  while (std::getline(lines, line))
+    if (line.rfind("  run ", 0) == 0) run_row = line;
+  std::istringstream columns(run_row);
+  std::vector<std::string> cells{std::istream_iterator<std::string>(columns), std::istream_iterator<std::string>()};
+  EXPECT_EQ(cells, (std::vector<std::string>{"run", "-", "-", "-"})) << scored.output;
+
+  auto disagreeing = test::run_posegen("evaluate --motions " + short_motions + " --labels " + walk_labels + common +
+                                       " --frames 60");
+  EXPECT_NE(disagreeing.exit_code, 0);
+  EXPECT_NE(disagreeing.output.find("--frames 60: motions " + short_motions + " are 40 frames long"), std::string::npos)
+      << disagreeing.output;
+  // Millimetres instead of metres, and a file with no motions, are refused naming the file.
+  const std::string millimetres = test::temp_path("millimetre_motions.npy"), empty = test::temp_path("no_motions.npy");
+  write_npy(millimetres, (motions * 1000).contiguous());
+  write_npy(empty, motions.narrow(0, 0, 0).contiguous());
+  auto unit = test::run_posegen("evaluate --motions " + millimetres + " --labels " + walk_labels + common);
+  EXPECT_NE(unit.exit_code, 0);
+  EXPECT_EQ(unit.output.rfind("posegen: error: " + millimetres + ": bones average", 0), 0u) << unit.output;
+  EXPECT_NE(unit.output.find("must be in metres"), std::string::npos) << unit.output;
+  EXPECT_EQ(std::count(unit.output.begin(), unit.output.end(), '\n'), 1) << unit.output;
+  write_npy(walk_labels, torch::ones({0}, torch::kLong));
+  auto none = test::run_posegen("evaluate --motions " + empty + " --labels " + walk_labels + common);
+  EXPECT_NE(none.exit_code, 0);
+  EXPECT_NE(none.output.find(empty + ": has no motions"), std::string::npos) << none.output;
+  for (const char* frames : {"1", "-3"}) {
+    auto too_short = test::run_posegen("evaluate --real" + common + " --samples 10 --frames " + frames);
+    EXPECT_NE(too_short.exit_code, 0) << frames;
+    EXPECT_NE(too_short.output.find("--frames " + std::string(frames) + ": must be at least 2"), std::string::npos)
+        << too_short.output;
+  }
 }
 
 namespace {

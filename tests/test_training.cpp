@@ -422,6 +422,10 @@ TEST(CommandLine, TrainGenerateAndBadInputs) {
   EXPECT_NE(hot.exit_code, 0);
   EXPECT_NE(hot.output.find("--temperature"), std::string::npos) << hot.output;
   EXPECT_EQ(std::count(hot.output.begin(), hot.output.end(), '\n'), 1) << hot.output;
+  // --steps without --interpolate would be ignored without a word; it is refused instead.
+  auto stray_steps = test::run_posegen("generate --model " + run + " --action 4 --steps 5 --out " + out);
+  EXPECT_NE(stray_steps.exit_code, 0);
+  EXPECT_NE(stray_steps.output.find("--steps requires --interpolate"), std::string::npos) << stray_steps.output;
   auto unknown = test::run_posegen("generate --model " + run + " --action moonwalk --out " + out);
   EXPECT_NE(unknown.exit_code, 0);
   EXPECT_NE(unknown.output.find("unknown action"), std::string::npos) << unknown.output;

@@ -45,7 +45,7 @@ void add_evaluate_command(CLI::App& app, Action& selected) {
   command->add_option("--samples", config.samples, "motions per replication (actor: every clip once instead)")
       ->capture_default_str();
   command->add_option("--replications", config.replications, "replications")->capture_default_str();
-  command->add_option("--frames", config.frames, "frames per crop and generated motion (default: the dataset's crop length)");
+  command->add_option("--frames", config.frames, "frames per crop and generated motion (default: --motions' length, else the dataset's crop length)");
   command->add_option("--seed", config.seed, "seed")->capture_default_str();
   command->add_option("--h0", *h0, "classifier initial hidden state: randn (published) or zero")->capture_default_str();
   command->add_flag("--mean-bones", config.mean_bone_lengths, "generated FK uses the dataset mean bone lengths");

@@ -52,9 +52,12 @@ void add_generate_command(CLI::App& app, Action& selected) {
   command->add_option("--labels-out", options->labels_output, "labels .npy (default: OUT_labels.npy)");
   command->add_option("--bones-from", options->bones_from, "take bone lengths from frame 0 of this joints clip");
   command->add_option("--device", options->device, "cpu or cuda")->capture_default_str();
-  command->add_option("--interpolate", request.interpolate, "SEED_A SEED_B: move z_f linearly between two seeds")
-      ->expected(2);
-  command->add_option("--steps", request.steps, "sequences along the interpolation")->capture_default_str();
+  auto* interpolate =
+      command->add_option("--interpolate", request.interpolate, "SEED_A SEED_B: move z_f linearly between two seeds")
+          ->expected(2);
+  command->add_option("--steps", request.steps, "sequences along the interpolation")
+      ->capture_default_str()
+      ->needs(interpolate);
   command->callback([=, &selected] {
     selected = [=] {
       const SampledMotions sampled = sample_motions(*options);

@@ -258,6 +258,7 @@ EvaluationInputs load_evaluation_inputs(const EvaluationSources& sources) {
     if (sources.labels.empty()) fail("--motions " + sources.motions, "needs --labels");
     const torch::Tensor joints = sources.motions_array.defined() ? sources.motions_array : read_npy(sources.motions);
     inputs.motions = motion_array_from_tensor(joints, sources.motions, dataset.skeleton).values.to(torch::kFloat32);
+    if (inputs.motions.size(0) == 0) fail(sources.motions, "has no motions");
     torch::Tensor labels = sources.labels_array.defined() ? sources.labels_array : read_npy(sources.labels);
     if (labels.scalar_type() != torch::kInt64 && labels.scalar_type() != torch::kInt32)
       fail(sources.labels, "labels must be integers");
@@ -268,6 +269,16 @@ EvaluationInputs load_evaluation_inputs(const EvaluationSources& sources) {
     if (inputs.labels.min().item<int64_t>() < 0 || inputs.labels.max().item<int64_t>() >= classes)
       fail(sources.labels, "labels must lie in 0.." + std::to_string(classes - 1));
     if (!torch::isfinite(inputs.motions).all().item<bool>()) fail(sources.motions, "contains NaN or Inf");
+    // The classifier reads metres. Joints in centimetres or millimetres (as many mocap and BVH
+    // exports are) would otherwise be scored as nonsense without a word.
+    const double bone = bone_lengths(dataset.skeleton, inputs.motions.select(1, 0)).mean().item<double>();
+    const double real_bone = dataset.mean_bone_lengths().mean().item<double>();
+    if (bone > 20 * real_bone) {
+      std::ostringstream problem;
+      problem << "bones average " << bone << " at frame 0 against the data set's " << real_bone
+              << " m: joints must be in metres (from centimetres, divide by 100; millimetres, by 1000)";
+      fail(sources.motions, problem.str());
+    }
     inputs.source = "motions " + sources.motions;
   } else {
     inputs.source = "real";
@@ -294,7 +305,18 @@ EvaluationResult evaluate(const EvaluationSources& sources, const EvaluationConf
 EvaluationResult evaluate(EvaluationInputs& inputs, const EvaluationConfig& requested) {
   const auto started = std::chrono::steady_clock::now();
   EvaluationConfig config = requested;
-  if (config.frames <= 0) config.frames = inputs.real.crop_length;
+  if (config.frames < 0) fail("--frames " + std::to_string(config.frames), "must be at least 2");
+  if (inputs.motions.defined()) {
+    // The classifier's GRU runs over every frame, so given motions and real crops of different
+    // lengths would be scored unlike with like: the crops take the motions' length.
+    const int motion_frames = static_cast<int>(inputs.motions.size(1));
+    if (config.frames == 0) config.frames = motion_frames;
+    if (config.frames != motion_frames)
+      fail("--frames " + std::to_string(config.frames), inputs.source + " are " + std::to_string(motion_frames) +
+                                                            " frames long, and the real crops must match (leave --frames out)");
+  }
+  if (config.frames == 0) config.frames = inputs.real.crop_length;
+  if (config.frames < 2) fail("--frames " + std::to_string(config.frames), "must be at least 2");
   if (config.samples < 2) fail("--samples", "must be at least 2");
   if (config.replications < 1) fail("--replications", "must be at least 1");
   if (!inputs.classifier && !inputs.recognizer) fail("evaluation", "needs a classifier or a recognizer for its features");
@@ -452,7 +474,11 @@ nlohmann::json to_json(const EvaluationResult& result) {
   nlohmann::json json;
   json["source"] = result.source;
   json["settings"] = result.settings;
-  auto summary_json = [](const MetricSummary& s) { return nlohmann::json{{"mean", s.mean}, {"ci95", s.ci95}, {"values", s.values}}; };
+  // A class that was never scored has no figure: null, not a 0 that reads as a perfect FID.
+  auto summary_json = [](const MetricSummary& s) {
+    if (s.values.empty()) return nlohmann::json{{"mean", nullptr}, {"ci95", nullptr}, {"values", nlohmann::json::array()}};
+    return nlohmann::json{{"mean", s.mean}, {"ci95", s.ci95}, {"values", s.values}};
+  };
   for (const auto& [name, summary] : result.metrics) json["metrics"][name] = summary_json(summary);
   const auto& names = result.class_names;
   for (size_t c = 0; c < result.per_class.size(); ++c)
@@ -488,12 +514,21 @@ std::string format_table(const EvaluationResult& result) {
         << " +- " << std::setprecision(4) << s.ci95 << "\n";
   }
   const auto& names = result.class_names;
-  out << "per class: accuracy, first-frame diversity, fid (within the class)\n";
+  out << "per class: accuracy, first-frame diversity, fid (within the class; -: too few of the class scored)\n";
+  const auto column = [&](const MetricSummary& summary, int width, int precision) {
+    out << std::setw(width);
+    if (summary.values.empty())
+      out << "-";
+    else
+      out << std::setprecision(precision) << summary.mean;
+  };
   for (size_t c = 0; c < names.size(); ++c) {
     const auto& metrics = result.per_class[c];
-    out << "  " << std::left << std::setw(36) << names[c] << std::right << std::setprecision(3) << std::setw(7)
-        << metrics.at("accuracy").mean << std::setprecision(4) << std::setw(10)
-        << metrics.at("first_frame_diversity").mean << std::setw(10) << metrics.at("fid").mean << "\n";
+    out << "  " << std::left << std::setw(36) << names[c] << std::right;
+    column(metrics.at("accuracy"), 7, 3);
+    column(metrics.at("first_frame_diversity"), 10, 4);
+    column(metrics.at("fid"), 10, 4);
+    out << "\n";
   }
   out << std::setprecision(1) << "evaluated in " << result.seconds << " s\n";
   return out.str();

@@ -38,7 +38,7 @@ struct EvaluationConfig {
   bool recenter_motions = false;  // given motions: move frame 0's root to the origin before scoring
   int samples = 3000;
   int replications = 20;
-  int frames = 0;  // per crop and generated motion; 0: the dataset's crop length (HumanAct12's 60)
+  int frames = 0;  // per crop and generated motion; 0: given motions' length, else the dataset's crop length (HumanAct12's 60)
   uint64_t seed = 0;
   InitialHidden initial_hidden = InitialHidden::randn;
   bool mean_bone_lengths = false;  // generated FK: dataset mean instead of a real clip's first frame
