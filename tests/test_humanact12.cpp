@@ -25,6 +25,15 @@ TEST(ClipNames, ParsesLabelsFromTheName) {
   EXPECT_EQ(fine_action_names()[info.fine_label], "drink_cup_righthand");
   EXPECT_THROW(parse_clip_name("clip.npy"), Error);
   EXPECT_THROW(parse_clip_name("P01G01R01F0001T0064A1301.npy"), Error);
+  // A run of digits too long for an int is a bad name, not an std::out_of_range from stoi.
+  EXPECT_THROW(parse_clip_name("P99999999999G01R01F0001T0064A0101.npy"), Error);
+  // The message names the file's full path where the caller knows it.
+  try {
+    parse_clip_name("clip.npy", "/data/mine/clip.npy");
+    ADD_FAILURE() << "clip.npy was parsed";
+  } catch (const Error& e) {
+    EXPECT_EQ(std::string(e.what()).rfind("/data/mine/clip.npy: not a HumanAct12 clip name", 0), 0u) << e.what();
+  }
 }
 
 TEST(ActionNames, NamesAndIndicesResolve) {

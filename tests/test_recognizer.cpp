@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <functional>
 
 #include "data/humanact12.h"
 #include "data/npy.h"
@@ -229,6 +230,26 @@ TEST(RealData, RecognizerTrainingResumesBitForBitAndWritesItsHeldOutScores) {
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("--channels: give 3 widths"), std::string::npos) << e.what();
   }
+  // Values no training could use are refused naming the option and the value, before any step.
+  const auto refused = [&](const std::function<void(RecognizerTrainOptions&)>& set, const std::string& expected) {
+    RecognizerTrainOptions options;
+    options.loop.out_dir = test::temp_path("recognizer_never_trained");
+    set(options);
+    try {
+      train_recognizer(dataset, options);
+      ADD_FAILURE() << expected << ": accepted";
+    } catch (const Error& e) {
+      EXPECT_EQ(std::string(e.what()), expected);
+    }
+    EXPECT_FALSE(std::filesystem::exists(options.loop.out_dir)) << expected;
+  };
+  refused([](RecognizerTrainOptions& o) { o.batch_size = 0; }, "--batch-size 0: must be at least 1");
+  refused([](RecognizerTrainOptions& o) { o.frames = 1; }, "--frames 1: must be at least 2");
+  refused([](RecognizerTrainOptions& o) { o.learning_rate = -1; }, "--lr -1: must be a positive number");
+  refused([](RecognizerTrainOptions& o) { o.max_speed_change = 2; }, "--max-speed-change 2: must lie in [0, 1)");
+  refused([](RecognizerTrainOptions& o) { o.mixup_alpha = -1; }, "--mixup -1: must be a number at least 0 (0: off)");
+  refused([](RecognizerTrainOptions& o) { o.channels = {8, 0, 16}; }, "--channels 0: each width must be at least 1");
+  refused([](RecognizerTrainOptions& o) { o.loop.checkpoint_every = 0; }, "--checkpoint-every 0: must be at least 1");
 }
 
 TEST(RealData, CommittedRecognizerReproducesItsHeldOutAccuracy) {

@@ -503,6 +503,30 @@ TEST(CommandLine, PrintConfigConfigFileAndSet) {
   EXPECT_NE(other.output.find("model config differs"), std::string::npos) << other.output;
 }
 
+// Values no training could use are refused before any data is read, with one line naming the key
+// or option and the value: a batch of 0 used to end in libtorch's "stack expects a non-empty
+// TensorList", and --log-every 0 in a division by zero (SIGFPE).
+TEST(CommandLine, TrainingValuesOutOfRangeAreRefused) {
+  for (const auto& [arguments, expected] : std::vector<std::pair<std::string, std::string>>{
+           {"--batch-size 0", "training config key 'batch_size' must be at least 1, got 0"},
+           {"--set training.frames=1", "training config key 'frames' must be at least 2, got 1"},
+           {"--set training.learning_rate=0", "training config key 'learning_rate' must be a positive number, got 0.0"},
+           {"--set training.beta2=1", "training config key 'beta2' must lie in [0, 1), got 1.0"},
+           {"--set training.lambda_kld=-0.5", "training config key 'lambda_kld' must be a number at least 0, got -0.5"},
+           {"--set training.feed_predictions_probability=1.5",
+            "training config key 'feed_predictions_probability' must lie in [0, 1], got 1.5"}}) {
+    auto refused = test::run_posegen("train --preset a2m " + arguments + " --print-config");
+    EXPECT_EQ(refused.exit_code, 1) << arguments;
+    EXPECT_EQ(refused.output, "posegen: error: preset a2m with --set: " + expected + "\n") << arguments;
+  }
+  for (const char* option : {"--iters", "--checkpoint-every", "--log-every"}) {
+    auto refused = test::run_posegen(std::string("train --preset a2m --data /nonexistent --out ") +
+                                     test::temp_path("never_trained") + " " + option + " 0");
+    EXPECT_EQ(refused.exit_code, 1) << option;
+    EXPECT_EQ(refused.output, "posegen: error: " + std::string(option) + " 0: must be at least 1\n") << option;
+  }
+}
+
 TEST(RealData, ThreeHundredIterationsHalveTheReconstructionLoss) {
   POSEGEN_REQUIRE_SHARED(shared);
   MotionDataset dataset = load_humanact12(test::humanact12_dir());

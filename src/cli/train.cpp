@@ -70,6 +70,7 @@ void print_resolved_config(const TrainOptions& options) {
 void train_generator(const TrainOptions& options) {
   // Config errors first: they are cheaper to find than loading the data.
   resolved_configs(options, nullptr);
+  check_loop_config(options.loop);
   if (options.loop.out_dir.empty()) fail("posegen train", "--out is required (the run directory)");
   const MotionDataset dataset = load_dataset_from(options.data_dir, options.dataset_manifest);
   const GeneratorConfigs configs = resolved_configs(options, &dataset);

@@ -179,7 +179,7 @@ MotionDataset load_dataset(const DatasetManifest& manifest) {
     Clip clip;
     clip.path = path;
     if (file_name_labels(manifest)) {
-      clip.info = parse_clip_name(name);
+      clip.info = parse_clip_name(name, path);
       clip.label = dataset.level == LabelLevel::coarse ? clip.info.coarse_label : clip.info.fine_label;
     } else {
       const auto found = csv_labels.find(name);

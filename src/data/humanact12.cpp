@@ -64,11 +64,13 @@ std::vector<std::string> read_action_labels(const std::string& labels_path, int6
   return result;
 }
 
-ClipInfo parse_clip_name(const std::string& file_name) {
-  static const std::regex pattern(R"(P(\d+)G(\d+)R(\d+)F(\d+)T(\d+)A(\d{4})\.npy)");
+ClipInfo parse_clip_name(const std::string& file_name, const std::string& path) {
+  // Bounded digit runs, so std::stoi below cannot overflow.
+  static const std::regex pattern(R"(P(\d{1,6})G(\d{1,6})R(\d{1,6})F(\d{1,6})T(\d{1,6})A(\d{4})\.npy)");
+  const std::string& source = path.empty() ? file_name : path;
   std::smatch match;
   if (!std::regex_match(file_name, match, pattern))
-    fail(file_name, "not a HumanAct12 clip name (expected P..G..R..F....T....A....npy)");
+    fail(source, "not a HumanAct12 clip name (expected P..G..R..F....T....A....npy)");
   ClipInfo info;
   info.subject = std::stoi(match[1]);
   info.group = std::stoi(match[2]);
@@ -80,7 +82,7 @@ ClipInfo parse_clip_name(const std::string& file_name) {
   const auto& codes = fine_action_codes();
   const auto found = std::find(codes.begin(), codes.end(), info.action_code);
   if (info.coarse_label < 0 || info.coarse_label >= 12 || found == codes.end())
-    fail(file_name, "unknown action code A" + match[6].str());
+    fail(source, "unknown action code A" + match[6].str());
   info.fine_label = static_cast<int>(found - codes.begin());
   return info;
 }

@@ -1,5 +1,6 @@
 #include "training/generator_training.h"
 
+#include <cmath>
 #include <filesystem>
 
 #include "skeleton/kinematics.h"
@@ -18,7 +19,22 @@ NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE(TrainConfig, batch_size, frames, learning_rat
 nlohmann::json to_json(const TrainConfig& config) { return nlohmann::json(config); }
 
 TrainConfig train_config_from_json(const nlohmann::json& json, const std::string& source) {
-  return read_config<TrainConfig>(json, source, "training");
+  const TrainConfig config = read_config<TrainConfig>(json, source, "training");
+  const nlohmann::json values = to_json(config);
+  const auto require = [&](bool holds, const char* key, const char* rule) {
+    if (!holds) fail(source, std::string("training config key '") + key + "' " + rule + ", got " + values[key].dump());
+  };
+  const auto in_range = [](double value, double low, double high) { return std::isfinite(value) && value >= low && value <= high; };
+  require(config.batch_size >= 1, "batch_size", "must be at least 1");
+  require(config.frames >= 2, "frames", "must be at least 2");
+  require(std::isfinite(config.learning_rate) && config.learning_rate > 0, "learning_rate", "must be a positive number");
+  require(in_range(config.beta1, 0, 1) && config.beta1 < 1, "beta1", "must lie in [0, 1)");
+  require(in_range(config.beta2, 0, 1) && config.beta2 < 1, "beta2", "must lie in [0, 1)");
+  for (const char* key : {"weight_decay", "lambda_kld", "lambda_kld_f"})
+    require(in_range(values[key].get<double>(), 0, HUGE_VAL), key, "must be a number at least 0");
+  require(in_range(config.feed_predictions_probability, 0, 1), "feed_predictions_probability", "must lie in [0, 1]");
+  // precision is checked where it is used (gemm_precision_from_name), with the CPU's own answer for bf16.
+  return config;
 }
 
 GeneratorConfigs resolve_generator_configs(const std::string& preset, const std::string& config_file,

@@ -202,6 +202,37 @@ double recognizer_accuracy(TrainedRecognizer& recognizer, const MotionDataset& c
   return score_recognizer(recognizer, clips, frames).clip_accuracy;
 }
 
+namespace {
+
+// Values no training could use, refused with the option and the value (a batch of 0 would end in
+// libtorch's "stack expects a non-empty TensorList", a speed change of 1 or more in an index error).
+void check_recognizer_options(const RecognizerTrainOptions& options) {
+  check_loop_config(options.loop);
+  const auto require = [](bool holds, const char* option, double value, const char* rule) {
+    if (holds) return;
+    std::ostringstream where;
+    where << option << " " << value;
+    fail(where.str(), rule);
+  };
+  const auto finite_at_least_0 = [](double value) { return std::isfinite(value) && value >= 0; };
+  require(options.batch_size >= 1, "--batch-size", options.batch_size, "must be at least 1");
+  require(options.frames == 0 || options.frames >= 2, "--frames", options.frames, "must be at least 2");
+  require(std::isfinite(options.learning_rate) && options.learning_rate > 0, "--lr", options.learning_rate,
+          "must be a positive number");
+  require(finite_at_least_0(options.weight_decay), "--weight-decay", options.weight_decay, "must be a number at least 0");
+  require(finite_at_least_0(options.mixup_alpha), "--mixup", options.mixup_alpha, "must be a number at least 0 (0: off)");
+  require(std::isfinite(options.max_rotation_degrees), "--max-rotation", options.max_rotation_degrees, "must be a number");
+  require(finite_at_least_0(options.max_speed_change) && options.max_speed_change < 1, "--max-speed-change",
+          options.max_speed_change, "must lie in [0, 1)");
+  require(finite_at_least_0(options.max_scale_change) && options.max_scale_change < 1, "max_scale_change",
+          options.max_scale_change, "must lie in [0, 1)");
+  require(finite_at_least_0(options.label_smoothing) && options.label_smoothing < 1, "label_smoothing",
+          options.label_smoothing, "must lie in [0, 1)");
+  for (const int width : options.channels) require(width >= 1, "--channels", width, "each width must be at least 1");
+}
+
+}  // namespace
+
 std::string train_recognizer(const MotionDataset& dataset, const RecognizerTrainOptions& options) {
   auto [training, held_out] = split_by_subject(dataset, options.holdout_subjects);
   if (training.clips.empty() || (held_out.clips.empty() && !options.holdout_subjects.empty()))
@@ -213,6 +244,7 @@ std::string train_recognizer(const MotionDataset& dataset, const RecognizerTrain
   config.canonical_bones = options.canonical_bones;
   if (options.channels.size() != config.strides.size())
     fail("--channels", "give " + std::to_string(config.strides.size()) + " widths, one per block");
+  check_recognizer_options(options);
   config.channels = options.channels;
   RecognizerTrainOptions effective = options;
   if (effective.frames <= 0) effective.frames = dataset.crop_length;

@@ -124,7 +124,15 @@ std::map<std::string, double> TrainingTask::loss_values(const std::map<std::stri
   return values;
 }
 
+void check_loop_config(const LoopConfig& config) {
+  for (const auto& [value, option] : {std::pair{config.iterations, "--iters"},
+                                      std::pair{config.checkpoint_every, "--checkpoint-every"},
+                                      std::pair{config.log_every, "--log-every"}})
+    if (value < 1) fail(std::string(option) + " " + std::to_string(value), "must be at least 1");
+}
+
 void run_training(TrainingTask& task, const LoopConfig& config) {
+  check_loop_config(config);
   const bool writer = task.writes_outputs();
   if (writer) fs::create_directories(config.out_dir);
   const std::string checkpoint = run_checkpoint_path(config.out_dir);

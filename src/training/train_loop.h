@@ -44,6 +44,8 @@ struct LoopConfig {
   bool quiet = false;  // no progress output (tests)
 };
 nlohmann::json to_json(const LoopConfig& config);
+// Fails, naming the option, unless iterations, checkpoint_every and log_every are each at least 1.
+void check_loop_config(const LoopConfig& config);
 
 // A run's log.csv: its column names ("iteration", the losses..., "iterations_per_second") and
 // the values of each column. A file that is not such a table is an error naming it and the row.
