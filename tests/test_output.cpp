@@ -329,6 +329,11 @@ TEST(CommandLine, RenderAndExportRejectBadInputs) {
       {"export " + clip + " --index 1 --bvh " + test::temp_path("x.bvh"), "out of range"},
       {"render " + clip + " --up w --out " + test::temp_path("x.png"), "unknown axis"},
       {"render " + clip + " --every 0 --out " + test::temp_path("x.png"), "--every 0: must be at least 1"},
+      // A frame rate of NaN used to pass the `fps <= 0` test and reach the BVH's Frame Time.
+      {"export " + clip + " --fps nan --bvh " + test::temp_path("x.bvh"), "--fps: must be a positive number"},
+      {"export " + clip + " --fps 0 --json " + test::temp_path("x.json"), "--fps: must be a positive number"},
+      {"render " + clip + " --fps -2 --gif " + test::temp_path("x.gif"), "--fps: must be a positive number"},
+      {"report --motions " + clip + " --fps 0 --out " + test::temp_path("x.html"), "--fps: must be a positive number"},
       // Argument errors too are one line with status 1 (CLI11 printed two, with its own codes).
       {"render " + clip + " --no-such-option", "posegen: error: "},
       {"evaluate --real", "--data is required"},

@@ -75,7 +75,7 @@ std::array<double, 3> euler_zxy(const torch::Tensor& rotation) {
 }
 
 std::string bvh_text(const Skeleton& skeleton, const torch::Tensor& joints_in, double fps) {
-  if (fps <= 0) fail("--fps", "must be positive");
+  require_positive(fps, "--fps");
   auto joints = joints_in.to(torch::kFloat64);
   TORCH_CHECK(joints.dim() == 3 && joints.size(1) == skeleton.num_joints() && joints.size(2) == 3, "bvh expects (T, J, 3)");
   const int64_t frames = joints.size(0);
@@ -153,6 +153,7 @@ void write_bvh(const std::string& path, const Skeleton& skeleton, const torch::T
 }
 
 void write_joints_json(const std::string& path, const Skeleton& skeleton, const torch::Tensor& joints, double fps) {
+  require_positive(fps, "--fps");
   auto values = joints.to(torch::kFloat64).contiguous();
   auto a = values.accessor<double, 3>();
   nlohmann::json frames = nlohmann::json::array();

@@ -310,7 +310,7 @@ bool ffmpeg_available() { return std::system("command -v ffmpeg > /dev/null 2>&1
 void write_mp4(const std::string& path, const Skeleton& skeleton, const torch::Tensor& motions, int index, double fps,
                const RenderOptions& options) {
   check_motions(motions, skeleton, index);
-  if (fps <= 0) fail("--fps", "must be positive");
+  require_positive(fps, "--fps");
   if (!ffmpeg_available()) fail(path, "ffmpeg is not installed, so no MP4 can be written (apt-get install ffmpeg)");
   const int size = static_cast<int>(options.panel_size);
   const std::string temp = path + ".tmp." + std::to_string(::getpid()) + ".mp4";
@@ -341,7 +341,7 @@ void write_mp4(const std::string& path, const Skeleton& skeleton, const torch::T
 void write_gif(const std::string& path, const Skeleton& skeleton, const torch::Tensor& motions, int index, double fps,
                const RenderOptions& options) {
   check_motions(motions, skeleton, index);
-  if (fps <= 0) fail("--fps", "must be positive");
+  require_positive(fps, "--fps");
   const int size = static_cast<int>(options.panel_size);
   // A fixed 6x6x6 colour cube: enough for white, grid grey, bones and antialiasing.
   std::vector<GifColorType> colours(256, GifColorType{0, 0, 0});

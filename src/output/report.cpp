@@ -47,6 +47,7 @@ std::string report_html(const ReportContent& content) {
   if (!content.names.empty() && static_cast<int64_t>(content.names.size()) != count)
     fail(content.source, std::to_string(content.names.size()) + " names for " + std::to_string(count) + " motions");
   const std::vector<std::string> names = content.names.empty() ? std::vector<std::string>(count) : content.names;
+  require_positive(content.fps, "--fps");
   if (joints.abs().max().item<double>() > 32767 * kQuantum) fail(content.source, "joints exceed +-3.2 m; is it in metres?");
   auto quantised = (joints / kQuantum).round().to(torch::kInt16).contiguous();
   const std::string packed(static_cast<const char*>(quantised.data_ptr()), quantised.nbytes());

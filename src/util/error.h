@@ -12,5 +12,8 @@ struct Error : std::runtime_error {
 
 // Throws Error("<where>: <what>"); `where` is usually a file path.
 [[noreturn]] void fail(const std::string& where, const std::string& what);
+// Fails with "<option>: must be a positive number" unless `value` is finite and above 0 (a plain
+// `value <= 0` test would let NaN through).
+void require_positive(double value, const std::string& option);
 
 }  // namespace posegen

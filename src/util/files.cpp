@@ -2,6 +2,7 @@
 
 #include <unistd.h>
 
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -13,6 +14,10 @@
 namespace posegen {
 
 void fail(const std::string& where, const std::string& what) { throw Error(where + ": " + what); }
+
+void require_positive(double value, const std::string& option) {
+  if (!std::isfinite(value) || value <= 0) fail(option, "must be a positive number");
+}
 
 void write_atomically(const std::string& path, const std::function<void(std::ostream&)>& writer) {
   const std::string temp = path + ".tmp." + std::to_string(::getpid());
