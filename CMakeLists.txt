@@ -45,6 +45,17 @@ foreach(preset_file ${POSEGEN_PRESET_FILES})
 endforeach()
 configure_file(src/models/builtin_presets.h.in ${CMAKE_BINARY_DIR}/generated/builtin_presets.h @ONLY)
 
+# Batches of sources compiled as one (CMake's unity build): every translation unit pays about 13 s
+# to load libtorch's precompiled headers and again compiles the same inline libtorch code, so a
+# clean build on 2 cores took 17.8 min one file at a time and 8.4 min in batches of 8. Pass
+# -DCMAKE_UNITY_BUILD=OFF for one file at a time (a faster rebuild after editing one source).
+if(NOT DEFINED CMAKE_UNITY_BUILD)
+  set(CMAKE_UNITY_BUILD ON)
+endif()
+if(NOT DEFINED CMAKE_UNITY_BUILD_BATCH_SIZE)
+  set(CMAKE_UNITY_BUILD_BATCH_SIZE 8)
+endif()
+
 file(GLOB_RECURSE POSEGEN_LIB_SOURCES CONFIGURE_DEPENDS src/*.cpp)
 list(FILTER POSEGEN_LIB_SOURCES EXCLUDE REGEX ".*/src/cli/main\\.cpp$")
 list(FILTER POSEGEN_LIB_SOURCES EXCLUDE REGEX ".*/src/python/.*")
@@ -57,21 +68,33 @@ target_link_libraries(posegen_core PUBLIC ${TORCH_LIBRARIES} nlohmann_json::nloh
                       PkgConfig::CAIRO GIF::GIF ${DNNL_LIBRARY})
 if(MVEC_LIBRARY AND CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
   target_link_libraries(posegen_core PUBLIC ${MVEC_LIBRARY})
-  target_compile_definitions(posegen_core PRIVATE POSEGEN_HAVE_MVEC)
+  # PUBLIC although only src/models/dense.cpp reads it: a precompiled header is only used with
+  # the macros it was built with, and the other targets reuse posegen_core's (below).
+  target_compile_definitions(posegen_core PUBLIC POSEGEN_HAVE_MVEC)
 endif()
 target_compile_options(posegen_core PRIVATE -Wall -Wextra)
 # Nearly every source includes libtorch's headers, and parsing them was most of a clean build
 # (about 17 of the 22 minutes of a fresh-clone test run on 2 cores): parse them once per target.
 option(POSEGEN_PRECOMPILED_HEADERS "Precompile libtorch's headers" ON)
 if(POSEGEN_PRECOMPILED_HEADERS)
-  set(POSEGEN_PRECOMPILED <torch/torch.h> <nlohmann/json.hpp>)  # the tests add gtest's
-  target_precompile_headers(posegen_core PRIVATE ${POSEGEN_PRECOMPILED})
+  target_precompile_headers(posegen_core PRIVATE <torch/torch.h> <nlohmann/json.hpp>)
 endif()
+# The other targets (the CLI, the Python module, the tests, the benchmarks) use posegen_core's
+# precompiled headers rather than building their own (about a minute each). GCC only takes a
+# precompiled header built with the same -fPIC setting (executables default to -fPIE), hence
+# the option.
+function(posegen_reuse_precompiled_headers target)
+  if(POSEGEN_PRECOMPILED_HEADERS)
+    target_compile_options(${target} PRIVATE -fPIC)
+    target_precompile_headers(${target} REUSE_FROM posegen_core)
+  endif()
+endfunction()
 target_compile_definitions(posegen_core PUBLIC
   POSEGEN_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 
 add_executable(posegen src/cli/main.cpp)
 target_link_libraries(posegen PRIVATE posegen_core CLI11::CLI11)
+posegen_reuse_precompiled_headers(posegen)
 
 # The `posegen` Python module (src/python/module.cpp) from Debian's pybind11-dev, built for
 # Debian's python3 (the one with python3-numpy and python3-torch), not whichever python3 is first
@@ -87,6 +110,7 @@ if(POSEGEN_PYTHON)
     set_target_properties(posegen_python PROPERTIES OUTPUT_NAME posegen
                           LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/python)
     target_link_libraries(posegen_python PRIVATE posegen_core)
+    posegen_reuse_precompiled_headers(posegen_python)
   else()
     message(WARNING "pybind11 not found (apt-get install pybind11-dev): the Python module is not built")
   endif()

@@ -7,9 +7,7 @@ target_compile_definitions(posegen_tests PRIVATE
   POSEGEN_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
   POSEGEN_BINARY="$<TARGET_FILE:posegen>")
 add_dependencies(posegen_tests posegen)
-if(POSEGEN_PRECOMPILED_HEADERS)
-  target_precompile_headers(posegen_tests PRIVATE ${POSEGEN_PRECOMPILED} <gtest/gtest.h>)
-endif()
+posegen_reuse_precompiled_headers(posegen_tests)
 include(GoogleTest)
 gtest_discover_tests(posegen_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 900)
 

@@ -19,11 +19,16 @@ namespace fs = std::filesystem;
 
 namespace {
 const std::string kModels = std::string(POSEGEN_SOURCE_DIR) + "/models/";
+}  // namespace
 
+// Outside the anonymous namespace: the TEST_P classes derive from it, and in a unity build (where
+// this file is included into a batch) GCC warns about a base class of internal linkage.
 class BundledModel : public ::testing::TestWithParam<std::pair<std::string, std::string>> {
  protected:
   std::string dir() const { return kModels + GetParam().first; }
 };
+
+namespace {
 
 // Each bundled folder and the variant it must hold ("": any, as its own config says).
 const auto kShippedModels = ::testing::Values(std::make_pair("default", ""), std::make_pair("proposed", "proposed"));
