@@ -75,3 +75,24 @@ TEST(Action2MotionLie, BonesPerFrameRebuildsAClipWhoseBonesChangeLength) {
   EXPECT_EQ(result.exit_code, 1);
   EXPECT_NE(result.output.find("give one of"), std::string::npos) << result.output;
 }
+
+TEST(ConvertCommand, BoneOptionsAreRefusedWhereNoBoneLengthsAreUsed) {
+  const Skeleton& skeleton = humanact12_skeleton();
+  const std::string clip = test::temp_path("convert_bone_options.npy");
+  const auto lengths = torch::full({skeleton.num_joints()}, 0.2, torch::kFloat64);
+  write_npy(clip, forward_kinematics(skeleton, torch::randn({8, skeleton.num_joints(), 3}, torch::kFloat64) * 0.3, lengths)
+                      .to(torch::kFloat32));  // (8, 24, 3)
+  cli::ConvertOptions options;
+  options.input = clip;
+  options.output = test::temp_path("convert_bone_options_out.npy");
+  for (const std::string target : {"lie", "ntu25"}) {
+    options.to = target;
+    EXPECT_NO_THROW(cli::convert_motion_file(options, skeleton)) << target;
+    options.bones_from_clip = clip;
+    EXPECT_ERROR_CONTAINING(cli::convert_motion_file(options, skeleton), "--to " + target + ": uses no bone lengths");
+    options.bones_from_clip.clear();
+    options.bones_mean_data = "some/folder";
+    EXPECT_ERROR_CONTAINING(cli::convert_motion_file(options, skeleton), "--to " + target + ": uses no bone lengths");
+    options.bones_mean_data.clear();
+  }
+}

@@ -15,15 +15,18 @@
 namespace posegen::cli {
 
 std::string convert_motion_file(const ConvertOptions& options, const Skeleton& skeleton) {
+  const int bone_sources = !options.bones_from_clip.empty() + !options.bones_mean_data.empty() +
+                           !options.bones_per_frame_clip.empty();
+  // Only forward kinematics takes bone lengths; ignoring them silently would hide a wrong --to.
+  if (options.to != "joints" && bone_sources > 0)
+    fail("--to " + options.to, "uses no bone lengths (--bones-from, --bones-mean and --bones-per-frame are for --to joints)");
   auto motion = read_motion_array(options.input, skeleton);
   torch::Tensor result;
   if (options.to == "lie") {
     result = inverse_kinematics(skeleton, motion.values);
   } else if (options.to == "joints") {
     torch::Tensor lengths;
-    const int sources = !options.bones_from_clip.empty() + !options.bones_mean_data.empty() +
-                        !options.bones_per_frame_clip.empty();
-    if (sources > 1) fail(options.input, "give one of --bones-from, --bones-mean and --bones-per-frame");
+    if (bone_sources > 1) fail(options.input, "give one of --bones-from, --bones-mean and --bones-per-frame");
     if (!options.bones_per_frame_clip.empty()) {
       const auto clip = read_motion_array(options.bones_per_frame_clip, skeleton).values;  // (1, T, J, 3)
       if (clip.size(0) != 1 || clip.size(1) != motion.values.size(1))
