@@ -318,6 +318,22 @@ TEST(TrainLoop, CorruptCheckpointIsAClearError) {
   }
 }
 
+namespace {
+// A request larger than the sampling batch runs in slices: each sequence keeps its own draws (the
+// last slice is short), so the motions agree with one batch's to float32 round-off.
+void expect_slices_sample_as_one_batch(TrainedGenerator& generator, const std::string& what) {
+  auto rng = at::detail::createCPUGenerator(7);
+  const SampleNoise noise = draw_sample_noise(7, 20, generator.model_config.latent_size, rng,
+                                              generator.model_config.initial_prior_components);
+  const auto labels = torch::arange(7, torch::kLong) % generator.model_config.num_classes;
+  const auto whole = sample_joints_with_noise(generator, labels, noise, torch::Tensor());
+  const auto sliced = sample_joints_with_noise(generator, labels, noise, torch::Tensor(), 3);  // 3 + 3 + 1
+  ASSERT_EQ(sliced.sizes(), whole.sizes()) << what;
+  EXPECT_LT((sliced - whole).abs().max().item<float>(), 1e-4) << what;
+  EXPECT_GT((whole[6] - whole[0]).abs().max().item<float>(), 1e-3) << what;  // the rows differ at all
+}
+}  // namespace
+
 TEST(Sampling, DeterministicPerSeedAndFirstFramesVaryWithTheInitialFrameVAE) {
   const MotionDataset dataset = synthetic_dataset(8);
   for (const std::string preset : {"a2m", "init", "proposed"}) {
@@ -329,6 +345,13 @@ TEST(Sampling, DeterministicPerSeedAndFirstFramesVaryWithTheInitialFrameVAE) {
     EXPECT_FALSE(torch::equal(a, c)) << preset;
     EXPECT_EQ(a.sizes(), (std::vector<int64_t>{6, 30, 24, 3}));
     EXPECT_EQ(a.select(1, 0).select(1, 0).abs().max().item<float>(), 0.0f);  // frame 0 root at the origin
+    expect_slices_sample_as_one_batch(generator, preset);
+    SamplingRequest too_large;
+    too_large.action = "3";
+    too_large.count = 2000000000;
+    too_large.frames = 1000000;
+    EXPECT_ERROR_CONTAINING(sample_action_motions(generator, too_large),
+                            "--count 2000000000 x --frames 1000000: the motions would take");
     if (generator.model_config.initial_frame_vae) {
       // z_f ~ N(0, I) makes the first pose differ between seeds.
       EXPECT_GT((a.select(1, 0) - c.select(1, 0)).abs().max().item<float>(), 1e-4) << preset;
@@ -744,6 +767,7 @@ TEST(PriorFit, RefittedModelKeepsItsWeightsAndSamplesFromTheMixture) {
   auto a = sample_joints(refitted, labels, 30, 1), b = sample_joints(refitted, labels, 30, 1);
   EXPECT_TRUE(torch::equal(a, b));
   EXPECT_TRUE(torch::isfinite(a).all().item<bool>());
+  expect_slices_sample_as_one_batch(refitted, "refitted, 2 components");
   auto path = interpolate_initial_latent(refitted, 3, 30, 1, 2, 4);
   auto first = sample_joints(refitted, labels.narrow(0, 0, 1), 30, 1), last = sample_joints(refitted, labels.narrow(0, 0, 1), 30, 2);
   EXPECT_LT((path[0] - first[0]).abs().max().item<float>(), 1e-4);

@@ -48,6 +48,11 @@ TrainingNoise draw_training_noise(const ModelConfig& config, int64_t batch, int 
   return noise;
 }
 
+SampleNoise SampleNoise::rows(int64_t start, int64_t count) const {
+  const auto narrow = [&](const torch::Tensor& tensor) { return tensor.defined() ? tensor.narrow(0, start, count) : tensor; };
+  return {narrow(initial), narrow(frames), narrow(component), narrow(initial_latent)};
+}
+
 TrainingNoise TrainingNoise::rows(int64_t start, int64_t count) const {
   return {initial.narrow(0, start, count), frames.narrow(0, start, count)};
 }

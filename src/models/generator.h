@@ -39,6 +39,8 @@ struct SampleNoise {
   torch::Tensor component;
   // (B, Z) or undefined: z_f itself, which then bypasses the prior (interpolation sets it).
   torch::Tensor initial_latent;
+  // Rows [start, start + count) of every tensor that is set.
+  SampleNoise rows(int64_t start, int64_t count) const;
 };
 SampleNoise draw_sample_noise(int64_t batch, int frames, int latent_size, at::Generator& generator,
                               int prior_components = 1);

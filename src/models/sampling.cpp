@@ -1,5 +1,8 @@
 #include "models/sampling.h"
 
+#include <unistd.h>
+
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <sstream>
@@ -22,7 +25,24 @@ torch::Device model_device(TrainedGenerator& generator) {
 }  // namespace
 
 torch::Tensor sample_joints_with_noise(TrainedGenerator& generator, const torch::Tensor& labels,
-                                       const SampleNoise& noise, const torch::Tensor& bone_lengths) {
+                                       const SampleNoise& noise, const torch::Tensor& bone_lengths, int64_t max_batch) {
+  const int64_t count = labels.size(0);
+  if (max_batch < 1) fail("sampling", "max_batch must be at least 1");
+  if (count > max_batch) {
+    torch::Tensor joints;  // (N, T, J, 3), filled slice by slice so that no second copy is made
+    for (int64_t start = 0; start < count; start += max_batch) {
+      const int64_t rows = std::min(max_batch, count - start);
+      auto slice = sample_joints_with_noise(generator, labels.narrow(0, start, rows), noise.rows(start, rows),
+                                            bone_lengths, max_batch);
+      if (!joints.defined()) {
+        std::vector<int64_t> shape = slice.sizes().vec();
+        shape[0] = count;
+        joints = torch::empty(shape, slice.options());
+      }
+      joints.narrow(0, start, rows).copy_(slice);
+    }
+    return joints;
+  }
   torch::NoGradGuard no_grad;
   auto poses = generator.model->sample(labels.to(model_device(generator)), noise);  // (N, T, J, 3)
   auto lengths = (bone_lengths.defined() ? bone_lengths : generator.mean_bone_lengths).to(poses.options());
@@ -85,9 +105,31 @@ torch::Tensor interpolate_initial_latent(TrainedGenerator& generator, int label,
   return sample_joints_with_noise(generator, labels, noise, bone_lengths);
 }
 
+namespace {
+// The motions are held whole, to be written or drawn, and may be copied once on the way to a
+// file: a request past half the machine's memory is refused up front, not ended by the kernel's
+// out-of-memory kill halfway through.
+void check_fits_in_memory(int64_t sequences, int frames, int joints, const std::string& request) {
+  const double bytes = static_cast<double>(sequences) * frames * joints * 3 * sizeof(float);
+  const double memory = static_cast<double>(sysconf(_SC_PHYS_PAGES)) * static_cast<double>(sysconf(_SC_PAGE_SIZE));
+  if (memory <= 0 || 2 * bytes <= memory) return;
+  std::ostringstream message;
+  message << std::fixed;
+  message.precision(1);
+  message << "the motions would take " << bytes / 1e9 << " GB, more than half of this machine's " << memory / 1e9
+          << " GB of memory (ask for fewer sequences or frames, in several runs with different --seed values)";
+  fail(request, message.str());
+}
+}  // namespace
+
 SampledMotions sample_action_motions(TrainedGenerator& generator, const SamplingRequest& request) {
   if (request.count < 1) fail("--count", "must be at least 1");
   if (request.frames < 2) fail("--frames", "must be at least 2");
+  const bool interpolating = !request.interpolate.empty();
+  check_fits_in_memory(interpolating ? request.steps : request.count, request.frames, generator.skeleton.num_joints(),
+                       (interpolating ? "--steps " + std::to_string(request.steps)
+                                      : "--count " + std::to_string(request.count)) +
+                           " x --frames " + std::to_string(request.frames));
   const std::vector<std::string> actions = generator.model_config.action_names();
   const int label = class_index(request.action, actions);
   if (label >= generator.model_config.num_classes)

@@ -29,9 +29,13 @@ void check_temperature(const SamplingTemperature& temperature);
 torch::Tensor sample_joints(TrainedGenerator& generator, const torch::Tensor& labels, int frames, uint64_t seed,
                             const torch::Tensor& bone_lengths = torch::Tensor(),
                             const SamplingTemperature& temperature = {});
-// The same from explicit noise (for interpolation).
+// The same from explicit noise (for interpolation). At most `max_batch` sequences run through the
+// model at once: sampling holds every frame's input projections, about 4 KB a sequence and frame,
+// so a large request runs in slices; each sequence's draws are its own, whatever the slicing.
+constexpr int64_t kSamplingMaxBatch = 4096;
 torch::Tensor sample_joints_with_noise(TrainedGenerator& generator, const torch::Tensor& labels,
-                                       const SampleNoise& noise, const torch::Tensor& bone_lengths);
+                                       const SampleNoise& noise, const torch::Tensor& bone_lengths,
+                                       int64_t max_batch = kSamplingMaxBatch);
 
 // K sequences whose z_f moves linearly from seed A's to seed B's, with seed A's
 // per-frame noise held fixed. Needs the initial-frame VAE (init, proposed).
