@@ -139,7 +139,7 @@ SampledMotions sample_action_motions(TrainedGenerator& generator, const Sampling
     fail("bone lengths", "shape " + shape_string(lengths.sizes()) + ", expected (" +
                              std::to_string(generator.skeleton.num_joints()) + ",) for the model's skeleton");
   SampledMotions sampled;
-  if (!request.interpolate.empty()) {
+  if (interpolating) {
     if (request.interpolate.size() != 2) fail("--interpolate", "needs two seeds: SEED_A SEED_B");
     sampled.joints = interpolate_initial_latent(generator, label, request.frames, request.interpolate[0],
                                                 request.interpolate[1], request.steps, lengths, request.temperature);
