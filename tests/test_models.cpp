@@ -68,31 +68,44 @@ TEST_P(EveryVariant, ShapesOfTrainingAndSampling) {
   // Axis-angles are bounded by pi.
   EXPECT_LE(samples.narrow(2, 1, 23).abs().max().item<float>(), static_cast<float>(M_PI));
 }
-
 // The frame-by-frame pass splits each input projection into a per-frame product of the fed-back
-// pose and one product over all frames for the rest; it must compute exactly the literal
-// formula: prior on [previous pose, c_t], decoder on [previous pose, c_t, z_t]. Checked for the
-// variants without the initial-frame VAE, whose first "previous pose" is zero, in sampling (z_t
-// from the prior) and in the fed-back training pass (z_t from the posterior, prior only scored).
+// pose and one product over all frames for the rest, and teacher forcing runs each GRU over the
+// whole sequence at once; both must compute exactly the literal formula, written out here one
+// frame at a time: prior on [previous pose, c_t], decoder on [previous pose, c_t, z_t]. Without
+// the initial-frame VAE the first "previous pose" is zero; with it (the paper's change 1) it is
+// p0_hat = D_f(z_f), frame 1 is D(z_f, p0_hat, c_1) with no prior step, and the per-frame prior
+// and posterior start at frame 2. Checked in sampling (z_t from the prior), in the fed-back
+// training pass and in the teacher-forced one (z_t from the posterior, the prior only scored).
 TEST_P(EveryVariant, FrameByFramePassIsTheLiteralFormula) {
   torch::manual_seed(0);
   MotionGenerator model(variant_config(GetParam()), humanact12_skeleton());
-  if (model->config.initial_frame_vae) GTEST_SKIP() << "first frame from z_f: covered by the shape and gradient tests";
-  const int64_t batch = 5, frames = 9, pose_size = 72;
+  const bool initial_vae = model->config.initial_frame_vae;
+  const int64_t batch = 5, frames = 9, pose_size = 72, first_latent_frame = initial_vae ? 1 : 0;
   auto in = random_inputs(batch, frames);
+  auto flat = in.poses.reshape({batch, frames, pose_size});  // (B, T, P)
   auto conditions = frame_conditions(in.labels, 12, frames);  // (B, T, C)
-  const auto literal = [&](const torch::Tensor& given_latents, const torch::Tensor& noise) {
+  // `initial_latent` (B, Z) is z_f (initial-frame VAE only); `given_latents` (B, T', Z) the
+  // posterior's z_t for frames first_latent_frame.., or undefined to draw z_t from the prior with
+  // `noise` (B, T, Z); `truth` (B, T, P) the teacher-forced previous poses, or undefined to feed back.
+  const auto literal = [&](const torch::Tensor& initial_latent, const torch::Tensor& given_latents,
+                           const torch::Tensor& noise, const torch::Tensor& truth) {
     auto prior_state = model->prior->gru->initial_state(batch);
     auto decoder_state = model->decoder_gru->initial_state(batch);
-    auto previous = torch::zeros({batch, pose_size});
+    auto previous = initial_vae ? model->initial_decoder->forward(initial_latent) : torch::zeros({batch, pose_size});
     std::vector<torch::Tensor> poses, mus, logvars;
     for (int64_t t = 0; t < frames; ++t) {
+      if (truth.defined() && t > 0) previous = truth.select(1, t - 1);
       auto prior_input = torch::cat({previous, conditions.select(1, t)}, -1);
-      auto p = model->prior->step_embedded(model->prior->embed(prior_input), prior_state,
-                                           noise.defined() ? noise.select(1, t) : torch::Tensor());
-      mus.push_back(p.mu);
-      logvars.push_back(p.logvar);
-      auto z = given_latents.defined() ? given_latents.select(1, t) : p.z;
+      torch::Tensor z;
+      if (t < first_latent_frame) {
+        z = initial_latent;
+      } else {
+        auto p = model->prior->step_embedded(model->prior->embed(prior_input), prior_state,
+                                             noise.defined() ? noise.select(1, t) : torch::Tensor());
+        mus.push_back(p.mu);
+        logvars.push_back(p.logvar);
+        z = given_latents.defined() ? given_latents.select(1, t - first_latent_frame) : p.z;
+      }
       auto hidden = model->decoder_gru->step(model->decoder_embed(torch::cat({prior_input, z}, -1)), decoder_state);
       auto pose = model->config.gcn_decoder ? model->gcn_head->forward(hidden) : model->lie_head->forward(hidden);
       poses.push_back(pose);
@@ -104,21 +117,38 @@ TEST_P(EveryVariant, FrameByFramePassIsTheLiteralFormula) {
     torch::NoGradGuard no_grad;
     auto rng = at::detail::createCPUGenerator(2);
     auto noise = draw_sample_noise(batch, frames, 30, rng);
-    auto expected = literal(torch::Tensor(), noise.frames)[0];
+    auto initial_latent = initial_vae ? model->initial_latent(in.labels, noise) : torch::Tensor();
+    auto expected = literal(initial_latent, torch::Tensor(), noise.frames, torch::Tensor())[0];
     EXPECT_TRUE(torch::allclose(model->sample(in.labels, noise), expected, 1e-4, 1e-5));
   }
-  // Training: without the initial-frame VAE the posterior's noise covers every frame.
+  // Training: z_f from E_f(p_1, c_1), or E_f(P, c_1) (a GRU's Gaussian after the crop's last
+  // frame), reparameterised with the noise's `initial`; the posterior's noise covers the frames
+  // with a per-frame latent.
   auto rng = at::detail::createCPUGenerator(3);
   auto noise = draw_training_noise(model->config, batch, frames, rng);
-  auto out = model->forward_train(in.poses, in.labels, /*feed_predictions=*/true, noise);
-  auto posterior_noise = noise.frames;
-  auto flat = in.poses.reshape({batch, frames, pose_size});
-  auto q = model->posterior->sequence(torch::cat({flat, conditions}, -1), posterior_noise);
-  auto expected = literal(q.z, torch::Tensor());
-  EXPECT_TRUE(torch::allclose(out.poses, expected[0], 1e-4, 1e-5));
-  // The prior's scores enter the loss through the KL.
-  auto literal_kld = gaussian_kl(q.mu, q.logvar, expected[1], expected[2]).mean(0).sum();
-  EXPECT_NEAR(out.kld.item<double>(), literal_kld.item<double>(), 1e-4 * literal_kld.item<double>());
+  torch::Tensor initial_latent;
+  if (initial_vae) {
+    const auto first_condition = conditions.select(1, 0);  // (B, C)
+    Gaussian q_f;
+    if (model->config.initial_encoder_input == "sequence") {
+      auto whole_crop = model->initial_sequence_encoder->sequence(
+          torch::cat({flat, first_condition.unsqueeze(1).expand({batch, frames, -1})}, -1), torch::Tensor());
+      q_f = Gaussian{torch::Tensor(), whole_crop.mu.select(1, frames - 1), whole_crop.logvar.select(1, frames - 1)};
+    } else {
+      q_f = model->first_frame_posterior(flat.select(1, 0), first_condition);
+    }
+    initial_latent = q_f.mu + (0.5 * q_f.logvar).exp() * noise.initial;
+  }
+  auto q = model->posterior->sequence(
+      torch::cat({flat, conditions}, -1).narrow(1, first_latent_frame, frames - first_latent_frame), noise.frames);
+  for (bool feed : {true, false}) {
+    auto out = model->forward_train(in.poses, in.labels, feed, noise);
+    auto expected = literal(initial_latent, q.z, torch::Tensor(), feed ? torch::Tensor() : flat);
+    EXPECT_TRUE(torch::allclose(out.poses, expected[0], 1e-4, 1e-5)) << "feed " << feed;
+    // The prior's scores enter the loss through the KL.
+    auto literal_kld = gaussian_kl(q.mu, q.logvar, expected[1], expected[2]).mean(0).sum();
+    EXPECT_NEAR(out.kld.item<double>(), literal_kld.item<double>(), 1e-4 * literal_kld.item<double>()) << "feed " << feed;
+  }
 }
 
 TEST_P(EveryVariant, EveryParameterGetsAGradient) {
