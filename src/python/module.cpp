@@ -23,6 +23,7 @@
 #include "skeleton/kinematics.h"
 #include "skeleton/skeleton.h"
 #include "models/checkpoint.h"
+#include "output/bvh.h"
 #include "util/error.h"
 #include "util/files.h"
 #include "util/threads.h"
@@ -265,6 +266,24 @@ py::array bone_lengths(const py::handle& joints_object, const std::string& skele
   return array_from_tensor(posegen::bone_lengths(skeleton, joints));
 }
 
+// One sequence (T, J, 3) in metres written by `writer` (output/bvh) as `posegen export` writes it,
+// atomically; fps is refused under this function's own argument name, not the CLI's --fps.
+using SequenceWriter = void (*)(const std::string&, const posegen::Skeleton&, const torch::Tensor&, double);
+void write_sequence(SequenceWriter writer, const std::string& path, const py::handle& joints_object, double fps,
+                    const std::string& skeleton_name) {
+  const posegen::Skeleton skeleton = posegen::skeleton_by_name(skeleton_name);
+  torch::Tensor joints = float_tensor(joints_object, "joints");
+  check_joint_shape(joints, skeleton, "joints");
+  if (joints.dim() != 3)
+    fail("joints", "expected one sequence (T, " + std::to_string(skeleton.num_joints()) + ", 3), got " +
+                       posegen::shape_string(joints.sizes()) + " (pass motions[i])");
+  if (joints.size(0) < 1) fail("joints", "has no frames");
+  posegen::require_positive(fps, "fps");
+  py::gil_scoped_release release;
+  torch::NoGradGuard no_grad;
+  writer(path, skeleton, joints, fps);
+}
+
 }  // namespace
 
 PYBIND11_MODULE(posegen, m) {
@@ -329,6 +348,21 @@ PYBIND11_MODULE(posegen, m) {
       py::arg("evaluations"), py::arg("partial") = false,
       "The dict `posegen ablation --json` writes for a folder of evaluation files (real, a2m, init, gcn, "
       "proposed, optional proposed-plus; more seeds as VARIANT-seedN): rows, claim verdicts, issue #19's bar.");
+  m.def(
+      "write_bvh",
+      [](const std::string& path, const py::handle& joints, double fps, const std::string& skeleton) {
+        write_sequence(&posegen::write_bvh, path, joints, fps, skeleton);
+      },
+      py::arg("path"), py::arg("joints"), py::arg("fps") = 20.0, py::arg("skeleton") = "humanact12",
+      "Writes one sequence of joints (T, J, 3) in metres as BVH (Blender, MotionBuilder, three.js), the "
+      "file `posegen export --bvh` writes for it.");
+  m.def(
+      "write_joints_json",
+      [](const std::string& path, const py::handle& joints, double fps, const std::string& skeleton) {
+        write_sequence(&posegen::write_joints_json, path, joints, fps, skeleton);
+      },
+      py::arg("path"), py::arg("joints"), py::arg("fps") = 20.0, py::arg("skeleton") = "humanact12",
+      "Writes one sequence of joints (T, J, 3) as per-frame JSON for web viewers, as `posegen export --json`.");
   m.def("fk", &forward_kinematics, py::arg("pose"), py::arg("bone_lengths"), py::arg("skeleton") = "humanact12",
         "Pose (..., J, 3) (root position, then one axis-angle per joint) and bone lengths (..., J) -> joints (..., J, 3).");
   m.def("ik", &inverse_kinematics, py::arg("joints"), py::arg("skeleton") = "humanact12",

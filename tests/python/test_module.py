@@ -119,6 +119,41 @@ class ModuleTest(unittest.TestCase):
         with self.assertRaisesRegex(posegen.Error, "no initial-frame latent"):
             without_latent.interpolate("walk", 1, 2)
 
+    def test_write_bvh_and_json_match_the_cli_export(self):
+        motions_file = os.path.join(self.scratch.name, "to_export.npy")
+        cli("generate", "--action", "boxing", "--count", "3", "--frames", "30", "--seed", "7", "--out", motions_file)
+        motions = self.model.generate("boxing", 3, frames=30, seed=7)
+        for extension, writer in (("bvh", posegen.write_bvh), ("json", posegen.write_joints_json)):
+            from_cli = os.path.join(self.scratch.name, "cli." + extension)
+            from_python = os.path.join(self.scratch.name, "python." + extension)
+            cli("export", motions_file, "--index", "2", "--" + extension, from_cli, "--fps", "25")
+            writer(from_python, motions[2], fps=25)
+            with open(from_cli, "rb") as a, open(from_python, "rb") as b:
+                self.assertEqual(a.read(), b.read(), extension)
+            self.assertEqual([name for name in os.listdir(self.scratch.name) if ".tmp." in name], [])
+        with open(os.path.join(self.scratch.name, "python.bvh")) as f:
+            text = f.read()
+        self.assertTrue(text.startswith("HIERARCHY"))
+        self.assertIn("Frames: 30\nFrame Time: 0.04", text)
+        # Bad input: the module's own argument names, one line each, and nothing written.
+        target = os.path.join(self.scratch.name, "refused.bvh")
+        with self.assertRaisesRegex(posegen.Error, r"^joints: expected one sequence \(T, 24, 3\), got \(3, 30, 24, 3\)"):
+            posegen.write_bvh(target, motions)
+        with self.assertRaisesRegex(posegen.Error, r"^joints: expected shape \(\.\.\., 24, 3\)"):
+            posegen.write_bvh(target, motions[0, :, :23])
+        with self.assertRaisesRegex(posegen.Error, "^joints: has no frames"):
+            posegen.write_bvh(target, motions[0, :0])
+        broken = motions[0].copy()
+        broken[4, 7, 1] = np.inf
+        with self.assertRaisesRegex(posegen.Error, "^joints: contains NaN or Inf"):
+            posegen.write_joints_json(target, broken)
+        for fps in (0.0, -5.0, float("nan")):
+            with self.assertRaisesRegex(posegen.Error, "^fps: must be a positive number"):
+                posegen.write_bvh(target, motions[0], fps=fps)
+        with self.assertRaisesRegex(posegen.Error, "^/nonexistent/dir/out.bvh: cannot open for writing"):
+            posegen.write_bvh("/nonexistent/dir/out.bvh", motions[0])
+        self.assertFalse(os.path.exists(target))
+
     def test_ik_then_fk_reproduces_generated_joints(self):
         joints = self.model.generate("jump", 3, seed=2).astype(np.float64)
         lengths = posegen.bone_lengths(joints[:, :1])  # (N, 1, J): each motion's first frame
