@@ -116,6 +116,10 @@ TEST(DatasetManifest, BadManifestsAndClipsAreOneClearError) {
   with_nan[1] = with_nan[1].clone();
   with_nan[1].index_put_({2, 3, 1}, std::nan(""));
   EXPECT_ERROR_CONTAINING(load("nan", with_nan, good_csv), "clip_001.npy: contains NaN or Inf");
+  auto with_huge = clips;
+  with_huge[0] = with_huge[0].clone();
+  with_huge[0].index_put_({4, 11, 2}, -3e300);
+  EXPECT_ERROR_CONTAINING(load("huge", with_huge, good_csv), "clip_000.npy: frame 4, joint 11: value -3e+300 is beyond 1e+06");
   auto wrong_joints = clips;
   wrong_joints[0] = torch::zeros({5, 24, 3}, torch::kFloat64);
   EXPECT_ERROR_CONTAINING(load("joints", wrong_joints, good_csv), "clip_000.npy: expected shape (T, 20, 3)");

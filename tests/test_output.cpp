@@ -317,6 +317,12 @@ TEST(CommandLine, RenderAndExportRejectBadInputs) {
   const std::string clip = humanact12_clip(shared);
   const std::string wrong = test::temp_path("wrong_shape_motion.npy");
   write_npy(wrong, torch::zeros({4, 5, 6}));
+  // A finite value near double's range used to come out of IK and the BVH writer as inf and NaN.
+  const std::string huge = test::temp_path("huge_coordinate_motion.npy");
+  auto huge_values = torch::zeros({2, 4, 72}, torch::kFloat64);
+  huge_values.index_put_({1, 2, 5 * 3 + 1}, 1e200);
+  write_npy(huge, huge_values);
+  const std::string huge_message = "huge_coordinate_motion.npy: sequence 1, frame 2, joint 5: value 1e+200 is beyond 1e+06";
   struct Case {
     std::string arguments, expected;
   };
@@ -327,6 +333,9 @@ TEST(CommandLine, RenderAndExportRejectBadInputs) {
       {"render " + clip + " --out " + test::temp_path("x.bmp"), "unknown figure format"},
       {"export " + clip + " --bvh /nonexistent-dir/x.bvh", "/nonexistent-dir/x.bvh"},
       {"export " + clip + " --index 1 --bvh " + test::temp_path("x.bvh"), "out of range"},
+      {"export " + huge + " --index 1 --bvh " + test::temp_path("x.bvh"), huge_message},
+      {"render " + huge + " --out " + test::temp_path("x.png"), huge_message},
+      {"convert " + huge + " --to lie --out " + test::temp_path("x.npy"), huge_message},
       {"render " + clip + " --up w --out " + test::temp_path("x.png"), "unknown axis"},
       {"render " + clip + " --every 0 --out " + test::temp_path("x.png"), "--every 0: must be at least 1"},
       // A frame rate of NaN used to pass the `fps <= 0` test and reach the BVH's Frame Time.

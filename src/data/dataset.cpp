@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "data/humanact12.h"
+#include "data/motion_file.h"
 #include "data/npy.h"
 #include "skeleton/axes.h"
 #include "skeleton/kinematics.h"
@@ -194,6 +195,7 @@ MotionDataset load_dataset(const DatasetManifest& manifest) {
     joints = joints.to(torch::kFloat64);
     if (!torch::isfinite(joints).all().item<bool>()) fail(path, "contains NaN or Inf");
     if (manifest.unit_scale != 1.0) joints = joints * manifest.unit_scale;
+    check_coordinates_in_range(joints, path);
     if (manifest.up_axis != "-y") joints = torch::matmul(joints, rotation);
     clip.joints = joints - joints.index({0, 0}).view({1, 1, 3});
     dataset.clips.push_back(std::move(clip));

@@ -1,5 +1,7 @@
 #include "data/motion_file.h"
 
+#include <sstream>
+
 #include "data/humanact12.h"
 #include "data/npy.h"
 #include "skeleton/kinematics.h"
@@ -36,7 +38,21 @@ MotionArray motion_array_from_tensor(const torch::Tensor& array, const std::stri
   }
   if (motion.values.size(1) < 1) fail(path, "has no frames");
   motion.values = motion.values.to(torch::kFloat64);
+  check_coordinates_in_range(motion.values, path);
   return motion;
+}
+
+void check_coordinates_in_range(const torch::Tensor& values, const std::string& source) {
+  const auto beyond = values.abs() > kMaxCoordinate;  // NaN compares false: read_npy refuses it first
+  if (!beyond.any().item<bool>()) return;
+  const int64_t flat_index = beyond.flatten().nonzero()[0].item<int64_t>();
+  const int64_t joints = values.size(-2), frames = values.size(-3);
+  const int64_t joint = flat_index / 3 % joints, frame = flat_index / (3 * joints) % frames;
+  std::ostringstream where;
+  if (values.dim() == 4) where << "sequence " << flat_index / (3 * joints * frames) << ", ";
+  where << "frame " << frame << ", joint " << joint << ": value " << values.flatten()[flat_index].item<double>()
+        << " is beyond " << kMaxCoordinate << " in magnitude (motions are in metres)";
+  fail(source, where.str());
 }
 
 void write_motion_array(const std::string& path, const torch::Tensor& values, bool flat, bool batched) {

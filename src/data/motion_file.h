@@ -21,6 +21,12 @@ MotionArray read_motion_array(const std::string& path, const Skeleton& skeleton)
 // The same checks on an array already in memory (the Python module's); `name` stands for the
 // file in messages.
 MotionArray motion_array_from_tensor(const torch::Tensor& array, const std::string& name, const Skeleton& skeleton);
+// The largest coordinate a motion may hold, in metres. IK, FK and BVH square coordinates, so a
+// value near float's range (a corrupt or wrongly scaled file) came out as inf or NaN without an
+// error; 1e6 m is far beyond any capture, even one still in millimetres.
+constexpr double kMaxCoordinate = 1e6;
+// Fails naming `source` and the first value beyond kMaxCoordinate: values (T, J, 3) or (N, T, J, 3).
+void check_coordinates_in_range(const torch::Tensor& values, const std::string& source);
 // Writes (N, T, J, 3) back in the given layout, as float32.
 void write_motion_array(const std::string& path, const torch::Tensor& values, bool flat, bool batched);
 

@@ -278,6 +278,7 @@ void write_sequence(SequenceWriter writer, const std::string& path, const py::ha
     fail("joints", "expected one sequence (T, " + std::to_string(skeleton.num_joints()) + ", 3), got " +
                        posegen::shape_string(joints.sizes()) + " (pass motions[i])");
   if (joints.size(0) < 1) fail("joints", "has no frames");
+  posegen::check_coordinates_in_range(joints, "joints");
   posegen::require_positive(fps, "fps");
   py::gil_scoped_release release;
   torch::NoGradGuard no_grad;

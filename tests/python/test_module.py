@@ -147,6 +147,9 @@ class ModuleTest(unittest.TestCase):
         broken[4, 7, 1] = np.inf
         with self.assertRaisesRegex(posegen.Error, "^joints: contains NaN or Inf"):
             posegen.write_joints_json(target, broken)
+        broken[4, 7, 1] = 1e30
+        with self.assertRaisesRegex(posegen.Error, r"^joints: frame 4, joint 7: value 1e\+30 is beyond 1e\+06"):
+            posegen.write_bvh(target, broken)
         for fps in (0.0, -5.0, float("nan")):
             with self.assertRaisesRegex(posegen.Error, "^fps: must be a positive number"):
                 posegen.write_bvh(target, motions[0], fps=fps)
