@@ -7,6 +7,7 @@ if(NOT CMAKE_BUILD_TYPE)
   set(CMAKE_BUILD_TYPE Release)
 endif()
 
+include(GNUInstallDirs)
 find_package(Torch REQUIRED)
 find_package(nlohmann_json REQUIRED)
 find_package(CLI11 REQUIRED)
@@ -44,6 +45,9 @@ foreach(preset_file ${POSEGEN_PRESET_FILES})
   set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${preset_file})
 endforeach()
 configure_file(src/models/builtin_presets.h.in ${CMAKE_BINARY_DIR}/generated/builtin_presets.h @ONLY)
+# Where `cmake --install` puts the bundled models and web bundle (src/util/files.h data_dir).
+set(POSEGEN_INSTALLED_DATA_DIR ${CMAKE_INSTALL_FULL_DATADIR}/posegen)
+configure_file(src/util/installed_paths.h.in ${CMAKE_BINARY_DIR}/generated/installed_paths.h @ONLY)
 
 # Batches of sources compiled as one (CMake's unity build): every translation unit pays about 13 s
 # to load libtorch's precompiled headers and again compiles the same inline libtorch code, so a
@@ -62,7 +66,9 @@ list(FILTER POSEGEN_LIB_SOURCES EXCLUDE REGEX ".*/src/python/.*")
 add_library(posegen_core STATIC ${POSEGEN_LIB_SOURCES})
 # Position-independent, so that the Python module (a shared object) can link the same library.
 set_target_properties(posegen_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
-target_include_directories(posegen_core PUBLIC src ${CMAKE_BINARY_DIR}/generated)
+target_include_directories(posegen_core PUBLIC $<BUILD_INTERFACE:${CMAKE_SOURCE_DIR}/src>
+                           $<BUILD_INTERFACE:${CMAKE_BINARY_DIR}/generated>
+                           $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/posegen>)
 target_include_directories(posegen_core PRIVATE ${DNNL_INCLUDE_DIR} ${GLOO_INCLUDE_DIR})
 target_link_libraries(posegen_core PUBLIC ${TORCH_LIBRARIES} nlohmann_json::nlohmann_json
                       PkgConfig::CAIRO GIF::GIF ${DNNL_LIBRARY})
@@ -89,8 +95,10 @@ function(posegen_reuse_precompiled_headers target)
     target_precompile_headers(${target} REUSE_FROM posegen_core)
   endif()
 endfunction()
+# The source tree, for the bundled models and web/dist (src/util/files.h data_dir) and the tests'
+# own files; a program built against an installed posegen does not see it.
 target_compile_definitions(posegen_core PUBLIC
-  POSEGEN_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+  $<BUILD_INTERFACE:POSEGEN_SOURCE_DIR="${CMAKE_SOURCE_DIR}">)
 
 add_executable(posegen src/cli/main.cpp)
 target_link_libraries(posegen PRIVATE posegen_core CLI11::CLI11)
@@ -115,6 +123,20 @@ if(POSEGEN_PYTHON)
     message(WARNING "pybind11 not found (apt-get install pybind11-dev): the Python module is not built")
   endif()
 endif()
+
+# `cmake --install build --prefix PREFIX`: the CLI, the library with its headers and a CMake
+# package (find_package(posegen) gives posegen::core; tests/install builds a program on it), and
+# the bundled models under PREFIX/share/posegen, which the installed CLI and library fall back
+# to once the source tree is gone.
+set_target_properties(posegen_core PROPERTIES EXPORT_NAME core)
+install(TARGETS posegen RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(TARGETS posegen_core EXPORT posegenTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(DIRECTORY src/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/posegen FILES_MATCHING PATTERN "*.h"
+        PATTERN cli EXCLUDE PATTERN python EXCLUDE)
+install(EXPORT posegenTargets NAMESPACE posegen:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/posegen)
+install(FILES cmake/posegenConfig.cmake DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/posegen)
+install(DIRECTORY models/ DESTINATION ${CMAKE_INSTALL_DATADIR}/posegen/models)
+install(FILES web/dist/three.iife.js DESTINATION ${CMAKE_INSTALL_DATADIR}/posegen/web/dist OPTIONAL)
 
 option(POSEGEN_TESTS "Build the tests" ON)
 if(POSEGEN_TESTS)

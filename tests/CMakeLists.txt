@@ -24,3 +24,7 @@ if(TARGET posegen_python)
       SKIP_RETURN_CODE 77 TIMEOUT 600)
   endforeach()
 endif()
+
+# `cmake --install` and find_package(posegen) from another project (tests/install/check_install.sh).
+add_test(NAME install.consumer COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/install/check_install.sh ${CMAKE_BINARY_DIR})
+set_tests_properties(install.consumer PROPERTIES TIMEOUT 600)

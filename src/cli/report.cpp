@@ -37,10 +37,10 @@ nlohmann::json read_losses(const std::string& run_dir) {
   return {{"iterations", log.columns[0]}, {"series", series}};
 }
 
-// The bundle scripts/setup.sh builds: $POSEGEN_THREE_JS, else the source tree's web/dist.
+// The bundle scripts/setup.sh builds: $POSEGEN_THREE_JS, else web/dist in the data folder.
 std::string three_js_bundle_path() {
   if (const char* env = std::getenv("POSEGEN_THREE_JS"); env && *env) return env;
-  return std::string(POSEGEN_SOURCE_DIR) + "/web/dist/three.iife.js";
+  return data_dir() + "/web/dist/three.iife.js";
 }
 
 std::string write_report(const ReportOptions& options) {

@@ -8,7 +8,9 @@
 #include <filesystem>
 #include <fstream>
 #include <sstream>
+#include <vector>
 
+#include "installed_paths.h"
 #include "util/error.h"
 
 namespace posegen {
@@ -65,9 +67,22 @@ std::string shared_dir() {
   return fs::is_directory(beside) ? fs::weakly_canonical(beside).string() : std::string();
 }
 
+std::string data_dir() {
+  namespace fs = std::filesystem;
+  std::vector<fs::path> candidates = {POSEGEN_SOURCE_DIR};
+  // An installed CLI moved to another prefix: PREFIX/bin/posegen finds PREFIX/share/posegen.
+  std::error_code error;
+  const fs::path executable = fs::read_symlink("/proc/self/exe", error);
+  if (!error) candidates.push_back(executable.parent_path().parent_path() / "share" / "posegen");
+  candidates.push_back(kInstalledDataDir);
+  for (const auto& candidate : candidates)
+    if (fs::is_directory(candidate / "models" / "default", error)) return candidate.string();
+  return POSEGEN_SOURCE_DIR;
+}
+
 std::string default_model_dir() {
   if (const char* env = std::getenv("POSEGEN_MODEL"); env && *env) return env;
-  return (std::filesystem::path(POSEGEN_SOURCE_DIR) / "models" / "default").string();
+  return (std::filesystem::path(data_dir()) / "models" / "default").string();
 }
 
 }  // namespace posegen

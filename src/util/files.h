@@ -18,8 +18,13 @@ std::string read_file(const std::string& path);
 // Where ../shared lives: $POSEGEN_SHARED, else <source dir>/../shared. Empty if absent.
 std::string shared_dir();
 
-// The generator used when no --model is given: $POSEGEN_MODEL, else the one
-// bundled with the source tree, <source dir>/models/default.
+// Where the bundled data (models/, web/dist/) is: this build's source tree while it has
+// models/default, else the copy `cmake --install` made (share/posegen beside the running
+// program's bin/, then the configured prefix's), else the source tree again, so that the error
+// for a missing model names it.
+std::string data_dir();
+
+// The generator used when no --model is given: $POSEGEN_MODEL, else <data_dir>/models/default.
 std::string default_model_dir();
 
 }  // namespace posegen
