@@ -119,6 +119,9 @@ if(POSEGEN_PYTHON)
                           LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/python)
     target_link_libraries(posegen_python PRIVATE posegen_core)
     posegen_reuse_precompiled_headers(posegen_python)
+    # Where Debian's python3 looks under a prefix: /usr/local/lib/python3.11/dist-packages.
+    install(TARGETS posegen_python LIBRARY DESTINATION
+            ${CMAKE_INSTALL_LIBDIR}/python${PYTHON_VERSION_MAJOR}.${PYTHON_VERSION_MINOR}/dist-packages)
   else()
     message(WARNING "pybind11 not found (apt-get install pybind11-dev): the Python module is not built")
   endif()

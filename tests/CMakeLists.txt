@@ -28,3 +28,7 @@ endif()
 # `cmake --install` and find_package(posegen) from another project (tests/install/check_install.sh).
 add_test(NAME install.consumer COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/install/check_install.sh ${CMAKE_BINARY_DIR})
 set_tests_properties(install.consumer PROPERTIES TIMEOUT 600)
+if(TARGET posegen_python)
+  set_property(TEST install.consumer PROPERTY ENVIRONMENT
+               "POSEGEN_INSTALLED_PYTHON_DIR=${CMAKE_INSTALL_LIBDIR}/python${PYTHON_VERSION_MAJOR}.${PYTHON_VERSION_MINOR}/dist-packages")
+endif()

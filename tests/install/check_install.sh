@@ -26,4 +26,14 @@ step build cmake --build "$prefix/consumer"
 "$installed/bin/posegen" --threads 1 generate --model "$model" --action boxing --count 3 --frames 20 --seed 5 \
   --out "$prefix/from_cli.npy" > /dev/null
 cmp "$prefix/from_library.npy" "$prefix/from_cli.npy"
-echo "install check: the installed library and CLI write the same motions"
+# The installed Python module, where the build put one (POSEGEN_PYTHON and pybind11).
+if [ -n "${POSEGEN_INSTALLED_PYTHON_DIR:-}" ]; then
+  PYTHONPATH="$installed/$POSEGEN_INSTALLED_PYTHON_DIR" /usr/bin/python3 -c "
+import sys, numpy as np, posegen
+assert posegen.__file__.startswith('$installed/'), posegen.__file__
+posegen.set_threads(1)
+motions = posegen.Model('$model').generate('boxing', 3, frames=20, seed=5)
+sys.exit(0 if np.array_equal(motions.reshape(3, 20, -1), np.load('$prefix/from_cli.npy')) else 'python: differs from the CLI')
+"
+fi
+echo "install check: the installed library${POSEGEN_INSTALLED_PYTHON_DIR:+, Python module} and CLI write the same motions"
