@@ -6,6 +6,7 @@
 #include <fstream>
 #include <sstream>
 
+#include "data/bvh_file.h"
 #include "data/humanact12.h"
 #include "data/npy.h"
 #include "output/bvh.h"
@@ -58,14 +59,6 @@ std::string bone_side(const std::array<int, 3>& rgb) {
 
 std::string humanact12_clip(const std::string& shared) { return shared + kWalkClip; }
 
-// Our own BVH reader and forward kinematics, independent of the writer's code.
-struct BvhJoint {
-  std::string name;
-  int parent;
-  double offset[3];
-  std::vector<std::string> channels;
-};
-
 torch::Tensor rotation_about(char axis, double degrees) {
   const double a = degrees * M_PI / 180, c = std::cos(a), s = std::sin(a);
   if (axis == 'X') return torch::tensor({1.0, 0.0, 0.0, 0.0, c, -s, 0.0, s, c}, torch::kFloat64).view({3, 3});
@@ -73,89 +66,11 @@ torch::Tensor rotation_about(char axis, double degrees) {
   return torch::tensor({c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0}, torch::kFloat64).view({3, 3});
 }
 
-// Returns per-frame world positions of every named JOINT/ROOT: name -> (T, 3).
-std::map<std::string, torch::Tensor> bvh_forward_kinematics(const std::string& text) {
-  std::istringstream in(text);
-  std::vector<BvhJoint> joints;
-  std::vector<int> stack;
-  std::string token;
-  bool end_site = false;
-  while (in >> token) {
-    if (token == "ROOT" || token == "JOINT") {
-      BvhJoint joint;
-      in >> joint.name;
-      joint.parent = stack.empty() ? -1 : stack.back();
-      joints.push_back(joint);
-    } else if (token == "End") {
-      in >> token;  // Site
-      end_site = true;
-    } else if (token == "{") {
-      stack.push_back(end_site ? -2 : static_cast<int>(joints.size()) - 1);
-    } else if (token == "}") {
-      if (stack.back() == -2) end_site = false;
-      stack.pop_back();
-    } else if (token == "OFFSET") {
-      double x, y, z;
-      in >> x >> y >> z;
-      if (!end_site) {
-        auto& j = joints.back();
-        j.offset[0] = x, j.offset[1] = y, j.offset[2] = z;
-      }
-    } else if (token == "CHANNELS") {
-      int count;
-      in >> count;
-      joints.back().channels.resize(count);
-      for (auto& c : joints.back().channels) in >> c;
-    } else if (token == "MOTION") {
-      break;
-    }
-  }
-  std::string label;
-  int frames;
-  double frame_time;
-  in >> label >> frames >> label >> label >> frame_time;
-  std::map<std::string, std::vector<torch::Tensor>> positions;
-  for (int t = 0; t < frames; ++t) {
-    std::vector<torch::Tensor> global_rotation(joints.size()), global_position(joints.size());
-    for (size_t j = 0; j < joints.size(); ++j) {
-      auto& joint = joints[j];
-      auto translation = torch::tensor({joint.offset[0], joint.offset[1], joint.offset[2]}, torch::kFloat64);
-      auto rotation = torch::eye(3, torch::kFloat64);
-      for (const auto& channel : joint.channels) {
-        double value;
-        in >> value;
-        const int axis = channel[0] - 'X';
-        if (channel.find("position") != std::string::npos) {
-          translation[axis] = value;  // absolute local offset, as the writer documents
-        } else {
-          rotation = torch::matmul(rotation, rotation_about(channel[0], value));
-        }
-      }
-      if (joint.parent < 0) {
-        global_position[j] = translation;
-        global_rotation[j] = rotation;
-      } else {
-        global_position[j] = global_position[joint.parent] + torch::matmul(global_rotation[joint.parent], translation);
-        global_rotation[j] = torch::matmul(global_rotation[joint.parent], rotation);
-      }
-      positions[joint.name].push_back(global_position[j]);
-    }
-  }
-  std::map<std::string, torch::Tensor> result;
-  for (auto& [name, list] : positions) result[name] = torch::stack(list);
-  return result;
-}
-
+// The writer's BVH read back by data/bvh_file (whose own known-answer tests are in
+// test_bvh_file.cpp): the largest distance of any joint from where it was.
 double bvh_round_trip_error(const Skeleton& skeleton, const torch::Tensor& joints) {
-  auto positions = bvh_forward_kinematics(bvh_text(skeleton, joints, 20));
-  double worst = 0;
-  for (int j = 0; j < skeleton.num_joints(); ++j) {
-    const auto found = positions.find(skeleton.joint_names[j]);
-    EXPECT_NE(found, positions.end()) << skeleton.joint_names[j];
-    if (found == positions.end()) return 1e9;
-    worst = std::max(worst, (found->second - joints.select(1, j).to(torch::kFloat64)).abs().max().item<double>());
-  }
-  return worst;
+  const BvhMotion motion = parse_bvh(bvh_text(skeleton, joints, 20), "round trip");
+  return (bvh_joints_for_skeleton(motion, skeleton, "round trip") - joints.to(torch::kFloat64)).abs().max().item<double>();
 }
 
 }  // namespace

@@ -1,10 +1,11 @@
-// `posegen convert`: joints files to Lie parameters and back.
+// `posegen convert`: joints files to Lie parameters and back, and BVH files to joints.
 #include "cli/convert.h"
 
 #include <iostream>
 #include <memory>
 
 #include "cli/commands.h"
+#include "data/bvh_file.h"
 #include "data/humanact12.h"
 #include "data/motion_file.h"
 #include "data/npy.h"
@@ -20,10 +21,21 @@ std::string convert_motion_file(const ConvertOptions& options, const Skeleton& s
   // Only forward kinematics takes bone lengths; ignoring them silently would hide a wrong --to.
   if (options.to != "joints" && bone_sources > 0)
     fail("--to " + options.to, "uses no bone lengths (--bones-from, --bones-mean and --bones-per-frame are for --to joints)");
+  const bool bvh_input = is_bvh_path(options.input);
+  require_positive(options.unit_scale, "--unit-scale");
+  if (!bvh_input && options.unit_scale != 1.0)
+    fail("--unit-scale", "is for BVH input (motions in .npy files are in metres already)");
   auto motion = read_motion_array(options.input, skeleton);
+  if (bvh_input) {
+    if (bone_sources > 0) fail(options.input, "a BVH file brings its own bone lengths (--bones-* are for Lie-parameter input)");
+    motion.values = motion.values * options.unit_scale;
+    check_coordinates_in_range(motion.values, options.input);
+  }
   torch::Tensor result;
   if (options.to == "lie") {
     result = inverse_kinematics(skeleton, motion.values);
+  } else if (options.to == "joints" && bvh_input) {
+    result = motion.values;  // the file's own forward kinematics has placed them
   } else if (options.to == "joints") {
     torch::Tensor lengths;
     if (bone_sources > 1) fail(options.input, "give one of --bones-from, --bones-mean and --bones-per-frame");
@@ -57,10 +69,10 @@ std::string convert_motion_file(const ConvertOptions& options, const Skeleton& s
 
 
 void add_convert_command(CLI::App& app, Action& selected) {
-  auto* command = app.add_subcommand("convert", "Convert joints files to Lie parameters and back");
+  auto* command = app.add_subcommand("convert", "Convert joints files to Lie parameters and back, and BVH files to joints");
   auto options = std::make_shared<ConvertOptions>();
   auto skeleton = std::make_shared<std::string>("humanact12");
-  command->add_option("input", options->input, "input .npy: (N, T, 72), (T, 72) or (T, 24, 3)")->required();
+  command->add_option("input", options->input, "input .npy: (N, T, 72), (T, 72) or (T, 24, 3); or a .bvh file")->required();
   command->add_option("--out", options->output, "output .npy")->required();
   command->add_option("--to", options->to, "target representation")->required()->check(CLI::IsMember({"lie", "joints", "ntu25"}));
   command->add_option("--bones-from", options->bones_from_clip, "joints clip whose bone lengths FK uses");
@@ -68,7 +80,11 @@ void add_convert_command(CLI::App& app, Action& selected) {
   command->add_option("--bones-mean", options->bones_mean_data, "HumanAct12 folder whose mean bone lengths FK uses");
   command->add_option("--bones-per-frame", options->bones_per_frame_clip,
                       "joints clip of as many frames whose every frame's bone lengths FK uses (exact rebuild)");
-  command->add_option("--skeleton", *skeleton, "built-in skeleton name or skeleton JSON file")->capture_default_str();
+  command->add_option("--skeleton", *skeleton,
+                      "built-in skeleton name or skeleton JSON file (a BVH file's joints are taken by these names)")
+      ->capture_default_str();
+  command->add_option("--unit-scale", options->unit_scale, "BVH input: metres per file unit (0.01 for centimetres)")
+      ->capture_default_str();
   command->callback([=, &selected] {
     selected = [=] { std::cout << convert_motion_file(*options, skeleton_by_name(*skeleton)) << "\n"; };
   });

@@ -1,5 +1,6 @@
 // `posegen convert`'s options and conversion, callable from tests: joints to Lie parameters
-// (IK), Lie parameters to joints (FK with chosen bone lengths), SMPL-24 joints to NTU-25.
+// (IK), Lie parameters to joints (FK with chosen bone lengths), SMPL-24 joints to NTU-25, and a
+// BVH file's joints (by the skeleton's joint names) to any of those.
 #pragma once
 #include <string>
 
@@ -15,6 +16,7 @@ struct ConvertOptions {
   std::string bones_mean_data;  // ... or the mean over a HumanAct12 folder
   std::string bones_per_frame_clip;  // ... or every frame's own lengths from a clip of as many frames:
                                      // rebuilds a clip whose bones change length exactly
+  double unit_scale = 1.0;  // BVH input: metres per file unit
 };
 // Returns a one-line description of what was written.
 std::string convert_motion_file(const ConvertOptions& options, const Skeleton& skeleton);

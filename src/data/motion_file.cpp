@@ -2,6 +2,7 @@
 
 #include <sstream>
 
+#include "data/bvh_file.h"
 #include "data/humanact12.h"
 #include "data/npy.h"
 #include "skeleton/kinematics.h"
@@ -10,7 +11,13 @@
 namespace posegen {
 
 MotionArray read_motion_array(const std::string& path, const Skeleton& skeleton) {
-  return motion_array_from_tensor(read_npy(path), path, skeleton);
+  if (!is_bvh_path(path)) return motion_array_from_tensor(read_npy(path), path, skeleton);
+  MotionArray motion;
+  motion.values = bvh_joints_for_skeleton(read_bvh(path), skeleton, path).unsqueeze(0);  // (1, T, J, 3)
+  motion.flat = false;
+  motion.batched = false;
+  check_coordinates_in_range(motion.values, path);
+  return motion;
 }
 
 MotionArray motion_array_from_tensor(const torch::Tensor& array, const std::string& name, const Skeleton& skeleton) {

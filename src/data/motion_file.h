@@ -1,6 +1,6 @@
 // Owns motion files on disk: joints or Lie-parameter arrays in the shapes
-// users bring ((N, T, 3J), (T, 3J), (T, J, 3)), and bone lengths taken from a
-// reference clip.
+// users bring ((N, T, 3J), (T, 3J), (T, J, 3)) or BVH files, and bone lengths
+// taken from a reference clip.
 #pragma once
 #include <string>
 
@@ -11,7 +11,8 @@
 namespace posegen {
 
 // Reads a motions file and returns (N, T, J, 3) float64 plus the layout it came in,
-// so a conversion can write the same layout back.
+// so a conversion can write the same layout back. A .bvh file (data/bvh_file.h) is one sequence
+// of the skeleton's joints, found by name, in the file's units; it writes back as (T, J, 3).
 struct MotionArray {
   torch::Tensor values;   // (N, T, J, 3)
   bool flat = true;       // stored as (..., 3J) rather than (..., J, 3)

@@ -13,6 +13,7 @@
 #include <pybind11/stl.h>
 #include <torch/torch.h>
 
+#include "data/bvh_file.h"
 #include "data/humanact12.h"
 #include "data/motion_file.h"
 #include "data/npy.h"
@@ -285,6 +286,20 @@ void write_sequence(SequenceWriter writer, const std::string& path, const py::ha
   writer(path, skeleton, joints, fps);
 }
 
+// A BVH file's joints (T, J, 3), by the skeleton's joint names, in metres: what
+// `posegen convert FILE.bvh --to joints --unit-scale S` writes, in float64.
+py::array read_bvh_joints(const std::string& path, const std::string& skeleton_name, double unit_scale) {
+  const posegen::Skeleton skeleton = posegen::skeleton_by_name(skeleton_name);
+  posegen::require_positive(unit_scale, "unit_scale");
+  torch::Tensor joints;
+  {
+    py::gil_scoped_release release;
+    joints = posegen::bvh_joints_for_skeleton(posegen::read_bvh(path), skeleton, path) * unit_scale;
+    posegen::check_coordinates_in_range(joints, path);
+  }
+  return array_from_tensor(joints);
+}
+
 }  // namespace
 
 PYBIND11_MODULE(posegen, m) {
@@ -364,6 +379,9 @@ PYBIND11_MODULE(posegen, m) {
       },
       py::arg("path"), py::arg("joints"), py::arg("fps") = 20.0, py::arg("skeleton") = "humanact12",
       "Writes one sequence of joints (T, J, 3) as per-frame JSON for web viewers, as `posegen export --json`.");
+  m.def("read_bvh", &read_bvh_joints, py::arg("path"), py::arg("skeleton") = "humanact12", py::arg("unit_scale") = 1.0,
+        "A BVH file's joints (T, J, 3) float64, each skeleton joint found by its name among the file's; "
+        "unit_scale: metres per file unit (0.01 for centimetres).");
   m.def("fk", &forward_kinematics, py::arg("pose"), py::arg("bone_lengths"), py::arg("skeleton") = "humanact12",
         "Pose (..., J, 3) (root position, then one axis-angle per joint) and bone lengths (..., J) -> joints (..., J, 3).");
   m.def("ik", &inverse_kinematics, py::arg("joints"), py::arg("skeleton") = "humanact12",

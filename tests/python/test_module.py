@@ -131,6 +131,18 @@ class ModuleTest(unittest.TestCase):
             with open(from_cli, "rb") as a, open(from_python, "rb") as b:
                 self.assertEqual(a.read(), b.read(), extension)
             self.assertEqual([name for name in os.listdir(self.scratch.name) if ".tmp." in name], [])
+        # And back in: read_bvh gives the joints `posegen convert FILE.bvh --to joints` writes.
+        joints_file = os.path.join(self.scratch.name, "from_bvh.npy")
+        cli("convert", os.path.join(self.scratch.name, "python.bvh"), "--to", "joints", "--unit-scale", "0.5",
+            "--out", joints_file)
+        back = posegen.read_bvh(os.path.join(self.scratch.name, "python.bvh"), unit_scale=0.5)
+        self.assertEqual(back.dtype, np.float64)
+        self.assertTrue(np.array_equal(back.astype(np.float32), np.load(joints_file)))
+        np.testing.assert_allclose(back, 0.5 * motions[2], atol=1e-4)
+        with self.assertRaisesRegex(posegen.Error, "python.bvh: has no joint named 'spine_base'"):
+            posegen.read_bvh(os.path.join(self.scratch.name, "python.bvh"), skeleton="ntu25")
+        with self.assertRaisesRegex(posegen.Error, "^unit_scale: must be a positive number"):
+            posegen.read_bvh(os.path.join(self.scratch.name, "python.bvh"), unit_scale=-1.0)
         with open(os.path.join(self.scratch.name, "python.bvh")) as f:
             text = f.read()
         self.assertTrue(text.startswith("HIERARCHY"))

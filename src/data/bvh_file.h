@@ -1,0 +1,39 @@
+// Owns reading BVH motion files (Blender, MotionBuilder, mocap libraries, posegen export): the
+// joint hierarchy and every frame's world joint positions by the file's own forward kinematics,
+// so that a BVH motion comes in as joints like any other motions file.
+//
+// Conventions, the ones output/bvh writes: a joint's rotation is the product of its rotation
+// channels in the order they are listed (CHANNELS ... Zrotation Xrotation Yrotation is
+// Rz Rx Ry), in degrees, applied to column vectors; a joint with position channels takes them as
+// its translation from its parent in place of its OFFSET (for the root: its position). End Sites
+// are not joints.
+#pragma once
+#include <string>
+#include <vector>
+
+#include <torch/torch.h>
+
+#include "skeleton/skeleton.h"
+
+namespace posegen {
+
+struct BvhMotion {
+  std::vector<std::string> joint_names;  // every ROOT and JOINT, in file order
+  std::vector<int> parents;              // -1 for the root
+  torch::Tensor positions;               // (T, J, 3) float64, world positions in the file's units
+  double frame_time = 0;                 // seconds
+};
+
+// Fails naming `source` (and the line) on anything malformed: an unknown keyword or channel, a
+// channel count that does not match, too few or too many frame values, a value that is not a
+// finite number.
+BvhMotion parse_bvh(const std::string& text, const std::string& source);
+BvhMotion read_bvh(const std::string& path);
+// Whether `path` names a BVH file (ends in .bvh, any case).
+bool is_bvh_path(const std::string& path);
+
+// The positions of the skeleton's joints, each found by its name among the file's joints:
+// (T, J, 3), or an error naming the first joint the file lacks.
+torch::Tensor bvh_joints_for_skeleton(const BvhMotion& motion, const Skeleton& skeleton, const std::string& source);
+
+}  // namespace posegen
