@@ -118,10 +118,17 @@ TEST(BvhFile, JointsAreTakenByTheSkeletonsNames) {
   Skeleton skeleton;
   skeleton.name = "three";
   skeleton.joint_names = {"hips", "tail", "foot"};
-  const auto joints = bvh_joints_for_skeleton(motion, skeleton, "hand.bvh");  // (T, 3, 3)
+  const auto joints = bvh_joints_for_skeleton(motion, skeleton, "-y", "hand.bvh");  // (T, 3, 3), axes kept
   EXPECT_TRUE(torch::equal(joints.select(1, 1), motion.positions.select(1, 3)));
   EXPECT_TRUE(torch::equal(joints.select(1, 2), motion.positions.select(1, 2)));
-  EXPECT_ERROR_CONTAINING(bvh_joints_for_skeleton(motion, humanact12_skeleton(), "hand.bvh"),
+  // A y-up file (BVH's convention) is turned half a turn about x into posegen's y-down axes, and
+  // a z-up one a quarter turn: the file's up becomes -y.
+  const auto from_y_up = bvh_joints_for_skeleton(motion, skeleton, "y", "hand.bvh");
+  EXPECT_TRUE(torch::equal(from_y_up, joints * torch::tensor({1.0, -1.0, -1.0}, torch::kFloat64)));
+  const auto from_z_up = bvh_joints_for_skeleton(motion, skeleton, "z", "hand.bvh");
+  EXPECT_TRUE(torch::allclose(from_z_up.select(2, 1), -joints.select(2, 2)));
+  EXPECT_ERROR_CONTAINING(bvh_joints_for_skeleton(motion, skeleton, "w", "hand.bvh"), "--bvh-up-axis: up_axis must be");
+  EXPECT_ERROR_CONTAINING(bvh_joints_for_skeleton(motion, humanact12_skeleton(), "y", "hand.bvh"),
                           "hand.bvh: has no joint named 'pelvis' (a joint of the humanact12 skeleton; give --skeleton a "
                           "skeleton JSON whose joint names are the file's: hips, knee, foot, tail)");
   EXPECT_TRUE(is_bvh_path("a/walk.BVH"));
@@ -144,6 +151,20 @@ TEST(CommandLine, BvhFilesComeBackInAsJoints) {
   ASSERT_EQ(back.sizes(), (std::vector<int64_t>{30, 24, 3}));
   EXPECT_LT((back.to(torch::kFloat64) - original).abs().max().item<double>(), 1e-4);
 
+  // The file is y-up, as BVH tools assume (posegen's own axes are HumanAct12's, y down): the head
+  // (joint 15) is above the pelvis on the file's y. --bvh-up-axis -y keeps posegen's axes, in
+  // both directions.
+  const auto head_height = [](const std::string& file) {
+    const auto in_file_axes = bvh_joints_for_skeleton(read_bvh(file), humanact12_skeleton(), "-y", file);
+    return (in_file_axes.select(1, 15) - in_file_axes.select(1, 0)).select(1, 1).mean().item<double>();
+  };
+  EXPECT_GT(head_height(bvh), 0.3);
+  const std::string kept_axes = test::temp_path("bvh_kept_axes.bvh"), kept_joints = test::temp_path("bvh_kept.npy");
+  ASSERT_EQ(test::run_posegen("export " + motions + " --index 1 --bvh-up-axis -y --bvh " + kept_axes).exit_code, 0);
+  EXPECT_LT(head_height(kept_axes), -0.3);
+  ASSERT_EQ(test::run_posegen("convert " + kept_axes + " --bvh-up-axis -y --to joints --out " + kept_joints).exit_code, 0);
+  EXPECT_LT((read_npy(kept_joints).to(torch::kFloat64) - original).abs().max().item<double>(), 1e-4);
+
   // Centimetres to metres.
   const std::string scaled = test::temp_path("bvh_joints_scaled.npy");
   ASSERT_EQ(test::run_posegen("convert " + bvh + " --to joints --unit-scale 0.01 --out " + scaled).exit_code, 0);
@@ -165,6 +186,9 @@ TEST(CommandLine, BvhFilesComeBackInAsJoints) {
       {"convert " + bvh + " --to joints --unit-scale 0 --out " + lie, "--unit-scale: must be a positive number"},
       {"convert " + bvh + " --to joints --bones-from " + motions + " --out " + lie, "a BVH file brings its own bone lengths"},
       {"convert " + bvh + " --to joints --skeleton ntu25 --out " + lie, "has no joint named 'spine_base'"},
+      {"convert " + bvh + " --to joints --bvh-up-axis x --out " + lie, "--bvh-up-axis: up_axis must be -y, y, z or -z"},
+      {"convert " + motions + " --to lie --bvh-up-axis z --out " + lie, "--bvh-up-axis: is for BVH input"},
+      {"export " + motions + " --bvh-up-axis up --bvh " + test::temp_path("x.bvh"), "--bvh-up-axis: up_axis must be"},
   };
   for (const auto& c : refused) {
     auto result = test::run_posegen(c.arguments);

@@ -70,7 +70,7 @@ torch::Tensor rotation_about(char axis, double degrees) {
 // test_bvh_file.cpp): the largest distance of any joint from where it was.
 double bvh_round_trip_error(const Skeleton& skeleton, const torch::Tensor& joints) {
   const BvhMotion motion = parse_bvh(bvh_text(skeleton, joints, 20), "round trip");
-  return (bvh_joints_for_skeleton(motion, skeleton, "round trip") - joints.to(torch::kFloat64)).abs().max().item<double>();
+  return (bvh_joints_for_skeleton(motion, skeleton, "y", "round trip") - joints.to(torch::kFloat64)).abs().max().item<double>();
 }
 
 }  // namespace

@@ -25,7 +25,8 @@ std::string convert_motion_file(const ConvertOptions& options, const Skeleton& s
   require_positive(options.unit_scale, "--unit-scale");
   if (!bvh_input && options.unit_scale != 1.0)
     fail("--unit-scale", "is for BVH input (motions in .npy files are in metres already)");
-  auto motion = read_motion_array(options.input, skeleton);
+  if (!bvh_input && options.bvh_up_axis != "y") fail("--bvh-up-axis", "is for BVH input");
+  auto motion = read_motion_array(options.input, skeleton, options.bvh_up_axis);
   if (bvh_input) {
     if (bone_sources > 0) fail(options.input, "a BVH file brings its own bone lengths (--bones-* are for Lie-parameter input)");
     motion.values = motion.values * options.unit_scale;
@@ -85,6 +86,7 @@ void add_convert_command(CLI::App& app, Action& selected) {
       ->capture_default_str();
   command->add_option("--unit-scale", options->unit_scale, "BVH input: metres per file unit (0.01 for centimetres)")
       ->capture_default_str();
+  command->add_option("--bvh-up-axis", options->bvh_up_axis, "BVH input: its up axis (y, -y, z, -z)")->capture_default_str();
   command->callback([=, &selected] {
     selected = [=] { std::cout << convert_motion_file(*options, skeleton_by_name(*skeleton)) << "\n"; };
   });

@@ -36,7 +36,7 @@ void add_export_command(CLI::App& app, Action& selected) {
       auto note = [&](const std::string& path) { done += std::string(done.empty() ? "" : "; ") + "wrote " + path; };
       if (!options->bvh.empty()) {
         check_writable(options->bvh);
-        write_bvh(options->bvh, motions.skeleton, motion, options->fps);
+        write_bvh(options->bvh, motions.skeleton, motion, options->fps, options->bvh_up_axis);
         note(options->bvh);
       }
       if (!options->json.empty()) {

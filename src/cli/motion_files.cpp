@@ -15,6 +15,8 @@ void add_motion_file_options(CLI::App* command, MotionFileOptions& options) {
   command->add_option("--labels", options.labels, "labels .npy, for captions");
   command->add_option("--skeleton", options.skeleton, "built-in skeleton name or skeleton JSON file")->capture_default_str();
   command->add_option("--dataset", options.dataset, "dataset manifest: its skeleton, and its class names for --labels");
+  command->add_option("--bvh-up-axis", options.bvh_up_axis, "up axis of BVH files read or written (y, -y, z, -z)")
+      ->capture_default_str();
 }
 
 MotionVocabulary motion_vocabulary(const std::string& skeleton, const std::string& dataset) {
@@ -27,7 +29,7 @@ LoadedMotions load_motions(const MotionFileOptions& options) {
   LoadedMotions loaded;
   const MotionVocabulary vocabulary = motion_vocabulary(options.skeleton, options.dataset);
   loaded.skeleton = vocabulary.skeleton;
-  loaded.joints = read_motion_array(options.input, loaded.skeleton).values;
+  loaded.joints = read_motion_array(options.input, loaded.skeleton, options.bvh_up_axis).values;
   if (options.index < 0 || options.index >= loaded.joints.size(0))
     fail("--index " + std::to_string(options.index),
          "out of range: " + options.input + " has " + std::to_string(loaded.joints.size(0)) + " sequences");

@@ -7,6 +7,7 @@
 #include <cstdlib>
 #include <map>
 
+#include "skeleton/axes.h"
 #include "util/error.h"
 #include "util/files.h"
 
@@ -246,7 +247,9 @@ bool is_bvh_path(const std::string& path) {
   return extension == ".bvh";
 }
 
-torch::Tensor bvh_joints_for_skeleton(const BvhMotion& motion, const Skeleton& skeleton, const std::string& source) {
+torch::Tensor bvh_joints_for_skeleton(const BvhMotion& motion, const Skeleton& skeleton, const std::string& up_axis,
+                                      const std::string& source) {
+  const auto rotation = axes_to_humanact12(up_axis, "--bvh-up-axis");  // checked before any lookup
   std::vector<int64_t> columns;
   for (const auto& name : skeleton.joint_names) {
     const auto found = std::find(motion.joint_names.begin(), motion.joint_names.end(), name);
@@ -259,7 +262,7 @@ torch::Tensor bvh_joints_for_skeleton(const BvhMotion& motion, const Skeleton& s
     }
     columns.push_back(found - motion.joint_names.begin());
   }
-  return motion.positions.index_select(1, torch::tensor(columns, torch::kLong));  // (T, J, 3)
+  return torch::matmul(motion.positions.index_select(1, torch::tensor(columns, torch::kLong)), rotation);  // (T, J, 3)
 }
 
 }  // namespace posegen

@@ -32,8 +32,10 @@ BvhMotion read_bvh(const std::string& path);
 // Whether `path` names a BVH file (ends in .bvh, any case).
 bool is_bvh_path(const std::string& path);
 
-// The positions of the skeleton's joints, each found by its name among the file's joints:
-// (T, J, 3), or an error naming the first joint the file lacks.
-torch::Tensor bvh_joints_for_skeleton(const BvhMotion& motion, const Skeleton& skeleton, const std::string& source);
+// The skeleton's joints (T, J, 3), each found by its name among the file's joints (or an error
+// naming the first joint the file lacks), turned from the file's axes, `up_axis` up (y, BVH's
+// convention; -y, z or -z as a dataset manifest names them), to posegen's (HumanAct12's, y down).
+torch::Tensor bvh_joints_for_skeleton(const BvhMotion& motion, const Skeleton& skeleton, const std::string& up_axis,
+                                      const std::string& source);
 
 }  // namespace posegen

@@ -10,10 +10,10 @@
 
 namespace posegen {
 
-MotionArray read_motion_array(const std::string& path, const Skeleton& skeleton) {
+MotionArray read_motion_array(const std::string& path, const Skeleton& skeleton, const std::string& bvh_up_axis) {
   if (!is_bvh_path(path)) return motion_array_from_tensor(read_npy(path), path, skeleton);
   MotionArray motion;
-  motion.values = bvh_joints_for_skeleton(read_bvh(path), skeleton, path).unsqueeze(0);  // (1, T, J, 3)
+  motion.values = bvh_joints_for_skeleton(read_bvh(path), skeleton, bvh_up_axis, path).unsqueeze(0);  // (1, T, J, 3)
   motion.flat = false;
   motion.batched = false;
   check_coordinates_in_range(motion.values, path);

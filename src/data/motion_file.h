@@ -12,13 +12,14 @@ namespace posegen {
 
 // Reads a motions file and returns (N, T, J, 3) float64 plus the layout it came in,
 // so a conversion can write the same layout back. A .bvh file (data/bvh_file.h) is one sequence
-// of the skeleton's joints, found by name, in the file's units; it writes back as (T, J, 3).
+// of the skeleton's joints, found by name, in the file's units, turned from its axes
+// (`bvh_up_axis` up) to posegen's; it writes back as (T, J, 3).
 struct MotionArray {
   torch::Tensor values;   // (N, T, J, 3)
   bool flat = true;       // stored as (..., 3J) rather than (..., J, 3)
   bool batched = true;    // had a leading N
 };
-MotionArray read_motion_array(const std::string& path, const Skeleton& skeleton);
+MotionArray read_motion_array(const std::string& path, const Skeleton& skeleton, const std::string& bvh_up_axis = "y");
 // The same checks on an array already in memory (the Python module's); `name` stands for the
 // file in messages.
 MotionArray motion_array_from_tensor(const torch::Tensor& array, const std::string& name, const Skeleton& skeleton);

@@ -8,6 +8,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "skeleton/axes.h"
 #include "skeleton/kinematics.h"
 #include "util/error.h"
 #include "util/files.h"
@@ -74,9 +75,11 @@ std::array<double, 3> euler_zxy(const torch::Tensor& rotation) {
   return {z, x, y};
 }
 
-std::string bvh_text(const Skeleton& skeleton, const torch::Tensor& joints_in, double fps) {
+std::string bvh_text(const Skeleton& skeleton, const torch::Tensor& joints_in, double fps, const std::string& up_axis) {
   require_positive(fps, "--fps");
-  auto joints = joints_in.to(torch::kFloat64);
+  // axes_to_humanact12 takes the file's axes to posegen's (row vectors, joints @ R); its
+  // transpose takes them back.
+  auto joints = torch::matmul(joints_in.to(torch::kFloat64), axes_to_humanact12(up_axis, "--bvh-up-axis").t());
   TORCH_CHECK(joints.dim() == 3 && joints.size(1) == skeleton.num_joints() && joints.size(2) == 3, "bvh expects (T, J, 3)");
   const int64_t frames = joints.size(0);
   const int joint_count = skeleton.num_joints();
@@ -148,8 +151,9 @@ std::string bvh_text(const Skeleton& skeleton, const torch::Tensor& joints_in, d
   return out.str();
 }
 
-void write_bvh(const std::string& path, const Skeleton& skeleton, const torch::Tensor& joints, double fps) {
-  write_text_atomically(path, bvh_text(skeleton, joints, fps));
+void write_bvh(const std::string& path, const Skeleton& skeleton, const torch::Tensor& joints, double fps,
+               const std::string& up_axis) {
+  write_text_atomically(path, bvh_text(skeleton, joints, fps, up_axis));
 }
 
 void write_joints_json(const std::string& path, const Skeleton& skeleton, const torch::Tensor& joints, double fps) {

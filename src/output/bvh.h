@@ -19,9 +19,13 @@
 
 namespace posegen {
 
-// joints: (T, J, 3) in metres.
-std::string bvh_text(const Skeleton& skeleton, const torch::Tensor& joints, double fps);
-void write_bvh(const std::string& path, const Skeleton& skeleton, const torch::Tensor& joints, double fps);
+// joints: (T, J, 3) in metres, in posegen's axes (HumanAct12's camera frame, y down). The file is
+// written with `up_axis` up (y, -y, z or -z, as a dataset manifest names axes): y is BVH's own
+// convention and what Blender's, Maya's and MotionBuilder's importers assume; -y keeps posegen's.
+std::string bvh_text(const Skeleton& skeleton, const torch::Tensor& joints, double fps,
+                     const std::string& up_axis = "y");
+void write_bvh(const std::string& path, const Skeleton& skeleton, const torch::Tensor& joints, double fps,
+               const std::string& up_axis = "y");
 // {"skeleton": ..., "fps": F, "frames": [[[x, y, z] per joint] per frame]}
 void write_joints_json(const std::string& path, const Skeleton& skeleton, const torch::Tensor& joints, double fps);
 

@@ -4,6 +4,7 @@
 // ValueError) carrying the same one-line message; the GIL is released while libtorch computes.
 #include <cstring>
 #include <filesystem>
+#include <functional>
 #include <optional>
 #include <string>
 #include <vector>
@@ -21,6 +22,7 @@
 #include "evaluation/classifier.h"
 #include "evaluation/evaluate.h"
 #include "models/sampling.h"
+#include "skeleton/axes.h"
 #include "skeleton/kinematics.h"
 #include "skeleton/skeleton.h"
 #include "models/checkpoint.h"
@@ -269,8 +271,8 @@ py::array bone_lengths(const py::handle& joints_object, const std::string& skele
 
 // One sequence (T, J, 3) in metres written by `writer` (output/bvh) as `posegen export` writes it,
 // atomically; fps is refused under this function's own argument name, not the CLI's --fps.
-using SequenceWriter = void (*)(const std::string&, const posegen::Skeleton&, const torch::Tensor&, double);
-void write_sequence(SequenceWriter writer, const std::string& path, const py::handle& joints_object, double fps,
+using SequenceWriter = std::function<void(const std::string&, const posegen::Skeleton&, const torch::Tensor&, double)>;
+void write_sequence(const SequenceWriter& writer, const std::string& path, const py::handle& joints_object, double fps,
                     const std::string& skeleton_name) {
   const posegen::Skeleton skeleton = posegen::skeleton_by_name(skeleton_name);
   torch::Tensor joints = float_tensor(joints_object, "joints");
@@ -288,13 +290,14 @@ void write_sequence(SequenceWriter writer, const std::string& path, const py::ha
 
 // A BVH file's joints (T, J, 3), by the skeleton's joint names, in metres: what
 // `posegen convert FILE.bvh --to joints --unit-scale S` writes, in float64.
-py::array read_bvh_joints(const std::string& path, const std::string& skeleton_name, double unit_scale) {
+py::array read_bvh_joints(const std::string& path, const std::string& skeleton_name, double unit_scale,
+                          const std::string& up_axis) {
   const posegen::Skeleton skeleton = posegen::skeleton_by_name(skeleton_name);
   posegen::require_positive(unit_scale, "unit_scale");
   torch::Tensor joints;
   {
     py::gil_scoped_release release;
-    joints = posegen::bvh_joints_for_skeleton(posegen::read_bvh(path), skeleton, path) * unit_scale;
+    joints = posegen::bvh_joints_for_skeleton(posegen::read_bvh(path), skeleton, up_axis, path) * unit_scale;
     posegen::check_coordinates_in_range(joints, path);
   }
   return array_from_tensor(joints);
@@ -366,12 +369,17 @@ PYBIND11_MODULE(posegen, m) {
       "proposed, optional proposed-plus; more seeds as VARIANT-seedN): rows, claim verdicts, issue #19's bar.");
   m.def(
       "write_bvh",
-      [](const std::string& path, const py::handle& joints, double fps, const std::string& skeleton) {
-        write_sequence(&posegen::write_bvh, path, joints, fps, skeleton);
+      [](const std::string& path, const py::handle& joints, double fps, const std::string& skeleton,
+         const std::string& up_axis) {
+        posegen::axes_to_humanact12(up_axis, "up_axis");  // refused before any work
+        const auto writer = [&](const std::string& file, const posegen::Skeleton& skeleton_, const torch::Tensor& joints_,
+                                double fps_) { posegen::write_bvh(file, skeleton_, joints_, fps_, up_axis); };
+        write_sequence(writer, path, joints, fps, skeleton);
       },
       py::arg("path"), py::arg("joints"), py::arg("fps") = 20.0, py::arg("skeleton") = "humanact12",
+      py::arg("up_axis") = "y",
       "Writes one sequence of joints (T, J, 3) in metres as BVH (Blender, MotionBuilder, three.js), the "
-      "file `posegen export --bvh` writes for it.");
+      "file `posegen export --bvh [--bvh-up-axis]` writes for it; up_axis: the file's (y: BVH's convention).");
   m.def(
       "write_joints_json",
       [](const std::string& path, const py::handle& joints, double fps, const std::string& skeleton) {
@@ -380,8 +388,9 @@ PYBIND11_MODULE(posegen, m) {
       py::arg("path"), py::arg("joints"), py::arg("fps") = 20.0, py::arg("skeleton") = "humanact12",
       "Writes one sequence of joints (T, J, 3) as per-frame JSON for web viewers, as `posegen export --json`.");
   m.def("read_bvh", &read_bvh_joints, py::arg("path"), py::arg("skeleton") = "humanact12", py::arg("unit_scale") = 1.0,
-        "A BVH file's joints (T, J, 3) float64, each skeleton joint found by its name among the file's; "
-        "unit_scale: metres per file unit (0.01 for centimetres).");
+        py::arg("up_axis") = "y",
+        "A BVH file's joints (T, J, 3) float64 in posegen's axes, each skeleton joint found by its name among the "
+        "file's; unit_scale: metres per file unit (0.01 for centimetres); up_axis: the file's (BVH's convention: y).");
   m.def("fk", &forward_kinematics, py::arg("pose"), py::arg("bone_lengths"), py::arg("skeleton") = "humanact12",
         "Pose (..., J, 3) (root position, then one axis-angle per joint) and bone lengths (..., J) -> joints (..., J, 3).");
   m.def("ik", &inverse_kinematics, py::arg("joints"), py::arg("skeleton") = "humanact12",

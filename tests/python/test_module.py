@@ -141,6 +141,15 @@ class ModuleTest(unittest.TestCase):
         np.testing.assert_allclose(back, 0.5 * motions[2], atol=1e-4)
         with self.assertRaisesRegex(posegen.Error, "python.bvh: has no joint named 'spine_base'"):
             posegen.read_bvh(os.path.join(self.scratch.name, "python.bvh"), skeleton="ntu25")
+        # posegen's own axes (y down) kept in the file, both ways, as `export --bvh-up-axis -y`.
+        kept_cli, kept = os.path.join(self.scratch.name, "kept_cli.bvh"), os.path.join(self.scratch.name, "kept.bvh")
+        cli("export", motions_file, "--index", "2", "--bvh", kept_cli, "--bvh-up-axis", "-y")
+        posegen.write_bvh(kept, motions[2], up_axis="-y")
+        with open(kept_cli, "rb") as a, open(kept, "rb") as b:
+            self.assertEqual(a.read(), b.read())
+        np.testing.assert_allclose(posegen.read_bvh(kept, up_axis="-y"), motions[2], atol=1e-4)
+        with self.assertRaisesRegex(posegen.Error, "^up_axis: up_axis must be"):
+            posegen.write_bvh(kept, motions[2], up_axis="x")
         with self.assertRaisesRegex(posegen.Error, "^unit_scale: must be a positive number"):
             posegen.read_bvh(os.path.join(self.scratch.name, "python.bvh"), unit_scale=-1.0)
         with open(os.path.join(self.scratch.name, "python.bvh")) as f:
