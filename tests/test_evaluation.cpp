@@ -276,6 +276,20 @@ TEST(CommandLine, GivenMotionsSetTheCropLengthAndUnscoredClassesHaveNoFigure) {
   EXPECT_EQ(unit.output.rfind("posegen: error: " + millimetres + ": bones average", 0), 0u) << unit.output;
   EXPECT_NE(unit.output.find("must be in metres"), std::string::npos) << unit.output;
   EXPECT_EQ(std::count(unit.output.begin(), unit.output.end(), '\n'), 1) << unit.output;
+  // Motions in another tool's axes: y up (half a turn about x) and z up (a quarter turn).
+  const auto joints = motions.view({20, 60, 24, 3});
+  const std::vector<std::pair<std::string, torch::Tensor>> turned = {
+      {"y_up_motions.npy", joints * torch::tensor({1.0f, -1.0f, -1.0f})},
+      {"z_up_motions.npy", torch::stack({joints.select(3, 0), joints.select(3, 2), -joints.select(3, 1)}, 3)}};
+  for (const auto& [name, values] : turned) {
+    const std::string path = test::temp_path(name);
+    write_npy(path, values.reshape({20, 60, 72}).contiguous());
+    auto axes = test::run_posegen("evaluate --motions " + path + " --labels " + walk_labels + common);
+    EXPECT_NE(axes.exit_code, 0) << name;
+    EXPECT_EQ(axes.output.rfind("posegen: error: " + path + ": the root-to-head direction averages (", 0), 0u) << axes.output;
+    EXPECT_NE(axes.output.find("joints must be in HumanAct12's camera axes, y down"), std::string::npos) << axes.output;
+    EXPECT_EQ(std::count(axes.output.begin(), axes.output.end(), '\n'), 1) << axes.output;
+  }
   write_npy(walk_labels, torch::ones({0}, torch::kLong));
   auto none = test::run_posegen("evaluate --motions " + empty + " --labels " + walk_labels + common);
   EXPECT_NE(none.exit_code, 0);

@@ -13,6 +13,7 @@
 #include "evaluation/metrics.h"
 #include "models/checkpoint.h"
 #include "models/sampling.h"
+#include "skeleton/axes.h"
 #include "skeleton/kinematics.h"
 #include "util/error.h"
 #include "util/files.h"
@@ -277,6 +278,20 @@ EvaluationInputs load_evaluation_inputs(const EvaluationSources& sources) {
       std::ostringstream problem;
       problem << "bones average " << bone << " at frame 0 against the data set's " << real_bone
               << " m: joints must be in metres (from centimetres, divide by 100; millimetres, by 1000)";
+      fail(sources.motions, problem.str());
+    }
+    // The classifier reads HumanAct12's camera axes, y down. Motions from a y-up or z-up tool would
+    // be scored upside down or lying down, also without a word. Every real clip's spine is within
+    // 52 degrees of -y (cos >= 0.615); a set whose spines point every which way (an untrained
+    // model's) tells nothing about its axes and is scored as given.
+    const SpineDirection spine = spine_direction(dataset.skeleton, inputs.motions);
+    const double spine_norm = std::sqrt(spine.mean[0] * spine.mean[0] + spine.mean[1] * spine.mean[1] +
+                                        spine.mean[2] * spine.mean[2]);
+    if (spine_norm > 0.5 * spine.mean_length && -spine.mean[1] < 0.5 * spine_norm) {
+      std::ostringstream problem;
+      problem << std::setprecision(3) << "the root-to-head direction averages (" << spine.mean[0] << ", " << spine.mean[1]
+              << ", " << spine.mean[2] << "): joints must be in HumanAct12's camera axes, y down (from y up, negate y "
+              << "and z; a BVH file: posegen convert FILE.bvh --bvh-up-axis AXIS --to joints)";
       fail(sources.motions, problem.str());
     }
     inputs.source = "motions " + sources.motions;

@@ -1,22 +1,32 @@
 #include "skeleton/axes.h"
 
+#include <cmath>
 #include <vector>
 
 #include "util/error.h"
 
 namespace posegen {
 
-std::array<double, 3> infer_up_axis(const Skeleton& skeleton, const torch::Tensor& joints) {
+SpineDirection spine_direction(const Skeleton& skeleton, const torch::Tensor& joints) {
   int head = -1;
   for (size_t c = 0; c < skeleton.chains.size(); ++c)
     if (skeleton.chains[c][0] == 0 && (skeleton.chain_sides.empty() || skeleton.chain_sides[c] == "centre"))
       head = skeleton.chains[c].back();
   if (head < 0) head = skeleton.chains[0].back();
   auto flat = joints.reshape({-1, skeleton.num_joints(), 3}).to(torch::kFloat64);
-  auto direction = (flat.select(1, head) - flat.select(1, 0)).mean(0);  // (3,)
-  const int64_t axis = direction.abs().argmax().item<int64_t>();
+  const auto spines = flat.select(1, head) - flat.select(1, 0);  // (N, 3)
+  const auto mean = spines.mean(0);
+  return {{mean[0].item<double>(), mean[1].item<double>(), mean[2].item<double>()},
+          spines.norm(2, -1).mean().item<double>()};
+}
+
+std::array<double, 3> infer_up_axis(const Skeleton& skeleton, const torch::Tensor& joints) {
+  const auto direction = spine_direction(skeleton, joints).mean;
+  int axis = 0;
+  for (int k = 1; k < 3; ++k)
+    if (std::abs(direction[k]) > std::abs(direction[axis])) axis = k;
   std::array<double, 3> up{0, 0, 0};
-  up[axis] = direction[axis].item<double>() >= 0 ? 1.0 : -1.0;
+  up[axis] = direction[axis] >= 0 ? 1.0 : -1.0;
   return up;
 }
 

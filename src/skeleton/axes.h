@@ -12,8 +12,15 @@
 
 namespace posegen {
 
-// The signed data axis closest to "up": from the root towards the end of the
-// skeleton's centre chain (the head), averaged over frames. joints: (..., J, 3).
+// The vector from the root to the end of the skeleton's centre chain (the head), averaged over
+// every frame of joints (..., J, 3), and that vector's mean length: when the two are close the
+// spines all point one way.
+struct SpineDirection {
+  std::array<double, 3> mean;
+  double mean_length;
+};
+SpineDirection spine_direction(const Skeleton& skeleton, const torch::Tensor& joints);
+// The signed data axis closest to "up", spine_direction's mean. joints: (..., J, 3).
 std::array<double, 3> infer_up_axis(const Skeleton& skeleton, const torch::Tensor& joints);
 // "x", "-y", ... -> unit axis; throws posegen::Error otherwise.
 std::array<double, 3> parse_up_axis(const std::string& name);
