@@ -26,12 +26,9 @@ std::string convert_motion_file(const ConvertOptions& options, const Skeleton& s
   if (!bvh_input && options.unit_scale != 1.0)
     fail("--unit-scale", "is for BVH input (motions in .npy files are in metres already)");
   if (!bvh_input && options.bvh_up_axis != "y") fail("--bvh-up-axis", "is for BVH input");
-  auto motion = read_motion_array(options.input, skeleton, options.bvh_up_axis);
-  if (bvh_input) {
-    if (bone_sources > 0) fail(options.input, "a BVH file brings its own bone lengths (--bones-* are for Lie-parameter input)");
-    motion.values = motion.values * options.unit_scale;
-    check_coordinates_in_range(motion.values, options.input);
-  }
+  if (bvh_input && bone_sources > 0)
+    fail(options.input, "a BVH file brings its own bone lengths (--bones-* are for Lie-parameter input)");
+  auto motion = read_motion_array(options.input, skeleton, {options.bvh_up_axis, options.unit_scale});
   torch::Tensor result;
   if (options.to == "lie") {
     result = inverse_kinematics(skeleton, motion.values);

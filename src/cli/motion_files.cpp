@@ -29,7 +29,7 @@ LoadedMotions load_motions(const MotionFileOptions& options) {
   LoadedMotions loaded;
   const MotionVocabulary vocabulary = motion_vocabulary(options.skeleton, options.dataset);
   loaded.skeleton = vocabulary.skeleton;
-  loaded.joints = read_motion_array(options.input, loaded.skeleton, options.bvh_up_axis).values;
+  loaded.joints = read_motion_array(options.input, loaded.skeleton, {options.bvh_up_axis}).values;
   if (options.index < 0 || options.index >= loaded.joints.size(0))
     fail("--index " + std::to_string(options.index),
          "out of range: " + options.input + " has " + std::to_string(loaded.joints.size(0)) + " sequences");

@@ -10,13 +10,18 @@
 
 namespace posegen {
 
-MotionArray read_motion_array(const std::string& path, const Skeleton& skeleton, const std::string& bvh_up_axis) {
+torch::Tensor read_bvh_joints(const std::string& path, const Skeleton& skeleton, const BvhUnits& units) {
+  const auto joints = bvh_joints_for_skeleton(read_bvh(path), skeleton, units.up_axis, path) * units.unit_scale;
+  check_coordinates_in_range(joints, path);
+  return joints;  // (T, J, 3)
+}
+
+MotionArray read_motion_array(const std::string& path, const Skeleton& skeleton, const BvhUnits& bvh_units) {
   if (!is_bvh_path(path)) return motion_array_from_tensor(read_npy(path), path, skeleton);
   MotionArray motion;
-  motion.values = bvh_joints_for_skeleton(read_bvh(path), skeleton, bvh_up_axis, path).unsqueeze(0);  // (1, T, J, 3)
+  motion.values = read_bvh_joints(path, skeleton, bvh_units).unsqueeze(0);  // (1, T, J, 3)
   motion.flat = false;
   motion.batched = false;
-  check_coordinates_in_range(motion.values, path);
   return motion;
 }
 

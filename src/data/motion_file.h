@@ -10,16 +10,25 @@
 
 namespace posegen {
 
+// How a BVH file's coordinates become posegen's: its up axis (y, BVH's convention; -y, z or -z)
+// and the metres per file unit.
+struct BvhUnits {
+  std::string up_axis = "y";
+  double unit_scale = 1.0;
+};
+// A BVH file's joints (T, J, 3) float64 in metres and posegen's axes: the skeleton's joints
+// found by name (data/bvh_file.h), turned from the file's axes and scaled, then range-checked.
+torch::Tensor read_bvh_joints(const std::string& path, const Skeleton& skeleton, const BvhUnits& units);
+
 // Reads a motions file and returns (N, T, J, 3) float64 plus the layout it came in,
-// so a conversion can write the same layout back. A .bvh file (data/bvh_file.h) is one sequence
-// of the skeleton's joints, found by name, in the file's units, turned from its axes
-// (`bvh_up_axis` up) to posegen's; it writes back as (T, J, 3).
+// so a conversion can write the same layout back. A .bvh file is one sequence (read_bvh_joints);
+// it writes back as (T, J, 3).
 struct MotionArray {
   torch::Tensor values;   // (N, T, J, 3)
   bool flat = true;       // stored as (..., 3J) rather than (..., J, 3)
   bool batched = true;    // had a leading N
 };
-MotionArray read_motion_array(const std::string& path, const Skeleton& skeleton, const std::string& bvh_up_axis = "y");
+MotionArray read_motion_array(const std::string& path, const Skeleton& skeleton, const BvhUnits& bvh_units = {});
 // The same checks on an array already in memory (the Python module's); `name` stands for the
 // file in messages.
 MotionArray motion_array_from_tensor(const torch::Tensor& array, const std::string& name, const Skeleton& skeleton);

@@ -14,7 +14,6 @@
 #include <pybind11/stl.h>
 #include <torch/torch.h>
 
-#include "data/bvh_file.h"
 #include "data/humanact12.h"
 #include "data/motion_file.h"
 #include "data/npy.h"
@@ -290,15 +289,14 @@ void write_sequence(const SequenceWriter& writer, const std::string& path, const
 
 // A BVH file's joints (T, J, 3), by the skeleton's joint names, in metres: what
 // `posegen convert FILE.bvh --to joints --unit-scale S` writes, in float64.
-py::array read_bvh_joints(const std::string& path, const std::string& skeleton_name, double unit_scale,
+py::array read_bvh_array(const std::string& path, const std::string& skeleton_name, double unit_scale,
                           const std::string& up_axis) {
   const posegen::Skeleton skeleton = posegen::skeleton_by_name(skeleton_name);
   posegen::require_positive(unit_scale, "unit_scale");
   torch::Tensor joints;
   {
     py::gil_scoped_release release;
-    joints = posegen::bvh_joints_for_skeleton(posegen::read_bvh(path), skeleton, up_axis, path) * unit_scale;
-    posegen::check_coordinates_in_range(joints, path);
+    joints = posegen::read_bvh_joints(path, skeleton, {up_axis, unit_scale});
   }
   return array_from_tensor(joints);
 }
@@ -387,7 +385,7 @@ PYBIND11_MODULE(posegen, m) {
       },
       py::arg("path"), py::arg("joints"), py::arg("fps") = 20.0, py::arg("skeleton") = "humanact12",
       "Writes one sequence of joints (T, J, 3) as per-frame JSON for web viewers, as `posegen export --json`.");
-  m.def("read_bvh", &read_bvh_joints, py::arg("path"), py::arg("skeleton") = "humanact12", py::arg("unit_scale") = 1.0,
+  m.def("read_bvh", &read_bvh_array, py::arg("path"), py::arg("skeleton") = "humanact12", py::arg("unit_scale") = 1.0,
         py::arg("up_axis") = "y",
         "A BVH file's joints (T, J, 3) float64 in posegen's axes, each skeleton joint found by its name among the "
         "file's; unit_scale: metres per file unit (0.01 for centimetres); up_axis: the file's (BVH's convention: y).");
