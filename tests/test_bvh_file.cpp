@@ -5,6 +5,8 @@
 
 #include "data/bvh_file.h"
 #include "data/npy.h"
+#include "output/bvh.h"
+#include "skeleton/kinematics.h"
 #include "skeleton/skeleton.h"
 #include "test_helpers.h"
 
@@ -56,6 +58,145 @@ std::string replaced(std::string text, const std::string& from, const std::strin
   const size_t at = text.find(from);
   EXPECT_NE(at, std::string::npos) << from;
   return at == std::string::npos ? text : text.replace(at, from.size(), to);
+}
+
+// A CMU-style rig as cgspeed's BVH conversion of CMU's mocap spells it: hip and lower-back joints
+// at their parent's place (OFFSET 0 0 0), a branch at the hand into fingers and thumb, and
+// mixed-case side names (LeftUpLeg, LThumb). Its MOTION section is added by foreign_rig_motion.
+const char* kForeignRigHierarchy = R"(HIERARCHY
+ROOT Hips
+{
+  OFFSET 0 0 0
+  CHANNELS 6 Xposition Yposition Zposition Zrotation Yrotation Xrotation
+  JOINT LHipJoint
+  {
+    OFFSET 0 0 0
+    CHANNELS 3 Zrotation Yrotation Xrotation
+    JOINT LeftUpLeg
+    {
+      OFFSET 1.5 -2 1
+      CHANNELS 3 Zrotation Yrotation Xrotation
+      JOINT LeftLeg
+      {
+        OFFSET 0 -7 0
+        CHANNELS 3 Zrotation Yrotation Xrotation
+        End Site
+        {
+          OFFSET 0 -7 0
+        }
+      }
+    }
+  }
+  JOINT RHipJoint
+  {
+    OFFSET 0 0 0
+    CHANNELS 3 Zrotation Yrotation Xrotation
+    JOINT RightUpLeg
+    {
+      OFFSET -1.5 -2 1
+      CHANNELS 3 Zrotation Yrotation Xrotation
+      JOINT RightLeg
+      {
+        OFFSET 0 -7 0
+        CHANNELS 3 Zrotation Yrotation Xrotation
+      }
+    }
+  }
+  JOINT LowerBack
+  {
+    OFFSET 0 0 0
+    CHANNELS 3 Zrotation Yrotation Xrotation
+    JOINT Spine
+    {
+      OFFSET 0 2 0
+      CHANNELS 3 Zrotation Yrotation Xrotation
+      JOINT Spine1
+      {
+        OFFSET 0 2 0
+        CHANNELS 3 Zrotation Yrotation Xrotation
+        JOINT Neck
+        {
+          OFFSET 0 1.5 0
+          CHANNELS 3 Zrotation Yrotation Xrotation
+        }
+        JOINT LeftShoulder
+        {
+          OFFSET 1 1 0
+          CHANNELS 3 Zrotation Yrotation Xrotation
+          JOINT LeftArm
+          {
+            OFFSET 3 0 0
+            CHANNELS 3 Zrotation Yrotation Xrotation
+            JOINT LeftHand
+            {
+              OFFSET 5 0 0
+              CHANNELS 3 Zrotation Yrotation Xrotation
+              JOINT LThumb
+              {
+                OFFSET 0.5 0 0.5
+                CHANNELS 3 Zrotation Yrotation Xrotation
+              }
+              JOINT LeftFingerBase
+              {
+                OFFSET 1 0 0
+                CHANNELS 3 Zrotation Yrotation Xrotation
+                JOINT LeftHandIndex1
+                {
+                  OFFSET 0.5 0 0
+                  CHANNELS 3 Zrotation Yrotation Xrotation
+                }
+              }
+            }
+          }
+        }
+        JOINT RightShoulder
+        {
+          OFFSET -1 1 0
+          CHANNELS 3 Zrotation Yrotation Xrotation
+          JOINT RightArm
+          {
+            OFFSET -3 0 0
+            CHANNELS 3 Zrotation Yrotation Xrotation
+          }
+        }
+      }
+    }
+  }
+}
+)";
+
+// A rig's hierarchy with `frames` frames of random rotations (degrees): 6 root channels and 3 for
+// every other joint.
+std::string foreign_rig_motion(int frames, const std::string& hierarchy = kForeignRigHierarchy) {
+  int joints = 0;
+  for (size_t at = hierarchy.find("CHANNELS 3"); at != std::string::npos; at = hierarchy.find("CHANNELS 3", at + 1)) ++joints;
+  std::string text = hierarchy + "MOTION\nFrames: " + std::to_string(frames) + "\nFrame Time: 0.008333\n";
+  torch::manual_seed(3);
+  const auto values = torch::randn({frames, 6 + 3 * joints}, torch::kFloat64) * 20.0;
+  for (int t = 0; t < frames; ++t) {
+    for (int c = 0; c < values.size(1); ++c) text += std::to_string(values[t][c].item<double>()) + " ";
+    text += "\n";
+  }
+  return text;
+}
+
+// A skeleton's chains as (side, joint names...) lists, sorted, so that skeletons whose joints are
+// numbered differently compare.
+std::vector<std::vector<std::string>> named_chains(const Skeleton& skeleton) {
+  std::vector<std::vector<std::string>> chains;
+  for (size_t c = 0; c < skeleton.chains.size(); ++c) {
+    std::vector<std::string> names = {skeleton.chain_sides.empty() ? "centre" : skeleton.chain_sides[c]};
+    for (int joint : skeleton.chains[c]) names.push_back(skeleton.joint_names[joint]);
+    chains.push_back(names);
+  }
+  std::sort(chains.begin(), chains.end());
+  return chains;
+}
+
+int index_of(const Skeleton& skeleton, const std::string& name) {
+  const auto found = std::find(skeleton.joint_names.begin(), skeleton.joint_names.end(), name);
+  EXPECT_NE(found, skeleton.joint_names.end()) << name;
+  return static_cast<int>(found - skeleton.joint_names.begin());
 }
 
 }  // namespace
@@ -135,6 +276,84 @@ TEST(BvhFile, JointsAreTakenByTheSkeletonsNames) {
   EXPECT_FALSE(is_bvh_path("a.bvh/walk.npy"));
 }
 
+// posegen's own export, read back as a skeleton, is the skeleton it was written from: the same
+// names, parents, chains, sides and rest directions (only the joint order is the file's), in either
+// up axis. HumanAct12's rig and NTU's (whose wrists branch into hand and thumb) are both checked.
+TEST(BvhFile, SkeletonOfPosegensOwnExportIsTheSkeletonItWasWrittenFrom) {
+  for (const Skeleton* skeleton : {&humanact12_skeleton(), &ntu25_skeleton()}) {
+    torch::manual_seed(5);
+    const int joint_count = skeleton->num_joints();
+    const auto pose = torch::randn({4, joint_count, 3}, torch::kFloat64) * 0.4;
+    const auto joints = forward_kinematics(*skeleton, pose, torch::full({joint_count}, 0.25, torch::kFloat64));
+    for (const std::string up_axis : {"y", "z"}) {
+      const auto motion = parse_bvh(bvh_text(*skeleton, joints, 20, up_axis), "own.bvh");
+      const Skeleton derived = skeleton_from_bvh(motion, "own", "own.bvh");
+      const std::string where = skeleton->name + ", up " + up_axis;
+      ASSERT_EQ(derived.num_joints(), joint_count) << where;  // the writer's *_branch helpers are left out
+      EXPECT_EQ(named_chains(derived), named_chains(*skeleton)) << where;
+      const auto read = bvh_joints_for_skeleton(motion, derived, up_axis, "own.bvh");  // (4, J, 3)
+      for (int j = 0; j < joint_count; ++j) {
+        const int original = index_of(*skeleton, derived.joint_names[j]);
+        if (j > 0) EXPECT_EQ(derived.joint_names[derived.parents[j]], skeleton->joint_names[skeleton->parents[original]]);
+        for (int k = 0; k < 3; ++k)
+          EXPECT_NEAR(derived.rest_directions[j][k], skeleton->rest_directions[original][k], 1e-6) << where << " " << j;
+        EXPECT_LT((read.select(1, j) - joints.select(1, original)).abs().max().item<double>(), 1e-5) << where << " " << j;
+      }
+    }
+  }
+}
+
+// Another tool's rig: zero-length joints are left out, the hand branches into a finger chain that
+// goes on and a thumb chain of its own, sides come from mixed-case names, and the skeleton works:
+// IK then FK on it gives the file's joints back, and mirroring swaps LeftX and RightX.
+TEST(BvhFile, SkeletonOfAForeignRig) {
+  const BvhMotion motion = parse_bvh(foreign_rig_motion(5), "cmu.bvh");
+  const Skeleton skeleton = skeleton_from_bvh(motion, "cmu", "cmu.bvh");
+  EXPECT_EQ(skeleton.name, "cmu");
+  EXPECT_EQ(skeleton.joint_names,
+            (std::vector<std::string>{"Hips", "LeftUpLeg", "LeftLeg", "RightUpLeg", "RightLeg", "Spine", "Spine1", "Neck",
+                                      "LeftShoulder", "LeftArm", "LeftHand", "LThumb", "LeftFingerBase", "LeftHandIndex1",
+                                      "RightShoulder", "RightArm"}));
+  EXPECT_EQ(skeleton.parents, (std::vector<int>{-1, 0, 1, 0, 3, 0, 5, 6, 6, 8, 9, 10, 10, 12, 6, 14}));
+  EXPECT_EQ(skeleton.chains, (std::vector<std::vector<int>>{
+                                 {0, 1, 2}, {0, 3, 4}, {0, 5, 6, 7}, {6, 8, 9, 10, 12, 13}, {6, 14, 15}, {10, 11}}));
+  EXPECT_EQ(skeleton.chain_sides, (std::vector<std::string>{"left", "right", "centre", "left", "right", "left"}));
+  const double norm = std::sqrt(1.5 * 1.5 + 2 * 2 + 1);
+  EXPECT_NEAR(skeleton.rest_directions[1][0], 1.5 / norm, 1e-12);
+  EXPECT_NEAR(skeleton.rest_directions[1][1], -2 / norm, 1e-12);
+  EXPECT_NEAR(skeleton.rest_directions[1][2], 1 / norm, 1e-12);
+  EXPECT_EQ(skeleton.rest_directions[7], (std::array<double, 3>{0, 1, 0}));
+  const auto mirror = skeleton.mirror_permutation();
+  EXPECT_EQ(mirror[1], 3);
+  EXPECT_EQ(mirror[15], 9);
+  EXPECT_EQ(mirror[11], 11);  // no RThumb in this rig
+  EXPECT_EQ(mirror[7], 7);
+
+  const auto joints = bvh_joints_for_skeleton(motion, skeleton, "y", "cmu.bvh");  // (5, 16, 3)
+  for (const std::string name : {"Hips", "LeftLeg", "LThumb", "LeftHandIndex1", "RightArm"})
+    EXPECT_TRUE(torch::equal(joints.select(1, index_of(skeleton, name)) * torch::tensor({1.0, -1.0, -1.0}, torch::kFloat64),
+                             motion.positions.select(1, std::find(motion.joint_names.begin(), motion.joint_names.end(), name) -
+                                                            motion.joint_names.begin())))
+        << name;
+  const auto rebuilt = forward_kinematics(skeleton, inverse_kinematics(skeleton, joints), bone_lengths(skeleton, joints));
+  EXPECT_LT((rebuilt - joints).abs().max().item<double>(), 1e-9);
+
+  // A chest that branches into two shoulders and no neck: the centre chain ends there, and each
+  // arm starts a chain of its own.
+  const std::string neckless = replaced(kForeignRigHierarchy,
+                                        "JOINT Neck\n        {\n          OFFSET 0 1.5 0\n"
+                                        "          CHANNELS 3 Zrotation Yrotation Xrotation\n        }\n",
+                                        "");
+  const Skeleton chest = skeleton_from_bvh(parse_bvh(foreign_rig_motion(2, neckless), "chest.bvh"), "chest", "chest.bvh");
+  EXPECT_EQ(chest.chains, (std::vector<std::vector<int>>{
+                              {0, 1, 2}, {0, 3, 4}, {0, 5, 6}, {6, 7, 8, 9, 11, 12}, {6, 13, 14}, {9, 10}}));
+
+  const std::string flat = "HIERARCHY\nROOT a\n{\n  OFFSET 0 0 0\n  CHANNELS 3 Xposition Yposition Zposition\n"
+                           "  JOINT b\n  {\n    OFFSET 0 0 0\n    CHANNELS 0\n  }\n}\nMOTION\nFrames: 1\nFrame Time: 0.1\n0 0 0\n";
+  EXPECT_ERROR_CONTAINING(skeleton_from_bvh(parse_bvh(flat, "flat.bvh"), "flat", "flat.bvh"),
+                          "flat.bvh: every joint sits at its parent's place (all OFFSETs are zero)");
+}
+
 // What an animator does: generated motions out as BVH (`export`), and a BVH back in as joints
 // (`convert`), drawn (`render`) or as Lie parameters.
 TEST(CommandLine, BvhFilesComeBackInAsJoints) {
@@ -175,6 +394,22 @@ TEST(CommandLine, BvhFilesComeBackInAsJoints) {
   ASSERT_EQ(test::run_posegen("convert " + joints + " --to lie --out " + lie_of_joints).exit_code, 0);
   EXPECT_EQ(read_npy(lie).sizes(), (std::vector<int64_t>{30, 72}));
   EXPECT_TRUE(torch::allclose(read_npy(lie), read_npy(lie_of_joints), 1e-4, 1e-5));
+  // A skeleton JSON made from the file's hierarchy reads the same joints, in the file's joint order.
+  const std::string rig = test::temp_path("bvh_rig.json"), rig_joints = test::temp_path("bvh_rig_joints.npy");
+  auto made = test::run_posegen("convert " + bvh + " --to skeleton --out " + rig);
+  ASSERT_EQ(made.exit_code, 0) << made.output;
+  EXPECT_NE(made.output.find("of 24 joints in 5 chains from the file's 30 joints (left out, at their parent's place: "
+                             "left_hip_branch, right_hip_branch, spine1_branch, neck_branch, left_collar_branch, "
+                             "right_collar_branch)"),
+            std::string::npos)
+      << made.output;
+  ASSERT_EQ(test::run_posegen("convert " + bvh + " --skeleton " + rig + " --to joints --out " + rig_joints).exit_code, 0);
+  const Skeleton rig_skeleton = load_skeleton(rig);
+  std::vector<int64_t> in_file_order;
+  for (const auto& name : rig_skeleton.joint_names)
+    in_file_order.push_back(std::find(humanact12_skeleton().joint_names.begin(), humanact12_skeleton().joint_names.end(), name) -
+                            humanact12_skeleton().joint_names.begin());
+  EXPECT_TRUE(torch::equal(read_npy(rig_joints), back.index_select(1, torch::tensor(in_file_order))));
   auto rendered = test::run_posegen("render " + bvh + " --out " + test::temp_path("bvh.png"));
   EXPECT_EQ(rendered.exit_code, 0) << rendered.output;
 
@@ -189,6 +424,13 @@ TEST(CommandLine, BvhFilesComeBackInAsJoints) {
       {"convert " + bvh + " --to joints --bvh-up-axis x --out " + lie, "--bvh-up-axis: up_axis must be -y, y, z or -z"},
       {"convert " + motions + " --to lie --bvh-up-axis z --out " + lie, "--bvh-up-axis: is for BVH input"},
       {"export " + motions + " --bvh-up-axis up --bvh " + test::temp_path("x.bvh"), "--bvh-up-axis: up_axis must be"},
+      // The range check applies to the scaled joints: a wrong --unit-scale makes kilometres of a body.
+      {"convert " + bvh + " --to joints --unit-scale 1e7 --out " + lie, "is beyond 1e+06 in magnitude"},
+      {"convert " + motions + " --to skeleton --out " + test::temp_path("s.json"), "--to skeleton reads a BVH file's hierarchy"},
+      {"convert " + bvh + " --to skeleton --skeleton ntu25 --out " + test::temp_path("s.json"), "--skeleton: is the skeleton"},
+      {"convert " + bvh + " --to skeleton --out " + test::temp_path("s.npy"), "s.npy: --to skeleton writes a skeleton JSON"},
+      {"convert " + bvh + " --to skeleton --unit-scale 0.01 --out " + test::temp_path("s.json"), "takes no unit scale"},
+      {"convert " + bvh + " --to skeleton --bvh-up-axis z --out " + test::temp_path("s.json"), "--bvh-up-axis: a skeleton keeps"},
   };
   for (const auto& c : refused) {
     auto result = test::run_posegen(c.arguments);

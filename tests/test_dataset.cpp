@@ -8,6 +8,7 @@
 #include "data/dataset.h"
 #include "data/humanact12.h"
 #include "data/npy.h"
+#include "output/bvh.h"
 #include "skeleton/kinematics.h"
 #include "util/error.h"
 #include "util/files.h"
@@ -107,11 +108,11 @@ TEST(DatasetManifest, BadManifestsAndClipsAreOneClearError) {
     return load_dataset(read_dataset_manifest(write_dataset(name, data, csv, cmu)));
   };
   EXPECT_ERROR_CONTAINING(load("unlabelled", clips, "clip,action\nclip_000,a\n"), "clip_001.npy: has no label in");
-  EXPECT_ERROR_CONTAINING(load("missing", clips, good_csv + "clip_009,a\n"), "labels clip clip_009.npy, which is not in");
+  EXPECT_ERROR_CONTAINING(load("missing", clips, good_csv + "clip_009,a\n"), "labels clip clip_009, which is not in");
   EXPECT_ERROR_CONTAINING(load("unknown_action", clips, "clip,action\nclip_000,a\nclip_001,c\n"),
                           "labels.csv line 3: action 'c' is not one of the manifest's classes");
   EXPECT_ERROR_CONTAINING(load("header", clips, "name,label\nclip_000,a\n"), "header must name the columns clip and action");
-  EXPECT_ERROR_CONTAINING(load("twice", clips, good_csv + "clip_000,b\n"), "clip_000.npy is labelled twice");
+  EXPECT_ERROR_CONTAINING(load("twice", clips, good_csv + "clip_000,b\n"), "clip clip_000 is labelled twice");
   auto with_nan = clips;
   with_nan[1] = with_nan[1].clone();
   with_nan[1].index_put_({2, 3, 1}, std::nan(""));
@@ -140,6 +141,44 @@ TEST(DatasetManifest, HumanAct12IsOneManifest) {
     EXPECT_TRUE(torch::equal(from_manifest.clips[i].joints, from_dir.clips[i].joints));
   }
   EXPECT_NO_THROW(check_published_humanact12(from_manifest, dir));
+}
+
+// A folder of BVH clips from one rig, as mocap libraries ship them (here CMU-20 in centimetres, z
+// up): `convert --to skeleton` makes the manifest's skeleton from one file, and the clips load as
+// .npy clips do, by that skeleton's joint names, with unit_scale and up_axis applied the same way.
+TEST(DatasetManifest, BvhClipsReadByASkeletonMadeFromTheirHierarchy) {
+  const std::vector<torch::Tensor> metres = {cmu_motion(12, 1), cmu_motion(9, 2), cmu_motion(15, 3)};
+  const std::string dir = test::temp_path("bvh_dataset");
+  fs::remove_all(dir);
+  fs::create_directories(dir + "/clips");
+  const Skeleton cmu = load_skeleton(kCmuSkeleton);
+  for (size_t i = 0; i < metres.size(); ++i)
+    write_bvh(dir + "/clips/clip_00" + std::to_string(i) + ".bvh", cmu, metres[i] * 100.0, 120, "z");
+  const auto made = test::run_posegen("convert " + dir + "/clips/clip_000.bvh --to skeleton --out " + dir + "/rig.json");
+  ASSERT_EQ(made.exit_code, 0) << made.output;
+  EXPECT_NE(made.output.find("skeleton 'clip_000' of 20 joints in 5 chains"), std::string::npos) << made.output;
+  write_text_atomically(dir + "/labels.csv", "clip,action\nclip_000,wave\nclip_001.bvh,kick\nclip_002,wave\n");
+  const nlohmann::json manifest = {{"name", "bvh"},         {"clips", "clips"},     {"labels", "labels.csv"},
+                                   {"skeleton", "rig.json"}, {"classes", {"kick", "wave"}}, {"unit_scale", 0.01},
+                                   {"up_axis", "z"}};
+  write_text_atomically(dir + "/dataset.json", manifest.dump(2));
+  const MotionDataset dataset = load_dataset(read_dataset_manifest(dir + "/dataset.json"));
+  ASSERT_EQ(dataset.clips.size(), 3u);
+  EXPECT_EQ(dataset.clips[1].label, 0);
+  ASSERT_EQ(dataset.skeleton.num_joints(), 20);
+  for (size_t i = 0; i < metres.size(); ++i) {
+    const auto expected = metres[i] - metres[i].index({0, 0}).view({1, 1, 3});
+    for (int j = 0; j < 20; ++j) {
+      const auto at = std::find(cmu.joint_names.begin(), cmu.joint_names.end(), dataset.skeleton.joint_names[j]);
+      ASSERT_NE(at, cmu.joint_names.end()) << dataset.skeleton.joint_names[j];
+      EXPECT_LT((dataset.clips[i].joints.select(1, j) - expected.select(1, at - cmu.joint_names.begin())).abs().max().item<double>(),
+                1e-6)
+          << i << " " << cmu.joint_names[j];
+    }
+  }
+  write_npy(dir + "/clips/clip_001.npy", metres[1]);
+  EXPECT_ERROR_CONTAINING(load_dataset(read_dataset_manifest(dir + "/dataset.json")),
+                          "clips: holds both clip_001.bvh and clip_001.npy: which is the clip?");
 }
 
 // The "done when", as a new user would go: a folder of clips on another skeleton (CMU's

@@ -27,6 +27,29 @@ TEST(Skeleton, BuiltInHumanAct12MatchesAction2Motion) {
   EXPECT_EQ(rotation_parents[16], 13);
 }
 
+// Rigs from other tools spell sides in many ways; a skeleton made from their BVH files
+// (skeleton_from_bvh) takes its chain sides and mirror images from these names.
+TEST(Skeleton, SidesAndMirrorNamesAsOtherToolsSpellThem) {
+  struct Case {
+    std::string name, side, mirrored;
+  };
+  const std::vector<Case> cases = {
+      {"left_hip", "left", "right_hip"},         {"shoulder_right", "right", "shoulder_left"},
+      {"LeftUpLeg", "left", "RightUpLeg"},       {"mixamorig:RightHand", "right", "mixamorig:LeftHand"},
+      {"LEFT_FOOT", "left", "RIGHT_FOOT"},       {"LHipJoint", "left", "RHipJoint"},
+      {"RThumb", "right", "LThumb"},             {"thigh.L", "left", "thigh.R"},
+      {"Bip01 R Calf", "right", "Bip01 L Calf"}, {"l_knee", "left", "r_knee"},
+      {"upperarm_r", "right", "upperarm_l"},     {"LowerBack", "centre", "LowerBack"},
+      {"ROOT", "centre", "ROOT"},                {"Root", "centre", "Root"},
+      {"Hips", "centre", "Hips"},                {"Spine1", "centre", "Spine1"},
+      {"pelvis", "centre", "pelvis"},            {"Neck_Lower", "centre", "Neck_Lower"},
+  };
+  for (const auto& c : cases) {
+    EXPECT_EQ(side_from_joint_name(c.name), c.side) << c.name;
+    EXPECT_EQ(mirrored_joint_name(c.name), c.mirrored) << c.name;
+  }
+}
+
 TEST(Skeleton, MirrorSwapsLeftAndRightJoints) {
   for (const Skeleton* skeleton : {&humanact12_skeleton(), &ntu25_skeleton()}) {
     const auto mirror = skeleton->mirror_permutation();

@@ -1,6 +1,8 @@
 // `posegen convert`: joints files to Lie parameters and back, and BVH files to joints.
 #include "cli/convert.h"
 
+#include <algorithm>
+#include <filesystem>
 #include <iostream>
 #include <memory>
 
@@ -12,8 +14,38 @@
 #include "skeleton/kinematics.h"
 #include "skeleton/skeleton.h"
 #include "util/error.h"
+#include "util/files.h"
 
 namespace posegen::cli {
+namespace {
+
+namespace fs = std::filesystem;
+
+// --to skeleton: the skeleton JSON of a BVH file's hierarchy, for --skeleton, a dataset manifest and
+// the Python module to read that file (and others from the same rig) by its own joint names.
+std::string write_bvh_skeleton(const ConvertOptions& options) {
+  if (!is_bvh_path(options.input)) fail(options.input, "--to skeleton reads a BVH file's hierarchy; give a .bvh file");
+  if (options.unit_scale != 1.0) fail("--unit-scale", "a skeleton holds bone directions only; it takes no unit scale");
+  if (options.bvh_up_axis != "y")
+    fail("--bvh-up-axis", "a skeleton keeps the file's OFFSET directions as they stand; give the up axis where its joints are read");
+  if (fs::path(options.output).extension() != ".json") fail(options.output, "--to skeleton writes a skeleton JSON; name it .json");
+  const auto motion = read_bvh(options.input);
+  const auto skeleton = skeleton_from_bvh(motion, fs::path(options.input).stem().string(), options.input);
+  std::string left_out;
+  for (const auto& name : motion.joint_names)
+    if (std::find(skeleton.joint_names.begin(), skeleton.joint_names.end(), name) == skeleton.joint_names.end())
+      left_out += (left_out.empty() ? "" : ", ") + name;
+  auto json = skeleton_to_json(skeleton);
+  json["description"] = "Made by posegen convert --to skeleton from " + fs::path(options.input).filename().string() +
+                        "; rest directions are its OFFSETs' directions" +
+                        (left_out.empty() ? "." : "; left out, at their parent's place: " + left_out + ".");
+  write_text_atomically(options.output, json.dump(2) + "\n");
+  return "wrote " + options.output + ": skeleton '" + skeleton.name + "' of " + std::to_string(skeleton.num_joints()) +
+         " joints in " + std::to_string(skeleton.chains.size()) + " chains from the file's " +
+         std::to_string(motion.joint_names.size()) + " joints" + (left_out.empty() ? "" : " (left out, at their parent's place: " + left_out + ")");
+}
+
+}  // namespace
 
 std::string convert_motion_file(const ConvertOptions& options, const Skeleton& skeleton) {
   const int bone_sources = !options.bones_from_clip.empty() + !options.bones_mean_data.empty() +
@@ -28,6 +60,7 @@ std::string convert_motion_file(const ConvertOptions& options, const Skeleton& s
   if (!bvh_input && options.bvh_up_axis != "y") fail("--bvh-up-axis", "is for BVH input");
   if (bvh_input && bone_sources > 0)
     fail(options.input, "a BVH file brings its own bone lengths (--bones-* are for Lie-parameter input)");
+  if (options.to == "skeleton") return write_bvh_skeleton(options);
   auto motion = read_motion_array(options.input, skeleton, {options.bvh_up_axis, options.unit_scale});
   torch::Tensor result;
   if (options.to == "lie") {
@@ -58,7 +91,7 @@ std::string convert_motion_file(const ConvertOptions& options, const Skeleton& s
     if (skeleton.num_joints() != 24) fail("--to ntu25", "converts from the SMPL-24 (humanact12) skeleton only");
     result = smpl24_to_ntu25(motion.values);
   } else {
-    fail("--to " + options.to, "unknown target (use lie, joints or ntu25)");
+    fail("--to " + options.to, "unknown target (use lie, joints, ntu25 or skeleton)");
   }
   // Lie parameters are always stored flat (Action2Motion's 72-value layout).
   write_motion_array(options.output, result, options.to == "lie" || motion.flat, motion.batched);
@@ -67,12 +100,15 @@ std::string convert_motion_file(const ConvertOptions& options, const Skeleton& s
 
 
 void add_convert_command(CLI::App& app, Action& selected) {
-  auto* command = app.add_subcommand("convert", "Convert joints files to Lie parameters and back, and BVH files to joints");
+  auto* command = app.add_subcommand(
+      "convert", "Convert joints files to Lie parameters and back, BVH files to joints, and a BVH hierarchy to a skeleton JSON");
   auto options = std::make_shared<ConvertOptions>();
   auto skeleton = std::make_shared<std::string>("humanact12");
   command->add_option("input", options->input, "input .npy: (N, T, 72), (T, 72) or (T, 24, 3); or a .bvh file")->required();
-  command->add_option("--out", options->output, "output .npy")->required();
-  command->add_option("--to", options->to, "target representation")->required()->check(CLI::IsMember({"lie", "joints", "ntu25"}));
+  command->add_option("--out", options->output, "output .npy (.json for --to skeleton)")->required();
+  command->add_option("--to", options->to, "target representation (skeleton: a BVH file's hierarchy as a skeleton JSON)")
+      ->required()
+      ->check(CLI::IsMember({"lie", "joints", "ntu25", "skeleton"}));
   command->add_option("--bones-from", options->bones_from_clip, "joints clip whose bone lengths FK uses");
   command->add_option("--bones-frame", options->bones_frame, "frame of --bones-from to measure")->capture_default_str();
   command->add_option("--bones-mean", options->bones_mean_data, "HumanAct12 folder whose mean bone lengths FK uses");
@@ -85,7 +121,12 @@ void add_convert_command(CLI::App& app, Action& selected) {
       ->capture_default_str();
   command->add_option("--bvh-up-axis", options->bvh_up_axis, "BVH input: its up axis (y, -y, z, -z)")->capture_default_str();
   command->callback([=, &selected] {
-    selected = [=] { std::cout << convert_motion_file(*options, skeleton_by_name(*skeleton)) << "\n"; };
+    const bool skeleton_given = command->count("--skeleton") > 0;
+    selected = [=] {
+      if (options->to == "skeleton" && skeleton_given)
+        fail("--skeleton", "is the skeleton a file's joints are read by; --to skeleton makes one from the BVH file");
+      std::cout << convert_motion_file(*options, skeleton_by_name(*skeleton)) << "\n";
+    };
   });
 }
 

@@ -5,6 +5,7 @@
 #include <cctype>
 #include <cmath>
 #include <cstdlib>
+#include <deque>
 #include <map>
 
 #include "skeleton/axes.h"
@@ -105,6 +106,7 @@ class Parser {
     for (const auto& joint : joints_) {
       motion.joint_names.push_back(joint.name);
       motion.parents.push_back(joint.parent);
+      motion.offsets.push_back(joint.offset);
     }
     const int64_t joint_count = static_cast<int64_t>(joints_.size());
     motion.positions = torch::empty({static_cast<int64_t>(frame_count), joint_count, 3}, torch::kFloat64);
@@ -263,6 +265,72 @@ torch::Tensor bvh_joints_for_skeleton(const BvhMotion& motion, const Skeleton& s
     columns.push_back(found - motion.joint_names.begin());
   }
   return torch::matmul(motion.positions.index_select(1, torch::tensor(columns, torch::kLong)), rotation);  // (T, J, 3)
+}
+
+Skeleton skeleton_from_bvh(const BvhMotion& motion, const std::string& name, const std::string& source) {
+  const int file_joints = static_cast<int>(motion.joint_names.size());
+  const auto length = [](const Vector& v) { return std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]); };
+  double longest = 0;
+  for (int j = 1; j < file_joints; ++j) longest = std::max(longest, length(motion.offsets[j]));
+  if (longest == 0) fail(source, "every joint sits at its parent's place (all OFFSETs are zero): no bones to make a skeleton of");
+
+  Skeleton skeleton;
+  skeleton.name = name;
+  std::vector<int> anchor(file_joints);    // the skeleton joint at or nearest above each file joint
+  std::vector<Vector> carried(file_joints);  // the rest offset from that skeleton joint to this one
+  for (int j = 0; j < file_joints; ++j) {
+    const int parent = motion.parents[j];
+    Vector offset = motion.offsets[j];
+    if (parent >= 0)
+      for (int k = 0; k < 3; ++k) offset[k] += carried[parent][k];
+    if (parent >= 0 && length(motion.offsets[j]) <= 1e-9 * longest) {
+      anchor[j] = anchor[parent];
+      carried[j] = offset;
+      continue;
+    }
+    anchor[j] = skeleton.num_joints();
+    carried[j] = {0, 0, 0};
+    skeleton.joint_names.push_back(motion.joint_names[j]);
+    skeleton.parents.push_back(parent < 0 ? -1 : anchor[parent]);
+    std::array<double, 3> direction{0, 0, 0};
+    if (parent >= 0) {
+      const double norm = length(offset);
+      for (int k = 0; k < 3; ++k) direction[k] = offset[k] / norm;
+    }
+    skeleton.rest_directions.push_back(direction);
+  }
+
+  const int joint_count = skeleton.num_joints();
+  std::vector<std::vector<int>> children(joint_count);
+  for (int j = 1; j < joint_count; ++j) children[skeleton.parents[j]].push_back(j);
+  std::vector<int> depth(joint_count, 0);  // joints below, down the longest path
+  for (int j = joint_count - 1; j > 0; --j)  // file order lists a parent before its children
+    depth[skeleton.parents[j]] = std::max(depth[skeleton.parents[j]], depth[j] + 1);
+  std::deque<std::pair<int, int>> starts;  // (joint a chain starts at, its first child)
+  for (int child : children[0]) starts.emplace_back(0, child);
+  while (!starts.empty()) {
+    const auto [from, first] = starts.front();
+    starts.pop_front();
+    std::vector<int> chain = {from, first};
+    const std::string side = side_from_joint_name(skeleton.joint_names[first]);
+    for (int at = first; !children[at].empty();) {
+      int next = -1;
+      if (children[at].size() == 1) next = children[at][0];
+      for (int child : children[at])
+        if (children[at].size() > 1 && side_from_joint_name(skeleton.joint_names[child]) == side &&
+            (next < 0 || depth[child] > depth[next]))
+          next = child;
+      for (int child : children[at])
+        if (child != next) starts.emplace_back(at, child);
+      if (next < 0) break;
+      chain.push_back(next);
+      at = next;
+    }
+    skeleton.chains.push_back(chain);
+    skeleton.chain_sides.push_back(side);
+  }
+  skeleton.validate(source);
+  return skeleton;
 }
 
 }  // namespace posegen

@@ -7,6 +7,7 @@
 #include <map>
 #include <sstream>
 
+#include "data/bvh_file.h"
 #include "data/humanact12.h"
 #include "data/motion_file.h"
 #include "data/npy.h"
@@ -29,6 +30,14 @@ namespace fs = std::filesystem;
 std::string resolve(const DatasetManifest& manifest, const std::string& path) {
   if (manifest.base_dir.empty() || fs::path(path).is_absolute()) return path;
   return (fs::path(manifest.base_dir) / path).lexically_normal().string();
+}
+
+// A clip is a .npy file of joints or a .bvh file, read by the manifest's skeleton's joint names.
+bool is_clip_file(const fs::path& path) { return path.extension() == ".npy" || is_bvh_path(path.string()); }
+
+// How a labels CSV names a clip: its file name, the extension optional.
+std::string clip_key(const std::string& name) {
+  return is_clip_file(name) ? fs::path(name).replace_extension().string() : name;
 }
 
 bool file_name_labels(const DatasetManifest& manifest) {
@@ -71,8 +80,7 @@ std::map<std::string, CsvLabel> read_label_csv(const std::string& path, const st
     const std::string where = path + " line " + std::to_string(line_number);
     if (static_cast<int>(cells.size()) != columns)
       fail(where, std::to_string(cells.size()) + " cells, the header has " + std::to_string(columns));
-    std::string clip = cells[clip_column];
-    if (fs::path(clip).extension() != ".npy") clip += ".npy";
+    const std::string clip = clip_key(cells[clip_column]);
     const auto found = std::find(classes.begin(), classes.end(), cells[action_column]);
     if (found == classes.end()) fail(where, "action '" + cells[action_column] + "' is not one of the manifest's classes");
     CsvLabel label;
@@ -159,9 +167,13 @@ MotionDataset load_dataset(const DatasetManifest& manifest) {
   if (!fs::is_directory(directory)) fail(directory, "not a directory");
   std::vector<std::string> names;
   for (const auto& entry : fs::directory_iterator(directory))
-    if (entry.is_regular_file() && entry.path().extension() == ".npy") names.push_back(entry.path().filename());
+    if (entry.is_regular_file() && is_clip_file(entry.path())) names.push_back(entry.path().filename());
   std::sort(names.begin(), names.end());
-  if (names.empty()) fail(directory, "no .npy clips found");
+  if (names.empty()) fail(directory, "no .npy or .bvh clips found");
+  std::map<std::string, std::string> file_of_clip;
+  for (const auto& name : names)
+    if (const auto [found, added] = file_of_clip.emplace(clip_key(name), name); !added)
+      fail(directory, "holds both " + found->second + " and " + name + ": which is the clip?");
 
   MotionDataset dataset;
   dataset.name = manifest.name;
@@ -183,13 +195,15 @@ MotionDataset load_dataset(const DatasetManifest& manifest) {
       clip.info = parse_clip_name(name, path);
       clip.label = dataset.level == LabelLevel::coarse ? clip.info.coarse_label : clip.info.fine_label;
     } else {
-      const auto found = csv_labels.find(name);
+      const auto found = csv_labels.find(clip_key(name));
       if (found == csv_labels.end()) fail(path, "has no label in " + resolve(manifest, manifest.labels));
       clip.label = found->second.label;
       clip.info.subject = found->second.subject;
       csv_labels.erase(found);
     }
-    auto joints = read_npy(path);
+    // A BVH clip's joints in its own axes and units, so that unit_scale and up_axis below apply to
+    // both kinds of clip alike (-y is the identity: posegen's axes are the file's).
+    auto joints = is_bvh_path(path) ? bvh_joints_for_skeleton(read_bvh(path), dataset.skeleton, "-y", path) : read_npy(path);
     if (joints.dim() != 3 || joints.size(1) != joint_count || joints.size(2) != 3 || joints.size(0) < 1)
       fail(path, "expected shape (T, " + std::to_string(joint_count) + ", 3), got " + shape_string(joints.sizes()));
     joints = joints.to(torch::kFloat64);

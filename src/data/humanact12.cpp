@@ -66,7 +66,7 @@ std::vector<std::string> read_action_labels(const std::string& labels_path, int6
 
 ClipInfo parse_clip_name(const std::string& file_name, const std::string& path) {
   // Bounded digit runs, so std::stoi below cannot overflow.
-  static const std::regex pattern(R"(P(\d{1,6})G(\d{1,6})R(\d{1,6})F(\d{1,6})T(\d{1,6})A(\d{4})\.npy)");
+  static const std::regex pattern(R"(P(\d{1,6})G(\d{1,6})R(\d{1,6})F(\d{1,6})T(\d{1,6})A(\d{4})\.(npy|bvh))");
   const std::string& source = path.empty() ? file_name : path;
   std::smatch match;
   if (!std::regex_match(file_name, match, pattern))

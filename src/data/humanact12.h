@@ -24,7 +24,7 @@ int action_index(const std::string& name_or_index, LabelLevel level);
 std::vector<std::string> read_action_labels(const std::string& labels_path, int64_t count,
                                             const std::vector<std::string>& names = coarse_action_names());
 
-// Parses "P01G01R01F0001T0064A0101.npy"; throws posegen::Error on any other name, naming `path`
+// Parses "P01G01R01F0001T0064A0101.npy" (or .bvh); throws posegen::Error on any other name, naming `path`
 // (the file's full path, for the message) or else the name.
 ClipInfo parse_clip_name(const std::string& file_name, const std::string& path = "");
 

@@ -1,6 +1,7 @@
 #include "skeleton/skeleton.h"
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <filesystem>
 
@@ -25,13 +26,54 @@ std::vector<std::pair<int, int>> Skeleton::bones() const {
   return result;
 }
 
+namespace {
+
+// Where a name says its side: the first "left" or "right" (any case), else a lone L or R letter,
+// one between separators or at a camel-case boundary ("LHip" but not "Lowerback" or "ROOT").
+struct SideMark {
+  std::string side = "centre";
+  size_t at = 0, length = 0;
+};
+
+SideMark find_side_mark(const std::string& name) {
+  std::string lower = name;
+  std::transform(lower.begin(), lower.end(), lower.begin(), [](unsigned char c) { return std::tolower(c); });
+  for (const std::string word : {"left", "right"})
+    if (const auto at = lower.find(word); at != std::string::npos) return {word, at, word.size()};
+  const auto separator = [](char c) { return c == '_' || c == '.' || c == ' ' || c == ':' || c == '-'; };
+  const auto upper = [](char c) { return std::isupper(static_cast<unsigned char>(c)) != 0; };
+  const auto lower_case = [](char c) { return std::islower(static_cast<unsigned char>(c)) != 0; };
+  for (size_t i = 0; i < name.size(); ++i) {
+    if (lower[i] != 'l' && lower[i] != 'r') continue;
+    const bool starts = i == 0 || separator(name[i - 1]);
+    const bool ends = i + 1 == name.size() || separator(name[i + 1]) ||
+                      (upper(name[i + 1]) && i + 2 < name.size() && lower_case(name[i + 2]));
+    if (starts && ends) return {lower[i] == 'l' ? "left" : "right", i, 1};
+  }
+  return {};
+}
+
+}  // namespace
+
+std::string side_from_joint_name(const std::string& name) { return find_side_mark(name).side; }
+
+std::string mirrored_joint_name(const std::string& name) {
+  const SideMark mark = find_side_mark(name);
+  if (mark.side == "centre") return name;
+  const std::string original = name.substr(mark.at, mark.length);
+  std::string swapped = mark.length == 1 ? (mark.side == "left" ? "r" : "l") : (mark.side == "left" ? "right" : "left");
+  // Keep the case: "LEFT" -> "RIGHT", "Left" -> "Right", "left" -> "right", "L" -> "R".
+  const bool all_upper = std::all_of(original.begin(), original.end(), [](unsigned char c) { return std::isupper(c); });
+  for (size_t k = 0; k < swapped.size(); ++k)
+    if (all_upper || (k == 0 && std::isupper(static_cast<unsigned char>(original[0]))))
+      swapped[k] = static_cast<char>(std::toupper(static_cast<unsigned char>(swapped[k])));
+  return name.substr(0, mark.at) + swapped + name.substr(mark.at + mark.length);
+}
+
 std::vector<int64_t> Skeleton::mirror_permutation() const {
   std::vector<int64_t> mirror(joint_names.size());
   for (size_t j = 0; j < joint_names.size(); ++j) {
-    std::string name = joint_names[j];
-    if (auto at = name.find("left"); at != std::string::npos) name.replace(at, 4, "right");
-    else if (auto at_right = name.find("right"); at_right != std::string::npos) name.replace(at_right, 5, "left");
-    auto found = std::find(joint_names.begin(), joint_names.end(), name);
+    auto found = std::find(joint_names.begin(), joint_names.end(), mirrored_joint_name(joint_names[j]));
     mirror[j] = found == joint_names.end() ? static_cast<int64_t>(j) : found - joint_names.begin();
   }
   return mirror;

@@ -31,13 +31,20 @@ struct Skeleton {
   std::vector<std::pair<int, int>> bones() const;
   // Side of the chain that ends in joint j ("centre" for the root).
   std::string side_of_joint(int joint) const;
-  // For each joint its mirror image, found by swapping "left" and "right" in its
-  // name ("left_hip" <-> "right_hip", "hand_left" <-> "hand_right"); others map to themselves.
+  // For each joint its mirror image, the joint named mirrored_joint_name(name); others map to themselves.
   std::vector<int64_t> mirror_permutation() const;
 
   // Throws posegen::Error (naming `source`) when the description is inconsistent.
   void validate(const std::string& source) const;
 };
+
+// A joint's side read from its name, as skeletons from other tools spell it: "left" or "right" in
+// any case ("left_hip", "LeftUpLeg", "shoulder_left"), else a lone L or R ("LHipJoint", "thigh.L",
+// "Bip01 R Thigh", "l_knee"); "centre" when the name has neither.
+std::string side_from_joint_name(const std::string& name);
+// The name with that side swapped, keeping its case ("LeftArm" <-> "RightArm", "thigh.L" <->
+// "thigh.R"); a centre name comes back unchanged.
+std::string mirrored_joint_name(const std::string& name);
 
 Skeleton skeleton_from_json(const nlohmann::json& json, const std::string& source);
 nlohmann::json skeleton_to_json(const Skeleton& skeleton);
