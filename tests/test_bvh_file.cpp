@@ -270,8 +270,9 @@ TEST(BvhFile, JointsAreTakenByTheSkeletonsNames) {
   EXPECT_TRUE(torch::allclose(from_z_up.select(2, 1), -joints.select(2, 2)));
   EXPECT_ERROR_CONTAINING(bvh_joints_for_skeleton(motion, skeleton, "w", "hand.bvh"), "--bvh-up-axis: up_axis must be");
   EXPECT_ERROR_CONTAINING(bvh_joints_for_skeleton(motion, humanact12_skeleton(), "y", "hand.bvh"),
-                          "hand.bvh: has no joint named 'pelvis' (a joint of the humanact12 skeleton; give --skeleton a "
-                          "skeleton JSON whose joint names are the file's: hips, knee, foot, tail)");
+                          "hand.bvh: has no joint named 'pelvis' (a joint of the humanact12 skeleton); its joints are "
+                          "hips, knee, foot, tail: `posegen convert hand.bvh --to skeleton --out RIG.json` makes a "
+                          "skeleton of them");
   EXPECT_TRUE(is_bvh_path("a/walk.BVH"));
   EXPECT_FALSE(is_bvh_path("a.bvh/walk.npy"));
 }

@@ -259,8 +259,8 @@ torch::Tensor bvh_joints_for_skeleton(const BvhMotion& motion, const Skeleton& s
       std::string present;
       for (size_t j = 0; j < motion.joint_names.size() && j < 12; ++j) present += (j ? ", " : "") + motion.joint_names[j];
       if (motion.joint_names.size() > 12) present += ", ...";
-      fail(source, "has no joint named '" + name + "' (a joint of the " + skeleton.name +
-                       " skeleton; give --skeleton a skeleton JSON whose joint names are the file's: " + present + ")");
+      fail(source, "has no joint named '" + name + "' (a joint of the " + skeleton.name + " skeleton); its joints are " +
+                       present + ": `posegen convert " + source + " --to skeleton --out RIG.json` makes a skeleton of them");
     }
     columns.push_back(found - motion.joint_names.begin());
   }

@@ -293,6 +293,7 @@ py::array read_bvh_array(const std::string& path, const std::string& skeleton_na
                           const std::string& up_axis) {
   const posegen::Skeleton skeleton = posegen::skeleton_by_name(skeleton_name);
   posegen::require_positive(unit_scale, "unit_scale");
+  posegen::axes_to_humanact12(up_axis, "up_axis");  // refused under Python's name, not the CLI's --bvh-up-axis
   torch::Tensor joints;
   {
     py::gil_scoped_release release;

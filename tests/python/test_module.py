@@ -150,6 +150,8 @@ class ModuleTest(unittest.TestCase):
         np.testing.assert_allclose(posegen.read_bvh(kept, up_axis="-y"), motions[2], atol=1e-4)
         with self.assertRaisesRegex(posegen.Error, "^up_axis: up_axis must be"):
             posegen.write_bvh(kept, motions[2], up_axis="x")
+        with self.assertRaisesRegex(posegen.Error, "^up_axis: up_axis must be"):
+            posegen.read_bvh(kept, up_axis="x")
         with self.assertRaisesRegex(posegen.Error, "^unit_scale: must be a positive number"):
             posegen.read_bvh(os.path.join(self.scratch.name, "python.bvh"), unit_scale=-1.0)
         with open(os.path.join(self.scratch.name, "python.bvh")) as f:
