@@ -60,9 +60,10 @@ std::string replaced(std::string text, const std::string& from, const std::strin
   return at == std::string::npos ? text : text.replace(at, from.size(), to);
 }
 
-// A CMU-style rig as cgspeed's BVH conversion of CMU's mocap spells it: hip and lower-back joints
-// at their parent's place (OFFSET 0 0 0), a branch at the hand into fingers and thumb, and
-// mixed-case side names (LeftUpLeg, LThumb). Its MOTION section is added by foreign_rig_motion.
+// A rig modelled on cgspeed's BVH conversion of CMU's mocap: hip and lower-back joints at their
+// parent's place (OFFSET 0 0 0), a zero-length thumb whose only length is its End Site's, and
+// mixed-case side names (LeftUpLeg, LThumb). Unlike CMU's, the left thumb has a length, so that the
+// hand branches into a finger chain and a thumb chain. foreign_rig_motion adds a MOTION section.
 const char* kForeignRigHierarchy = R"(HIERARCHY
 ROOT Hips
 {
@@ -157,6 +158,15 @@ ROOT Hips
           {
             OFFSET -3 0 0
             CHANNELS 3 Zrotation Yrotation Xrotation
+            JOINT RThumb
+            {
+              OFFSET 0 0 0
+              CHANNELS 3 Zrotation Yrotation Xrotation
+              End Site
+              {
+                OFFSET -0.5 0 0.5
+              }
+            }
           }
         }
       }
@@ -327,7 +337,7 @@ TEST(BvhFile, SkeletonOfAForeignRig) {
   const auto mirror = skeleton.mirror_permutation();
   EXPECT_EQ(mirror[1], 3);
   EXPECT_EQ(mirror[15], 9);
-  EXPECT_EQ(mirror[11], 11);  // no RThumb in this rig
+  EXPECT_EQ(mirror[11], 11);  // RThumb, of no length, is left out
   EXPECT_EQ(mirror[7], 7);
 
   const auto joints = bvh_joints_for_skeleton(motion, skeleton, "y", "cmu.bvh");  // (5, 16, 3)
