@@ -176,6 +176,19 @@ TEST(DatasetManifest, BvhClipsReadByASkeletonMadeFromTheirHierarchy) {
           << i << " " << cmu.joint_names[j];
     }
   }
+  // 120 fps taken to 40 fps: every third frame, the first kept.
+  nlohmann::json every_third = manifest;
+  every_third["frame_step"] = 3;
+  write_text_atomically(dir + "/every_third.json", every_third.dump(2));
+  const MotionDataset slower = load_dataset(read_dataset_manifest(dir + "/every_third.json"));
+  for (size_t i = 0; i < metres.size(); ++i) {
+    const auto kept = torch::arange(0, metres[i].size(0), 3, torch::kLong);
+    EXPECT_TRUE(torch::equal(slower.clips[i].joints, dataset.clips[i].joints.index_select(0, kept))) << i;
+  }
+  every_third["frame_step"] = 0;
+  write_text_atomically(dir + "/every_third.json", every_third.dump(2));
+  EXPECT_ERROR_CONTAINING(read_dataset_manifest(dir + "/every_third.json"),
+                          "every_third.json: dataset key 'frame_step' must be at least 1");
   write_npy(dir + "/clips/clip_001.npy", metres[1]);
   EXPECT_ERROR_CONTAINING(load_dataset(read_dataset_manifest(dir + "/dataset.json")),
                           "clips: holds both clip_001.bvh and clip_001.npy: which is the clip?");

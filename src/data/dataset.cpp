@@ -19,7 +19,7 @@
 namespace posegen {
 
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE(DatasetManifest, name, clips, skeleton, labels, classes, unit_scale, up_axis,
-                                   crop_length)
+                                   crop_length, frame_step)
 
 nlohmann::json to_json(const DatasetManifest& manifest) { return nlohmann::json(manifest); }
 
@@ -106,6 +106,7 @@ DatasetManifest read_dataset_manifest(const std::string& path) {
   if (manifest.name.empty()) fail(path, "dataset key 'name' must not be empty");
   if (!(manifest.unit_scale > 0)) fail(path, "dataset key 'unit_scale' must be positive");
   if (manifest.crop_length < 2) fail(path, "dataset key 'crop_length' must be at least 2 frames");
+  if (manifest.frame_step < 1) fail(path, "dataset key 'frame_step' must be at least 1 (every frame)");
   axes_to_humanact12(manifest.up_axis, path);
   if (!file_name_labels(manifest) && manifest.classes.empty())
     fail(path, "a labels CSV needs the class names: dataset key 'classes'");
@@ -207,6 +208,7 @@ MotionDataset load_dataset(const DatasetManifest& manifest) {
     if (joints.dim() != 3 || joints.size(1) != joint_count || joints.size(2) != 3 || joints.size(0) < 1)
       fail(path, "expected shape (T, " + std::to_string(joint_count) + ", 3), got " + shape_string(joints.sizes()));
     joints = joints.to(torch::kFloat64);
+    if (manifest.frame_step > 1) joints = joints.slice(0, 0, joints.size(0), manifest.frame_step).contiguous();
     if (!torch::isfinite(joints).all().item<bool>()) fail(path, "contains NaN or Inf");
     if (manifest.unit_scale != 1.0) joints = joints * manifest.unit_scale;
     check_coordinates_in_range(joints, path);

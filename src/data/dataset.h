@@ -20,17 +20,18 @@ enum class LabelLevel { coarse, fine };
 // util/config_json.h: an unknown key is an error naming it, a missing one keeps its default.
 struct DatasetManifest {
   std::string name = "humanact12";
-  std::string clips = ".";              // folder of .npy clips, each (T, J, 3)
+  std::string clips = ".";              // folder of clips: .npy, each (T, J, 3), or .bvh
   std::string skeleton = "humanact12";  // a built-in skeleton name, or a skeleton JSON file
   // "file-names": HumanAct12's P..G..R..F....T....A....npy names, coarse classes;
   // "file-names-fine": the same, fine classes; otherwise a CSV file with a header row and the
-  // columns clip (file name, ".npy" optional), action (a class name) and optionally subject.
+  // columns clip (file name, ".npy" or ".bvh" optional), action (a class name) and optionally subject.
   std::string labels = "file-names";
   // Class names in label order; for file-name labels empty means HumanAct12's own.
   std::vector<std::string> classes;
   double unit_scale = 1.0;   // multiplies the stored values into metres (0.01 for centimetres)
   std::string up_axis = "-y";  // the data's up direction: -y (HumanAct12's camera axes), y, z or -z
   int crop_length = 60;      // default training crop in frames (training.frames)
+  int frame_step = 1;        // keep every frame_step-th frame: 6 takes 120 fps mocap to 20 fps
   // Set by read_dataset_manifest: the manifest's folder, which relative paths start from.
   std::string base_dir;
 };
