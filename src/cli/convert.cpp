@@ -1,7 +1,6 @@
 // `posegen convert`: joints files to Lie parameters and back, and BVH files to joints.
 #include "cli/convert.h"
 
-#include <algorithm>
 #include <filesystem>
 #include <iostream>
 #include <memory>
@@ -29,20 +28,14 @@ std::string write_bvh_skeleton(const ConvertOptions& options) {
   if (options.bvh_up_axis != "y")
     fail("--bvh-up-axis", "a skeleton keeps the file's OFFSET directions as they stand; give the up axis where its joints are read");
   if (fs::path(options.output).extension() != ".json") fail(options.output, "--to skeleton writes a skeleton JSON; name it .json");
-  const auto motion = read_bvh(options.input);
-  const auto skeleton = skeleton_from_bvh(motion, fs::path(options.input).stem().string(), options.input);
-  std::string left_out;
-  for (const auto& name : motion.joint_names)
-    if (std::find(skeleton.joint_names.begin(), skeleton.joint_names.end(), name) == skeleton.joint_names.end())
-      left_out += (left_out.empty() ? "" : ", ") + name;
-  auto json = skeleton_to_json(skeleton);
-  json["description"] = "Made by posegen convert --to skeleton from " + fs::path(options.input).filename().string() +
-                        "; rest directions are its OFFSETs' directions" +
-                        (left_out.empty() ? "." : "; left out, at their parent's place: " + left_out + ".");
+  const auto json = bvh_skeleton_json(options.input);
   write_text_atomically(options.output, json.dump(2) + "\n");
-  return "wrote " + options.output + ": skeleton '" + skeleton.name + "' of " + std::to_string(skeleton.num_joints()) +
-         " joints in " + std::to_string(skeleton.chains.size()) + " chains from the file's " +
-         std::to_string(motion.joint_names.size()) + " joints" + (left_out.empty() ? "" : " (left out, at their parent's place: " + left_out + ")");
+  std::string left_out;
+  for (const auto& name : json.at("left_out")) left_out += (left_out.empty() ? "" : ", ") + name.get<std::string>();
+  return "wrote " + options.output + ": skeleton '" + json.at("name").get<std::string>() + "' of " +
+         std::to_string(json.at("joints").size()) + " joints in " + std::to_string(json.at("chains").size()) +
+         " chains from the file's " + std::to_string(json.at("joints").size() + json.at("left_out").size()) + " joints" +
+         (left_out.empty() ? "" : " (left out, at their parent's place: " + left_out + ")");
 }
 
 }  // namespace

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <deque>
+#include <filesystem>
 #include <map>
 
 #include "skeleton/axes.h"
@@ -331,6 +332,25 @@ Skeleton skeleton_from_bvh(const BvhMotion& motion, const std::string& name, con
   }
   skeleton.validate(source);
   return skeleton;
+}
+
+nlohmann::json bvh_skeleton_json(const std::string& path) {
+  const BvhMotion motion = read_bvh(path);
+  const std::string file_name = std::filesystem::path(path).filename().string();
+  const Skeleton skeleton = skeleton_from_bvh(motion, std::filesystem::path(path).stem().string(), path);
+  std::vector<std::string> left_out;
+  std::string listed;
+  for (const auto& name : motion.joint_names)
+    if (std::find(skeleton.joint_names.begin(), skeleton.joint_names.end(), name) == skeleton.joint_names.end()) {
+      left_out.push_back(name);
+      listed += (listed.empty() ? "" : ", ") + name;
+    }
+  auto json = skeleton_to_json(skeleton);
+  json["description"] = "Made by posegen from the hierarchy of " + file_name +
+                        "; rest directions are its OFFSETs' directions" +
+                        (listed.empty() ? "." : "; left out, at their parent's place: " + listed + ".");
+  json["left_out"] = left_out;
+  return json;
 }
 
 }  // namespace posegen

@@ -52,5 +52,9 @@ torch::Tensor bvh_joints_for_skeleton(const BvhMotion& motion, const Skeleton& s
 //   and the other children start chains of their own; with no child of its side it ends there.
 //   On posegen's own BVH export of HumanAct12 this gives back HumanAct12's five chains.
 Skeleton skeleton_from_bvh(const BvhMotion& motion, const std::string& name, const std::string& source);
+// skeleton_from_bvh of the file at `path`, named after the file, as skeleton JSON: what `posegen
+// convert --to skeleton` writes and Python's skeleton_from_bvh returns. Beside the skeleton's own
+// keys, "description" says where it came from and "left_out" lists the file's joints left out.
+nlohmann::json bvh_skeleton_json(const std::string& path);
 
 }  // namespace posegen

@@ -14,6 +14,7 @@
 #include <pybind11/stl.h>
 #include <torch/torch.h>
 
+#include "data/bvh_file.h"
 #include "data/humanact12.h"
 #include "data/motion_file.h"
 #include "data/npy.h"
@@ -390,6 +391,12 @@ PYBIND11_MODULE(posegen, m) {
         py::arg("up_axis") = "y",
         "A BVH file's joints (T, J, 3) float64 in posegen's axes, each skeleton joint found by its name among the "
         "file's; unit_scale: metres per file unit (0.01 for centimetres); up_axis: the file's (BVH's convention: y).");
+  m.def(
+      "skeleton_from_bvh", [](const std::string& path) { return dict_from_json(posegen::bvh_skeleton_json(path)); },
+      py::arg("path"),
+      "The skeleton of a BVH file's hierarchy as a dict, the JSON `posegen convert FILE.bvh --to skeleton` writes "
+      "(joints at their parent's place left out, listed under left_out); saved with json.dump, its path is a "
+      "skeleton= for read_bvh, write_bvh, fk and ik.");
   m.def("fk", &forward_kinematics, py::arg("pose"), py::arg("bone_lengths"), py::arg("skeleton") = "humanact12",
         "Pose (..., J, 3) (root position, then one axis-angle per joint) and bone lengths (..., J) -> joints (..., J, 3).");
   m.def("ik", &inverse_kinematics, py::arg("joints"), py::arg("skeleton") = "humanact12",

@@ -154,6 +154,22 @@ class ModuleTest(unittest.TestCase):
             posegen.read_bvh(kept, up_axis="x")
         with self.assertRaisesRegex(posegen.Error, "^unit_scale: must be a positive number"):
             posegen.read_bvh(os.path.join(self.scratch.name, "python.bvh"), unit_scale=-1.0)
+        # The file's own skeleton: the dict `convert --to skeleton` writes, and, saved, a skeleton= that
+        # reads the same joints in the file's joint order.
+        rig = posegen.skeleton_from_bvh(os.path.join(self.scratch.name, "python.bvh"))
+        rig_file = os.path.join(self.scratch.name, "rig.json")
+        cli("convert", os.path.join(self.scratch.name, "python.bvh"), "--to", "skeleton", "--out", rig_file)
+        with open(rig_file) as f:
+            self.assertEqual(rig, json.load(f))
+        self.assertEqual(len(rig["joints"]), 24)
+        self.assertEqual(len(rig["left_out"]), 6)
+        with open(os.path.join(os.path.dirname(__file__), "..", "..", "skeletons", "humanact12.json")) as f:
+            humanact12 = json.load(f)
+        columns = [humanact12["joints"].index(name) for name in rig["joints"]]
+        np.testing.assert_array_equal(posegen.read_bvh(os.path.join(self.scratch.name, "python.bvh"), skeleton=rig_file),
+                                      posegen.read_bvh(os.path.join(self.scratch.name, "python.bvh"))[:, columns])
+        with self.assertRaisesRegex(posegen.Error, "nothing.bvh: cannot open"):
+            posegen.skeleton_from_bvh(os.path.join(self.scratch.name, "nothing.bvh"))
         with open(os.path.join(self.scratch.name, "python.bvh")) as f:
             text = f.read()
         self.assertTrue(text.startswith("HIERARCHY"))
