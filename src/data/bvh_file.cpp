@@ -315,13 +315,13 @@ Skeleton skeleton_from_bvh(const BvhMotion& motion, const std::string& name, con
     std::vector<int> chain = {from, first};
     const std::string side = side_from_joint_name(skeleton.joint_names[first]);
     for (int at = first; !children[at].empty();) {
-      int next = -1;
-      if (children[at].size() == 1) next = children[at][0];
-      for (int child : children[at])
-        if (children[at].size() > 1 && side_from_joint_name(skeleton.joint_names[child]) == side &&
-            (next < 0 || depth[child] > depth[next]))
-          next = child;
-      for (int child : children[at])
+      const auto& below = children[at];
+      int next = below.size() == 1 ? below[0] : -1;  // where the chain goes on, -1 where it ends
+      if (below.size() > 1)
+        for (int child : below)
+          if (side_from_joint_name(skeleton.joint_names[child]) == side && (next < 0 || depth[child] > depth[next]))
+            next = child;
+      for (int child : below)
         if (child != next) starts.emplace_back(at, child);
       if (next < 0) break;
       chain.push_back(next);

@@ -123,7 +123,7 @@ void Skeleton::validate(const std::string& source) const {
                        std::to_string(seen[j]) + " times as a chain member, expected once");
     const auto& d = rest_directions[j];
     const double norm = std::sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
-    if (std::abs(norm - 1.0) > 1e-6)
+    if (!(std::abs(norm - 1.0) <= 1e-6))  // written so that NaN fails too
       fail(source, "rest direction of joint " + std::to_string(j) + " is not a unit vector");
   }
   // A chain's first joint must already be placed by an earlier chain (or be the root).
