@@ -399,6 +399,11 @@ TEST(CommandLine, BvhFilesComeBackInAsJoints) {
   const std::string scaled = test::temp_path("bvh_joints_scaled.npy");
   ASSERT_EQ(test::run_posegen("convert " + bvh + " --to joints --unit-scale 0.01 --out " + scaled).exit_code, 0);
   EXPECT_TRUE(torch::allclose(read_npy(scaled), back * 0.01, 1e-6, 1e-9));
+  // export and render read a BVH in its units too: centimetres in, metres out.
+  const std::string exported_scaled = test::temp_path("bvh_exported_scaled.npy");
+  auto scaled_export = test::run_posegen("export " + bvh + " --unit-scale 0.01 --npy " + exported_scaled);
+  ASSERT_EQ(scaled_export.exit_code, 0) << scaled_export.output;
+  EXPECT_TRUE(torch::allclose(read_npy(exported_scaled), back * 0.01, 1e-6, 1e-9));
   // Lie parameters straight from the BVH are those of its joints.
   const std::string lie = test::temp_path("bvh_lie.npy"), lie_of_joints = test::temp_path("bvh_lie_of_joints.npy");
   ASSERT_EQ(test::run_posegen("convert " + bvh + " --to lie --out " + lie).exit_code, 0);
@@ -429,6 +434,8 @@ TEST(CommandLine, BvhFilesComeBackInAsJoints) {
   };
   const std::vector<Case> refused = {
       {"convert " + motions + " --to lie --unit-scale 0.01 --out " + lie, "--unit-scale: is for BVH input"},
+      {"render " + motions + " --unit-scale 0.01 --out " + test::temp_path("x.png"), "--unit-scale: is for BVH input"},
+      {"export " + bvh + " --unit-scale -1 --npy " + test::temp_path("x.npy"), "--unit-scale: must be a positive number"},
       {"convert " + bvh + " --to joints --unit-scale 0 --out " + lie, "--unit-scale: must be a positive number"},
       {"convert " + bvh + " --to joints --bones-from " + motions + " --out " + lie, "a BVH file brings its own bone lengths"},
       {"convert " + bvh + " --to joints --skeleton ntu25 --out " + lie, "has no joint named 'spine_base'"},

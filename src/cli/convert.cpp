@@ -47,9 +47,6 @@ std::string convert_motion_file(const ConvertOptions& options, const Skeleton& s
   if (options.to != "joints" && bone_sources > 0)
     fail("--to " + options.to, "uses no bone lengths (--bones-from, --bones-mean and --bones-per-frame are for --to joints)");
   const bool bvh_input = is_bvh_path(options.input);
-  require_positive(options.unit_scale, "--unit-scale");
-  if (!bvh_input && options.unit_scale != 1.0)
-    fail("--unit-scale", "is for BVH input (motions in .npy files are in metres already)");
   if (!bvh_input && options.bvh_up_axis != "y") fail("--bvh-up-axis", "is for BVH input");
   if (bvh_input && bone_sources > 0)
     fail(options.input, "a BVH file brings its own bone lengths (--bones-* are for Lie-parameter input)");

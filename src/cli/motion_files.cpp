@@ -10,12 +10,14 @@
 namespace posegen::cli {
 
 void add_motion_file_options(CLI::App* command, MotionFileOptions& options) {
-  command->add_option("motions", options.input, "motions .npy: (N, T, 72), (T, 72) or (T, 24, 3)")->required();
+  command->add_option("motions", options.input, "motions .npy: (N, T, 72), (T, 72) or (T, 24, 3); or a .bvh file")->required();
   command->add_option("--index", options.index, "which sequence")->capture_default_str();
   command->add_option("--labels", options.labels, "labels .npy, for captions");
   command->add_option("--skeleton", options.skeleton, "built-in skeleton name or skeleton JSON file")->capture_default_str();
   command->add_option("--dataset", options.dataset, "dataset manifest: its skeleton, and its class names for --labels");
   command->add_option("--bvh-up-axis", options.bvh_up_axis, "up axis of BVH files read or written (y, -y, z, -z)")
+      ->capture_default_str();
+  command->add_option("--unit-scale", options.unit_scale, "BVH input: metres per file unit (0.01 for centimetres)")
       ->capture_default_str();
 }
 
@@ -29,7 +31,7 @@ LoadedMotions load_motions(const MotionFileOptions& options) {
   LoadedMotions loaded;
   const MotionVocabulary vocabulary = motion_vocabulary(options.skeleton, options.dataset);
   loaded.skeleton = vocabulary.skeleton;
-  loaded.joints = read_motion_array(options.input, loaded.skeleton, {options.bvh_up_axis}).values;
+  loaded.joints = read_motion_array(options.input, loaded.skeleton, {options.bvh_up_axis, options.unit_scale}).values;
   if (options.index < 0 || options.index >= loaded.joints.size(0))
     fail("--index " + std::to_string(options.index),
          "out of range: " + options.input + " has " + std::to_string(loaded.joints.size(0)) + " sequences");

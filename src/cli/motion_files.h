@@ -18,6 +18,7 @@ struct MotionFileOptions {
   std::string dataset;  // optional manifest: its skeleton and class names replace --skeleton's and HumanAct12's
   int index = 0;
   std::string bvh_up_axis = "y";  // a BVH file's up axis, read or written (data/bvh_file.h)
+  double unit_scale = 1.0;        // a BVH file's metres per file unit, read
 };
 // The skeleton and the caption of each label: a manifest's (`dataset` non-empty), else `skeleton`'s
 // and HumanAct12's 12 coarse class names. Shared with `report`.

@@ -17,6 +17,9 @@ torch::Tensor read_bvh_joints(const std::string& path, const Skeleton& skeleton,
 }
 
 MotionArray read_motion_array(const std::string& path, const Skeleton& skeleton, const BvhUnits& bvh_units) {
+  require_positive(bvh_units.unit_scale, "--unit-scale");
+  if (!is_bvh_path(path) && bvh_units.unit_scale != 1.0)
+    fail("--unit-scale", "is for BVH input (motions in .npy files are in metres already)");
   if (!is_bvh_path(path)) return motion_array_from_tensor(read_npy(path), path, skeleton);
   MotionArray motion;
   motion.values = read_bvh_joints(path, skeleton, bvh_units).unsqueeze(0);  // (1, T, J, 3)

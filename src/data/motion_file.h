@@ -22,7 +22,7 @@ torch::Tensor read_bvh_joints(const std::string& path, const Skeleton& skeleton,
 
 // Reads a motions file and returns (N, T, J, 3) float64 plus the layout it came in,
 // so a conversion can write the same layout back. A .bvh file is one sequence (read_bvh_joints);
-// it writes back as (T, J, 3).
+// it writes back as (T, J, 3). A unit scale other than 1 is refused for a .npy file (in metres).
 struct MotionArray {
   torch::Tensor values;   // (N, T, J, 3)
   bool flat = true;       // stored as (..., 3J) rather than (..., J, 3)
