@@ -2,6 +2,7 @@
 // class names, unit and up axis, read and trained on without touching code.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 
