@@ -23,6 +23,9 @@ TEST(ClipNames, ParsesLabelsFromTheName) {
   EXPECT_EQ(info.action_code, 503);
   EXPECT_EQ(info.coarse_label, 4);  // drink
   EXPECT_EQ(fine_action_names()[info.fine_label], "drink_cup_righthand");
+  // The same clip as BVH (a dataset manifest's clips may be .bvh files with HumanAct12's names).
+  EXPECT_EQ(parse_clip_name("P12G01R03F1234T1300A0503.bvh").fine_label, info.fine_label);
+  EXPECT_THROW(parse_clip_name("P12G01R03F1234T1300A0503.txt"), Error);
   EXPECT_THROW(parse_clip_name("clip.npy"), Error);
   EXPECT_THROW(parse_clip_name("P01G01R01F0001T0064A1301.npy"), Error);
   // A run of digits too long for an int is a bad name, not an std::out_of_range from stoi.

@@ -70,7 +70,7 @@ ClipInfo parse_clip_name(const std::string& file_name, const std::string& path) 
   const std::string& source = path.empty() ? file_name : path;
   std::smatch match;
   if (!std::regex_match(file_name, match, pattern))
-    fail(source, "not a HumanAct12 clip name (expected P..G..R..F....T....A....npy)");
+    fail(source, "not a HumanAct12 clip name (expected P..G..R..F....T....A....npy or .bvh)");
   ClipInfo info;
   info.subject = std::stoi(match[1]);
   info.group = std::stoi(match[2]);
