@@ -2,6 +2,7 @@
 #include <string>
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include "data/bvh_file.h"
 #include "data/npy.h"
@@ -9,6 +10,7 @@
 #include "skeleton/kinematics.h"
 #include "skeleton/skeleton.h"
 #include "test_helpers.h"
+#include "util/files.h"
 
 using namespace posegen;
 
@@ -455,5 +457,54 @@ TEST(CommandLine, BvhFilesComeBackInAsJoints) {
     EXPECT_EQ(result.exit_code, 1) << c.arguments;
     EXPECT_NE(result.output.find(c.expected), std::string::npos) << c.arguments << "\n" << result.output;
     EXPECT_EQ(std::count(result.output.begin(), result.output.end(), '\n'), 1) << result.output;
+  }
+}
+
+// A BVH file carries its frame rate (Frame Time). What is made from it plays at that rate unless
+// --fps says otherwise: a 120 fps capture re-exported at posegen's 20 would play six times slower.
+TEST(CommandLine, ABvhFilesFrameRateIsKeptUnlessFpsIsGiven) {
+  const std::string motions = test::temp_path("rate_in.npy"), capture = test::temp_path("rate_120.bvh");
+  ASSERT_EQ(test::run_posegen("generate --action walk --count 1 --frames 30 --seed 2 --out " + motions).exit_code, 0);
+  ASSERT_EQ(test::run_posegen("export " + motions + " --fps 120 --bvh " + capture).exit_code, 0);
+  const auto frame_time_line = [](const std::string& file) {
+    const std::string text = read_file(file);
+    const size_t at = text.find("Frame Time:");
+    return at == std::string::npos ? std::string("(none)") : text.substr(at, text.find('\n', at) - at);
+  };
+  EXPECT_NEAR(read_bvh(capture).frame_time, 1.0 / 120, 1e-9);
+
+  const std::string again = test::temp_path("rate_again.bvh"), json = test::temp_path("rate_again.json");
+  auto reexported = test::run_posegen("export " + capture + " --bvh " + again + " --json " + json);
+  ASSERT_EQ(reexported.exit_code, 0) << reexported.output;
+  EXPECT_EQ(frame_time_line(again), frame_time_line(capture));
+  EXPECT_NEAR(nlohmann::json::parse(read_file(json)).at("fps").get<double>(), 120, 1e-6);
+  // --fps still wins, and a .npy file, which stores no rate, still gets 20.
+  const std::string given = test::temp_path("rate_given.bvh"), from_npy = test::temp_path("rate_npy.bvh");
+  ASSERT_EQ(test::run_posegen("export " + capture + " --fps 30 --bvh " + given).exit_code, 0);
+  EXPECT_NEAR(read_bvh(given).frame_time, 1.0 / 30, 1e-9);
+  ASSERT_EQ(test::run_posegen("export " + motions + " --bvh " + from_npy).exit_code, 0);
+  EXPECT_NEAR(read_bvh(from_npy).frame_time, 1.0 / 20, 1e-9);
+
+  // The GIF of a 120 fps file keeps every 6th frame at 5 cs, which plays at the capture's speed.
+  const std::string gif = test::temp_path("rate.gif");
+  auto rendered = test::run_posegen("render " + capture + " --gif " + gif);
+  ASSERT_EQ(rendered.exit_code, 0) << rendered.output;
+  const auto frames = test::read_gif_frames(gif);
+  EXPECT_EQ(frames.count, 5);
+  EXPECT_EQ(frames.first_delay, 5);
+
+  // The report reads a BVH file as the other commands do: its units, its axes and its rate.
+  const std::string page = test::temp_path("rate.html");
+  auto reported = test::run_posegen("report --motions " + capture + " --unit-scale 0.5 --out " + page);
+  ASSERT_EQ(reported.exit_code, 0) << reported.output;
+  EXPECT_NE(read_file(page).find("\"fps\":120.0000"), std::string::npos);
+  for (const auto& [arguments, expected] : std::vector<std::pair<std::string, std::string>>{
+           {"report --motions " + motions + " --unit-scale 0.5 --out " + page, "--unit-scale: is for BVH input"},
+           {"report --motions " + motions + " --bvh-up-axis z --out " + page, "--bvh-up-axis: is for BVH input"},
+           {"report --motions " + capture + " --bvh-up-axis x --out " + page, "--bvh-up-axis: up_axis must be"},
+           {"export " + capture + " --fps 0 --bvh " + again, "--fps: must be a positive number"}}) {
+    auto result = test::run_posegen(arguments);
+    EXPECT_EQ(result.exit_code, 1) << arguments;
+    EXPECT_NE(result.output.find(expected), std::string::npos) << arguments << "\n" << result.output;
   }
 }

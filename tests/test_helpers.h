@@ -1,5 +1,6 @@
-// Shared by the tests: where ../shared is, and running the posegen binary.
+// Shared by the tests: where ../shared is, running the posegen binary, and reading back a GIF.
 #pragma once
+#include <gif_lib.h>
 #include <gtest/gtest.h>
 
 #include <unistd.h>
@@ -63,6 +64,23 @@ inline CommandResult run_posegen(const std::string& arguments) {
   std::stringstream text;
   text << in.rdbuf();
   return {WEXITSTATUS(status), text.str()};
+}
+
+// A written GIF's frame count and its first frame's delay in centiseconds (-1 and -1 if unreadable).
+struct GifFrames {
+  int count = -1;
+  int first_delay = -1;
+};
+inline GifFrames read_gif_frames(const std::string& path) {
+  int error = 0;
+  GifFileType* gif = DGifOpenFileName(path.c_str(), &error);
+  if (!gif) return {};
+  GifFrames frames;
+  GraphicsControlBlock control;
+  if (DGifSlurp(gif) == GIF_OK && gif->ImageCount > 0 && DGifSavedExtensionToGCB(gif, 0, &control) == GIF_OK)
+    frames = {gif->ImageCount, control.DelayTime};
+  DGifCloseFile(gif, &error);
+  return frames;
 }
 
 }  // namespace posegen::test

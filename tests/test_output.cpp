@@ -1,8 +1,8 @@
 #include <gtest/gtest.h>
 
 #include <cairo.h>
-#include <gif_lib.h>
 
+#include <cmath>
 #include <fstream>
 #include <sstream>
 
@@ -164,15 +164,31 @@ TEST(Render, VectorFormatsAndGifFrameCount) {
   EXPECT_EQ(read_file(test::temp_path("grid.pdf")).substr(0, 5), "%PDF-");
   const std::string gif_path = test::temp_path("clip.gif");
   write_gif(gif_path, humanact12_skeleton(), clip, 0, 20, RenderOptions{});
-  int error = 0;
-  GifFileType* gif = DGifOpenFileName(gif_path.c_str(), &error);
-  ASSERT_NE(gif, nullptr);
-  ASSERT_EQ(DGifSlurp(gif), GIF_OK);
-  EXPECT_EQ(gif->ImageCount, 60);
-  GraphicsControlBlock control;
-  DGifSavedExtensionToGCB(gif, 0, &control);
-  EXPECT_EQ(control.DelayTime, 5);  // 20 fps
-  DGifCloseFile(gif, &error);
+  const auto frames = test::read_gif_frames(gif_path);
+  EXPECT_EQ(frames.count, 60);
+  EXPECT_EQ(frames.first_delay, 5);  // 20 fps
+}
+
+// Browsers play a GIF delay under 2 cs as 10 cs, so a fast capture keeps every k-th frame instead,
+// at a delay close to its own speed.
+TEST(Render, GifTimingPlaysFastCapturesAtTheirOwnSpeed) {
+  const auto same = [](GifTiming timing, int step, int delay) {
+    return timing.frame_step == step && timing.delay_centiseconds == delay;
+  };
+  EXPECT_TRUE(same(gif_timing(20), 1, 5));
+  EXPECT_TRUE(same(gif_timing(50), 1, 2));
+  EXPECT_TRUE(same(gif_timing(60), 3, 5));
+  EXPECT_TRUE(same(gif_timing(100), 2, 2));
+  EXPECT_TRUE(same(gif_timing(120), 6, 5));
+  for (double fps : {5.0, 24.0, 25.0, 30.0, 50.0, 51.0, 59.94, 72.0, 90.0, 119.88, 144.0, 240.0, 480.0, 1000.0}) {
+    const GifTiming timing = gif_timing(fps);
+    EXPECT_GE(timing.delay_centiseconds, 2) << fps;
+    if (fps <= 50) EXPECT_EQ(timing.frame_step, 1) << fps;
+    const double wanted = 100.0 * timing.frame_step / fps;  // centiseconds the kept frames stand for
+    EXPECT_LE(std::abs(timing.delay_centiseconds - wanted) / wanted, fps <= 50 ? 0.25 : 0.125) << fps;
+  }
+  EXPECT_ERROR_CONTAINING(gif_timing(0), "--fps: must be a positive number");
+  EXPECT_ERROR_CONTAINING(gif_timing(1e6), "--fps: a GIF cannot play");
 }
 
 TEST(Render, Mp4WhenFfmpegIsInstalled) {

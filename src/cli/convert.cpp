@@ -6,6 +6,7 @@
 #include <memory>
 
 #include "cli/commands.h"
+#include "cli/motion_files.h"
 #include "data/bvh_file.h"
 #include "data/humanact12.h"
 #include "data/motion_file.h"
@@ -24,8 +25,8 @@ namespace fs = std::filesystem;
 // the Python module to read that file (and others from the same rig) by its own joint names.
 std::string write_bvh_skeleton(const ConvertOptions& options) {
   if (!is_bvh_path(options.input)) fail(options.input, "--to skeleton reads a BVH file's hierarchy; give a .bvh file");
-  if (options.unit_scale != 1.0) fail("--unit-scale", "a skeleton holds bone directions only; it takes no unit scale");
-  if (options.bvh_up_axis != "y")
+  if (options.bvh_units.unit_scale != 1.0) fail("--unit-scale", "a skeleton holds bone directions only; it takes no unit scale");
+  if (options.bvh_units.up_axis != "y")
     fail("--bvh-up-axis", "a skeleton keeps the file's OFFSET directions as they stand; give the up axis where its joints are read");
   if (fs::path(options.output).extension() != ".json") fail(options.output, "--to skeleton writes a skeleton JSON; name it .json");
   const auto json = bvh_skeleton_json(options.input);
@@ -47,11 +48,11 @@ std::string convert_motion_file(const ConvertOptions& options, const Skeleton& s
   if (options.to != "joints" && bone_sources > 0)
     fail("--to " + options.to, "uses no bone lengths (--bones-from, --bones-mean and --bones-per-frame are for --to joints)");
   const bool bvh_input = is_bvh_path(options.input);
-  if (!bvh_input && options.bvh_up_axis != "y") fail("--bvh-up-axis", "is for BVH input");
+  if (!bvh_input && options.bvh_units.up_axis != "y") fail("--bvh-up-axis", "is for BVH input");
   if (bvh_input && bone_sources > 0)
     fail(options.input, "a BVH file brings its own bone lengths (--bones-* are for Lie-parameter input)");
   if (options.to == "skeleton") return write_bvh_skeleton(options);
-  auto motion = read_motion_array(options.input, skeleton, {options.bvh_up_axis, options.unit_scale});
+  auto motion = read_motion_array(options.input, skeleton, options.bvh_units);
   torch::Tensor result;
   if (options.to == "lie") {
     result = inverse_kinematics(skeleton, motion.values);
@@ -107,9 +108,7 @@ void add_convert_command(CLI::App& app, Action& selected) {
   command->add_option("--skeleton", *skeleton,
                       "built-in skeleton name or skeleton JSON file (a BVH file's joints are taken by these names)")
       ->capture_default_str();
-  command->add_option("--unit-scale", options->unit_scale, "BVH input: metres per file unit (0.01 for centimetres)")
-      ->capture_default_str();
-  command->add_option("--bvh-up-axis", options->bvh_up_axis, "BVH input: its up axis (y, -y, z, -z)")->capture_default_str();
+  add_bvh_input_options(command, options->bvh_units, "BVH input: its up axis (y, -y, z, -z)");
   command->callback([=, &selected] {
     const bool skeleton_given = command->count("--skeleton") > 0;
     selected = [=] {

@@ -5,6 +5,7 @@
 #pragma once
 #include <string>
 
+#include "data/motion_file.h"
 #include "skeleton/skeleton.h"
 
 namespace posegen::cli {
@@ -18,8 +19,7 @@ struct ConvertOptions {
   std::string bones_mean_data;  // ... or the mean over a HumanAct12 folder
   std::string bones_per_frame_clip;  // ... or every frame's own lengths from a clip of as many frames:
                                      // rebuilds a clip whose bones change length exactly
-  double unit_scale = 1.0;        // BVH input: metres per file unit ...
-  std::string bvh_up_axis = "y";  // ... and its up axis
+  BvhUnits bvh_units;  // BVH input: its up axis and metres per file unit
 };
 // Returns a one-line description of what was written.
 std::string convert_motion_file(const ConvertOptions& options, const Skeleton& skeleton);

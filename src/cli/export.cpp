@@ -13,7 +13,6 @@ namespace {
 
 struct ExportFileOptions : MotionFileOptions {
   std::string bvh, json, npy;
-  double fps = 20;
 };
 
 }  // namespace
@@ -25,23 +24,24 @@ void add_export_command(CLI::App& app, Action& selected) {
   command->add_option("--bvh", options->bvh, "BVH file");
   command->add_option("--json", options->json, "per-frame joints JSON (for web viewers)");
   command->add_option("--npy", options->npy, "(T, J, 3) float32 joints");
-  command->add_option("--fps", options->fps, "frame rate written to the file")->capture_default_str();
+  add_fps_option(command, options->fps, "frame rate written to the BVH or JSON file");
   command->callback([=, &selected] {
     selected = [=] {
       if (options->bvh.empty() && options->json.empty() && options->npy.empty())
         fail("posegen export", "give --bvh, --json and/or --npy");
       const LoadedMotions motions = load_motions(*options);
       auto motion = motions.joints[options->index];  // (T, J, 3)
+      const double fps = frame_rate_for_output(options->fps, motions.frame_rate, options->input);
       std::string done;
       auto note = [&](const std::string& path) { done += std::string(done.empty() ? "" : "; ") + "wrote " + path; };
       if (!options->bvh.empty()) {
         check_writable(options->bvh);
-        write_bvh(options->bvh, motions.skeleton, motion, options->fps, options->bvh_up_axis);
+        write_bvh(options->bvh, motions.skeleton, motion, fps, options->bvh_units.up_axis);
         note(options->bvh);
       }
       if (!options->json.empty()) {
         check_writable(options->json);
-        write_joints_json(options->json, motions.skeleton, motion, options->fps);
+        write_joints_json(options->json, motions.skeleton, motion, fps);
         note(options->json);
       }
       if (!options->npy.empty()) {

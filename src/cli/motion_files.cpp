@@ -1,5 +1,6 @@
 #include "cli/motion_files.h"
 
+#include <cmath>
 #include <filesystem>
 
 #include "data/dataset.h"
@@ -15,10 +16,25 @@ void add_motion_file_options(CLI::App* command, MotionFileOptions& options) {
   command->add_option("--labels", options.labels, "labels .npy, for captions");
   command->add_option("--skeleton", options.skeleton, "built-in skeleton name or skeleton JSON file")->capture_default_str();
   command->add_option("--dataset", options.dataset, "dataset manifest: its skeleton, and its class names for --labels");
-  command->add_option("--bvh-up-axis", options.bvh_up_axis, "up axis of BVH files read or written (y, -y, z, -z)")
+  add_bvh_input_options(command, options.bvh_units, "up axis of BVH files read or written (y, -y, z, -z)");
+}
+
+void add_bvh_input_options(CLI::App* command, BvhUnits& units, const std::string& up_axis_help) {
+  command->add_option("--bvh-up-axis", units.up_axis, up_axis_help)->capture_default_str();
+  command->add_option("--unit-scale", units.unit_scale, "BVH input: metres per file unit (0.01 for centimetres)")
       ->capture_default_str();
-  command->add_option("--unit-scale", options.unit_scale, "BVH input: metres per file unit (0.01 for centimetres)")
-      ->capture_default_str();
+}
+
+void add_fps_option(CLI::App* command, std::optional<double>& fps, const std::string& help) {
+  command->add_option_function<double>("--fps", [&fps](const double& value) { fps = value; },
+                                       help + " (default: a BVH input's own frame rate, else 20)");
+}
+
+double frame_rate_for_output(const std::optional<double>& fps, double file_frame_rate, const std::string& source) {
+  if (fps) return *fps;  // the writers refuse one that is not positive, naming --fps
+  if (file_frame_rate == 0) return kDefaultFps;
+  if (!std::isfinite(file_frame_rate)) fail(source, "its Frame Time is too small to give a frame rate; give --fps");
+  return file_frame_rate;
 }
 
 MotionVocabulary motion_vocabulary(const std::string& skeleton, const std::string& dataset) {
@@ -31,7 +47,9 @@ LoadedMotions load_motions(const MotionFileOptions& options) {
   LoadedMotions loaded;
   const MotionVocabulary vocabulary = motion_vocabulary(options.skeleton, options.dataset);
   loaded.skeleton = vocabulary.skeleton;
-  loaded.joints = read_motion_array(options.input, loaded.skeleton, {options.bvh_up_axis, options.unit_scale}).values;
+  const MotionArray motion = read_motion_array(options.input, loaded.skeleton, options.bvh_units);
+  loaded.joints = motion.values;
+  loaded.frame_rate = motion.frame_rate;
   if (options.index < 0 || options.index >= loaded.joints.size(0))
     fail("--index " + std::to_string(options.index),
          "out of range: " + options.input + " has " + std::to_string(loaded.joints.size(0)) + " sequences");

@@ -20,12 +20,11 @@ struct RenderFileOptions : MotionFileOptions {
   std::string up;      // empty: inferred
   bool overview = false;
   int every = 4;
-  double fps = 20;
 };
 
 // Draws (N, T, J, 3) joints as the options ask; returns what was written.
 std::string render_motions(const RenderFileOptions& options, const Skeleton& skeleton, const torch::Tensor& joints,
-                           const std::vector<std::string>& captions) {
+                           const std::vector<std::string>& captions, double fps) {
   if (options.output.empty() && options.gif.empty() && options.mp4.empty())
     fail("posegen render", "give --out FIGURE, --gif FILE and/or --mp4 FILE");
   if (options.index < 0 || options.index >= joints.size(0))
@@ -45,12 +44,12 @@ std::string render_motions(const RenderFileOptions& options, const Skeleton& ske
   }
   if (!options.gif.empty()) {
     check_writable(options.gif);
-    write_gif(options.gif, skeleton, joints, options.index, options.fps, render);
+    write_gif(options.gif, skeleton, joints, options.index, fps, render);
     note(options.gif);
   }
   if (!options.mp4.empty()) {
     check_writable(options.mp4);
-    write_mp4(options.mp4, skeleton, joints, options.index, options.fps, render);
+    write_mp4(options.mp4, skeleton, joints, options.index, fps, render);
     note(options.mp4);
   }
   return done;
@@ -74,7 +73,7 @@ void add_render_command(CLI::App& app, Action& selected) {
   command->add_option("--gif", options->gif, "animated GIF of sequence --index");
   command->add_option("--mp4", options->mp4, "MP4 of sequence --index (needs ffmpeg)");
   command->add_option("--every", options->every, "frame step between panels")->capture_default_str();
-  command->add_option("--fps", options->fps, "GIF frame rate")->capture_default_str();
+  add_fps_option(command, options->fps, "GIF and MP4 frame rate");
   command->add_option("--up", options->up, "up axis (x, y, z, -x, -y, -z); default: from the skeleton's spine");
   command->add_flag("--overview", options->overview, "one row per sequence");
   command->callback([=, &selected] {
@@ -83,12 +82,15 @@ void add_render_command(CLI::App& app, Action& selected) {
         throw Error("posegen render: give a motions file or --action (to sample one), not both or neither");
       if (!options->input.empty()) {
         const LoadedMotions motions = load_motions(*options);
-        std::cout << render_motions(*options, motions.skeleton, motions.joints, motions.captions) << "\n";
+        std::cout << render_motions(*options, motions.skeleton, motions.joints, motions.captions,
+                                    frame_rate_for_output(options->fps, motions.frame_rate, options->input))
+                  << "\n";
         return;
       }
       const SampledMotions sampled = sample_motions(*sampling);
       const std::vector<std::string> captions(sampled.joints.size(0), sampled.action);
-      std::cout << render_motions(*options, sampled.skeleton, sampled.joints, captions) << "\n";
+      std::cout << render_motions(*options, sampled.skeleton, sampled.joints, captions,
+                                  frame_rate_for_output(options->fps, 0, "")) << "\n";
     };
   });
 }

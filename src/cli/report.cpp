@@ -4,11 +4,13 @@
 #include <filesystem>
 #include <iostream>
 #include <memory>
+#include <optional>
 #include <sstream>
 #include <vector>
 
 #include "cli/commands.h"
 #include "cli/motion_files.h"
+#include "data/bvh_file.h"
 #include "data/humanact12.h"
 #include "data/motion_file.h"
 #include "output/report.h"
@@ -23,7 +25,8 @@ struct ReportOptions {
   std::string motions, labels, metrics, run_dir, output;
   std::string skeleton = "humanact12";
   std::string dataset;  // optional manifest: its skeleton and class names
-  double fps = 20;
+  BvhUnits bvh_units;   // for a .bvh motions file
+  std::optional<double> fps;
 };
 
 // The training losses of a run directory, from its log.csv, as the page's script reads them.
@@ -47,7 +50,9 @@ std::string write_report(const ReportOptions& options) {
   ReportContent content;
   const MotionVocabulary vocabulary = motion_vocabulary(options.skeleton, options.dataset);
   content.skeleton = vocabulary.skeleton;
-  content.joints = read_motion_array(options.motions, content.skeleton).values;  // (N, T, J, 3)
+  if (!is_bvh_path(options.motions) && options.bvh_units.up_axis != "y") fail("--bvh-up-axis", "is for BVH input");
+  const MotionArray motion = read_motion_array(options.motions, content.skeleton, options.bvh_units);
+  content.joints = motion.values;  // (N, T, J, 3)
   if (!options.labels.empty()) content.names = read_action_labels(options.labels, content.joints.size(0), vocabulary.class_names);
   content.source = options.motions;
   if (!options.metrics.empty()) {
@@ -59,7 +64,7 @@ std::string write_report(const ReportOptions& options) {
     }
   }
   if (!options.run_dir.empty()) content.losses = read_losses(options.run_dir);
-  content.fps = options.fps;
+  content.fps = frame_rate_for_output(options.fps, motion.frame_rate, options.motions);
   const std::string bundle_path = three_js_bundle_path();
   if (!std::filesystem::is_regular_file(bundle_path))
     fail(bundle_path, "three.js bundle not found (scripts/setup.sh builds it: npm ci and esbuild in web/)");
@@ -77,14 +82,15 @@ std::string write_report(const ReportOptions& options) {
 void add_report_command(CLI::App& app, Action& selected) {
   auto* command = app.add_subcommand("report", "Write a self-contained HTML report with a 3D viewer");
   auto options = std::make_shared<ReportOptions>();
-  command->add_option("--motions", options->motions, "motions .npy: (N, T, 72) joints")->required();
+  command->add_option("--motions", options->motions, "motions .npy: (N, T, 72), (T, 72) or (T, 24, 3); or a .bvh file")->required();
   command->add_option("--labels", options->labels, "labels .npy, (N,)");
   command->add_option("--metrics", options->metrics, "metrics JSON from posegen evaluate --json");
   command->add_option("--run", options->run_dir, "training run directory (for its loss curves)");
   command->add_option("--out", options->output, "report .html")->required();
   command->add_option("--skeleton", options->skeleton, "built-in skeleton name or skeleton JSON file")->capture_default_str();
   command->add_option("--dataset", options->dataset, "dataset manifest: its skeleton, and its class names for --labels");
-  command->add_option("--fps", options->fps, "playback frame rate")->capture_default_str();
+  add_fps_option(command, options->fps, "playback frame rate");
+  add_bvh_input_options(command, options->bvh_units, "BVH input: its up axis (y, -y, z, -z)");
   command->callback([=, &selected] { selected = [=] { std::cout << write_report(*options) << "\n"; }; });
 }
 

@@ -10,10 +10,19 @@
 
 namespace posegen {
 
-torch::Tensor read_bvh_joints(const std::string& path, const Skeleton& skeleton, const BvhUnits& units) {
-  const auto joints = bvh_joints_for_skeleton(read_bvh(path), skeleton, units.up_axis, path) * units.unit_scale;
+namespace {
+
+torch::Tensor joints_of_bvh(const BvhMotion& motion, const std::string& path, const Skeleton& skeleton,
+                            const BvhUnits& units) {
+  const auto joints = bvh_joints_for_skeleton(motion, skeleton, units.up_axis, path) * units.unit_scale;
   check_coordinates_in_range(joints, path);
   return joints;  // (T, J, 3)
+}
+
+}  // namespace
+
+torch::Tensor read_bvh_joints(const std::string& path, const Skeleton& skeleton, const BvhUnits& units) {
+  return joints_of_bvh(read_bvh(path), path, skeleton, units);
 }
 
 MotionArray read_motion_array(const std::string& path, const Skeleton& skeleton, const BvhUnits& bvh_units) {
@@ -21,10 +30,12 @@ MotionArray read_motion_array(const std::string& path, const Skeleton& skeleton,
   if (!is_bvh_path(path) && bvh_units.unit_scale != 1.0)
     fail("--unit-scale", "is for BVH input (motions in .npy files are in metres already)");
   if (!is_bvh_path(path)) return motion_array_from_tensor(read_npy(path), path, skeleton);
+  const BvhMotion bvh = read_bvh(path);
   MotionArray motion;
-  motion.values = read_bvh_joints(path, skeleton, bvh_units).unsqueeze(0);  // (1, T, J, 3)
+  motion.values = joints_of_bvh(bvh, path, skeleton, bvh_units).unsqueeze(0);  // (1, T, J, 3)
   motion.flat = false;
   motion.batched = false;
+  motion.frame_rate = 1.0 / bvh.frame_time;
   return motion;
 }
 

@@ -27,6 +27,7 @@ struct MotionArray {
   torch::Tensor values;   // (N, T, J, 3)
   bool flat = true;       // stored as (..., 3J) rather than (..., J, 3)
   bool batched = true;    // had a leading N
+  double frame_rate = 0;  // frames per second: a BVH file's 1 / Frame Time; 0 for .npy, which stores none
 };
 MotionArray read_motion_array(const std::string& path, const Skeleton& skeleton, const BvhUnits& bvh_units = {});
 // The same checks on an array already in memory (the Python module's); `name` stands for the

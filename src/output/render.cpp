@@ -11,6 +11,7 @@
 #include <filesystem>
 #include <cstdlib>
 #include <functional>
+#include <limits>
 #include <sstream>
 #include <unistd.h>
 
@@ -281,13 +282,14 @@ namespace {
 // Draws every frame of sample `index` into one square image surface in turn
 // and hands it to `consume`: shared by the GIF and MP4 writers.
 void for_each_animation_frame(const Skeleton& skeleton, const torch::Tensor& motions, int index,
-                              const RenderOptions& options, const std::function<void(cairo_surface_t*)>& consume) {
+                              const RenderOptions& options, int frame_step,
+                              const std::function<void(cairo_surface_t*)>& consume) {
   auto motion = motions[index];
   const Scene scene = make_scene(skeleton, motion, options);
   const int size = static_cast<int>(options.panel_size);
   cairo_surface_t* surface = cairo_image_surface_create(CAIRO_FORMAT_RGB24, size, size);
   try {
-    for (int64_t frame = 0; frame < motion.size(0); ++frame) {
+    for (int64_t frame = 0; frame < motion.size(0); frame += frame_step) {
       cairo_t* cr = cairo_create(surface);
       cairo_set_source_rgb(cr, 1, 1, 1);
       cairo_paint(cr);
@@ -305,6 +307,27 @@ void for_each_animation_frame(const Skeleton& skeleton, const torch::Tensor& mot
 
 }  // namespace
 
+GifTiming gif_timing(double fps) {
+  require_positive(fps, "--fps");
+  // Beyond this a GIF would show one frame in hundreds; no capture runs that fast.
+  if (fps > 10000) fail("--fps", "a GIF cannot play " + std::to_string(fps) + " frames per second");
+  const double frame_centiseconds = 100.0 / fps;
+  if (frame_centiseconds >= 2) return {1, std::max(1, static_cast<int>(std::lround(frame_centiseconds)))};
+  const int smallest = static_cast<int>(std::ceil(2 / frame_centiseconds));
+  GifTiming best{smallest, 0};
+  double best_error = std::numeric_limits<double>::infinity();
+  for (int step = smallest; step <= 2 * smallest; ++step) {
+    const double wanted = step * frame_centiseconds;
+    const int delay = std::max(2, static_cast<int>(std::lround(wanted)));
+    const double error = std::abs(delay - wanted) / wanted;
+    if (error < best_error - 1e-12) {
+      best = {step, delay};
+      best_error = error;
+    }
+  }
+  return best;
+}
+
 bool ffmpeg_available() { return std::system("command -v ffmpeg > /dev/null 2>&1") == 0; }
 
 void write_mp4(const std::string& path, const Skeleton& skeleton, const torch::Tensor& motions, int index, double fps,
@@ -321,7 +344,7 @@ void write_mp4(const std::string& path, const Skeleton& skeleton, const torch::T
   FILE* pipe = popen(command.c_str(), "w");
   if (!pipe) fail(path, "cannot start ffmpeg");
   bool written = true;
-  for_each_animation_frame(skeleton, motions, index, options, [&](cairo_surface_t* surface) {
+  for_each_animation_frame(skeleton, motions, index, options, 1, [&](cairo_surface_t* surface) {
     const unsigned char* pixels = cairo_image_surface_get_data(surface);
     const int stride = cairo_image_surface_get_stride(surface);
     for (int y = 0; y < size && written; ++y)
@@ -341,7 +364,7 @@ void write_mp4(const std::string& path, const Skeleton& skeleton, const torch::T
 void write_gif(const std::string& path, const Skeleton& skeleton, const torch::Tensor& motions, int index, double fps,
                const RenderOptions& options) {
   check_motions(motions, skeleton, index);
-  require_positive(fps, "--fps");
+  const GifTiming timing = gif_timing(fps);
   const int size = static_cast<int>(options.panel_size);
   // A fixed 6x6x6 colour cube: enough for white, grid grey, bones and antialiasing.
   std::vector<GifColorType> colours(256, GifColorType{0, 0, 0});
@@ -367,11 +390,10 @@ void write_gif(const std::string& path, const Skeleton& skeleton, const torch::T
   EGifPutExtensionBlock(gif, 11, "NETSCAPE2.0");
   EGifPutExtensionBlock(gif, 3, loop);
   EGifPutExtensionTrailer(gif);
-  const int delay = std::max(1, static_cast<int>(std::lround(100.0 / fps)));  // centiseconds
   std::vector<GifByteType> line(size);
-  for_each_animation_frame(skeleton, motions, index, options, [&](cairo_surface_t* surface) {
+  for_each_animation_frame(skeleton, motions, index, options, timing.frame_step, [&](cairo_surface_t* surface) {
     GraphicsControlBlock control{};
-    control.DelayTime = delay;
+    control.DelayTime = timing.delay_centiseconds;
     control.TransparentColor = NO_TRANSPARENT_COLOR;
     GifByteType extension[4];
     const size_t length = EGifGCBToExtension(&control, extension);

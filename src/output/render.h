@@ -47,11 +47,20 @@ void render_grid(const std::string& path, const Skeleton& skeleton, const torch:
                  const RenderOptions& options);
 void render_overview(const std::string& path, const Skeleton& skeleton, const torch::Tensor& motions,
                      const RenderOptions& options);
-// One frame per motion frame of sample `index`, looping, at `fps`.
+// Sample `index`, looping, at `fps`: every frame, or every gif_timing(fps).frame_step-th above 50 fps.
 void write_gif(const std::string& path, const Skeleton& skeleton, const torch::Tensor& motions, int index, double fps,
                const RenderOptions& options);
+// A GIF's delays are whole centiseconds, and browsers play a delay under 2 cs as 10 cs, so a 120 fps
+// capture written frame by frame would play at a twelfth of its speed. Up to 50 fps every frame is
+// kept; above, every frame_step-th, the step from the smallest that allows 2 cs to twice it whose
+// rounded delay is nearest the motion's own speed (the smallest step on a tie).
+struct GifTiming {
+  int frame_step = 1;
+  int delay_centiseconds = 5;
+};
+GifTiming gif_timing(double fps);
 
-// The same as an MP4 through ffmpeg (H.264 by default), when ffmpeg is installed.
+// One frame per motion frame, as an MP4 through ffmpeg (H.264 by default), when ffmpeg is installed.
 void write_mp4(const std::string& path, const Skeleton& skeleton, const torch::Tensor& motions, int index, double fps,
                const RenderOptions& options);
 bool ffmpeg_available();
