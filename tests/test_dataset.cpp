@@ -190,6 +190,14 @@ TEST(DatasetManifest, BvhClipsReadByASkeletonMadeFromTheirHierarchy) {
   write_text_atomically(dir + "/every_third.json", every_third.dump(2));
   EXPECT_ERROR_CONTAINING(read_dataset_manifest(dir + "/every_third.json"),
                           "every_third.json: dataset key 'frame_step' must be at least 1");
+  // A take at another frame rate would be thinned like the others and train at another speed.
+  write_bvh(dir + "/clips/clip_003.bvh", cmu, metres[0] * 100.0, 60, "z");
+  write_text_atomically(dir + "/labels.csv", "clip,action\nclip_000,wave\nclip_001,kick\nclip_002,wave\nclip_003,kick\n");
+  EXPECT_ERROR_CONTAINING(load_dataset(read_dataset_manifest(dir + "/dataset.json")),
+                          "clip_003.bvh: 60 fps (Frame Time 0.0166667 s), while clip_000.bvh is 120 fps: a dataset's BVH "
+                          "clips must share one frame rate");
+  write_bvh(dir + "/clips/clip_003.bvh", cmu, metres[0] * 100.0, 119.88, "z");  // NTSC's 120 is the same rate
+  EXPECT_EQ(load_dataset(read_dataset_manifest(dir + "/dataset.json")).clips.size(), 4u);
   write_npy(dir + "/clips/clip_001.npy", metres[1]);
   EXPECT_ERROR_CONTAINING(load_dataset(read_dataset_manifest(dir + "/dataset.json")),
                           "clips: holds both clip_001.bvh and clip_001.npy: which is the clip?");

@@ -1,6 +1,7 @@
 #include "data/dataset.h"
 
 #include <algorithm>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <iomanip>
@@ -98,6 +99,28 @@ std::map<std::string, CsvLabel> read_label_csv(const std::string& path, const st
   return labels;
 }
 
+struct FirstBvhClip {
+  std::string name;  // empty until one is read
+  double frame_time = 0;
+};
+
+// frame_step thins every clip alike, so BVH clips of different frame rates (a 60 fps take among
+// 120 fps ones) would train as motions of different speeds. Rates within 1% are one rate (119.88
+// and 120, or a Frame Time written to fewer digits). A .npy clip stores no rate to compare.
+void check_same_frame_rate(const BvhMotion& motion, const std::string& path, const std::string& name,
+                           FirstBvhClip& first) {
+  if (first.name.empty()) {
+    first = {name, motion.frame_time};
+    return;
+  }
+  if (std::abs(motion.frame_time - first.frame_time) <= 0.01 * first.frame_time) return;
+  std::ostringstream detail;
+  detail << std::setprecision(4) << 1 / motion.frame_time << " fps (Frame Time " << std::setprecision(6)
+         << motion.frame_time << " s), while " << first.name << " is " << std::setprecision(4) << 1 / first.frame_time
+         << " fps: a dataset's BVH clips must share one frame rate (frame_step thins them alike)";
+  fail(path, detail.str());
+}
+
 }  // namespace
 
 DatasetManifest read_dataset_manifest(const std::string& path) {
@@ -188,6 +211,7 @@ MotionDataset load_dataset(const DatasetManifest& manifest) {
   }
   const auto rotation = axes_to_humanact12(manifest.up_axis, manifest.name);
   const int joint_count = dataset.skeleton.num_joints();
+  FirstBvhClip first_bvh;
   for (const auto& name : names) {
     const std::string path = (fs::path(directory) / name).string();
     Clip clip;
@@ -204,7 +228,14 @@ MotionDataset load_dataset(const DatasetManifest& manifest) {
     }
     // A BVH clip's joints in its own axes and units, so that unit_scale and up_axis below apply to
     // both kinds of clip alike (-y is the identity: posegen's axes are the file's).
-    auto joints = is_bvh_path(path) ? bvh_joints_for_skeleton(read_bvh(path), dataset.skeleton, "-y", path) : read_npy(path);
+    torch::Tensor joints;
+    if (is_bvh_path(path)) {
+      const BvhMotion motion = read_bvh(path);
+      check_same_frame_rate(motion, path, name, first_bvh);
+      joints = bvh_joints_for_skeleton(motion, dataset.skeleton, "-y", path);
+    } else {
+      joints = read_npy(path);
+    }
     if (joints.dim() != 3 || joints.size(1) != joint_count || joints.size(2) != 3 || joints.size(0) < 1)
       fail(path, "expected shape (T, " + std::to_string(joint_count) + ", 3), got " + shape_string(joints.sizes()));
     joints = joints.to(torch::kFloat64);
