@@ -392,6 +392,10 @@ PYBIND11_MODULE(posegen, m) {
         "A BVH file's joints (T, J, 3) float64 in posegen's axes, each skeleton joint found by its name among the "
         "file's; unit_scale: metres per file unit (0.01 for centimetres); up_axis: the file's (BVH's convention: y).");
   m.def(
+      "bvh_frame_rate", [](const std::string& path) { return 1.0 / posegen::read_bvh(path).frame_time; },
+      py::arg("path"),
+      "A BVH file's frames per second (1 / its Frame Time): the fps to write it back at, as `posegen export` does.");
+  m.def(
       "skeleton_from_bvh", [](const std::string& path) { return dict_from_json(posegen::bvh_skeleton_json(path)); },
       py::arg("path"),
       "The skeleton of a BVH file's hierarchy as a dict, the JSON `posegen convert FILE.bvh --to skeleton` writes "

@@ -138,6 +138,10 @@ class ModuleTest(unittest.TestCase):
         back = posegen.read_bvh(os.path.join(self.scratch.name, "python.bvh"), unit_scale=0.5)
         self.assertEqual(back.dtype, np.float64)
         self.assertTrue(np.array_equal(back.astype(np.float32), np.load(joints_file)))
+        # Its frame rate, as `posegen export` keeps it when re-exporting the file.
+        self.assertAlmostEqual(posegen.bvh_frame_rate(os.path.join(self.scratch.name, "python.bvh")), 25, places=5)
+        with self.assertRaisesRegex(posegen.Error, "missing.bvh"):
+            posegen.bvh_frame_rate(os.path.join(self.scratch.name, "missing.bvh"))
         np.testing.assert_allclose(back, 0.5 * motions[2], atol=1e-4)
         with self.assertRaisesRegex(posegen.Error, "python.bvh: has no joint named 'spine_base'"):
             posegen.read_bvh(os.path.join(self.scratch.name, "python.bvh"), skeleton="ntu25")
