@@ -10,7 +10,8 @@
 #   model        results/humanact12/models/VARIANT-50k[-seedN]    (seed 1 has no suffix)
 #   evaluations  results/humanact12/evaluations-50000/PROTOCOL/VARIANT[-seedN].json
 #   first frames results/humanact12/first-frame-nearest-VARIANT-50k[-seedN].json
-#   tables       results/humanact12/{ablation,table}-50000-PROTOCOL.{json,md} (posegen ablation --partial)
+#   tables       results/humanact12/{ablation,table}-50000-PROTOCOL.{json,md} (posegen ablation --partial),
+#                and the refit tables' {ablation,table}-50000-refit-PROTOCOL for a variant without a class prior
 #   refits       with a class prior (proposed-plus): scripts/refit-prior.sh on the model
 # PROTOCOLS (default "matched actor"), POSEGEN_BIN, THREADS and POSEGEN_SHARED as for
 # scripts/evaluate-protocols.sh; RESULTS (default results/humanact12) moves all of the above.
@@ -46,8 +47,18 @@ for protocol in $protocols; do
     --json "$results/ablation-$budget-$protocol.json" \
     --markdown "$results/table-$budget-$protocol.md"
 done
-# A class prior is refitted after training too, and the refits evaluated beside it (session 32).
+# The refit tables hold the paper's variants as trained beside the refitted extension
+# (scripts/refit-prior.sh): a variant without a class prior joins them as it is.
 config_prior=$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["config"]["model"].get("initial_prior", "standard"))' "$model/config.json")
+if [ "$config_prior" != class ] && [ -d "$evaluations-refit" ]; then
+  for protocol in $protocols; do
+    ln -sfn "../../evaluations-$budget/$protocol/$row.json" "$evaluations-refit/$protocol/$row.json"
+    "$bin" ablation --partial --evaluations "$evaluations-refit/$protocol" \
+      --json "$results/ablation-$budget-refit-$protocol.json" \
+      --markdown "$results/table-$budget-refit-$protocol.md"
+  done
+fi
+# A class prior is refitted after training too, and the refits evaluated beside it (session 32).
 if [ "$config_prior" = class ]; then
   POSEGEN_BIN="$bin" POSEGEN_SHARED="$shared" RESULTS="$results" THREADS="${THREADS:-1}" scripts/refit-prior.sh "$model"
 fi
