@@ -279,8 +279,8 @@ void render_overview(const std::string& path, const Skeleton& skeleton, const to
 
 namespace {
 
-// Draws every frame of sample `index` into one square image surface in turn
-// and hands it to `consume`: shared by the GIF and MP4 writers.
+// Draws every frame_step-th frame of sample `index` (from frame 0) into one square image surface
+// in turn and hands it to `consume`: shared by the GIF and MP4 writers.
 void for_each_animation_frame(const Skeleton& skeleton, const torch::Tensor& motions, int index,
                               const RenderOptions& options, int frame_step,
                               const std::function<void(cairo_surface_t*)>& consume) {
