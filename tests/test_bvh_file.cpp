@@ -1,4 +1,5 @@
 #include <algorithm>
+#include <numeric>
 #include <string>
 
 #include <gtest/gtest.h>
@@ -485,13 +486,15 @@ TEST(CommandLine, ABvhFilesFrameRateIsKeptUnlessFpsIsGiven) {
   ASSERT_EQ(test::run_posegen("export " + motions + " --bvh " + from_npy).exit_code, 0);
   EXPECT_NEAR(read_bvh(from_npy).frame_time, 1.0 / 20, 1e-9);
 
-  // The GIF of a 120 fps file keeps every 6th frame at 5 cs, which plays at the capture's speed.
+  // The GIF of a 120 fps file keeps every 3rd frame at 2.5 cs on average, the capture's speed:
+  // 30 frames take 25 cs.
   const std::string gif = test::temp_path("rate.gif");
   auto rendered = test::run_posegen("render " + capture + " --gif " + gif);
   ASSERT_EQ(rendered.exit_code, 0) << rendered.output;
-  const auto frames = test::read_gif_frames(gif);
-  EXPECT_EQ(frames.count, 5);
-  EXPECT_EQ(frames.first_delay, 5);
+  const auto delays = test::read_gif_delays(gif);
+  ASSERT_EQ(delays.size(), 10u);
+  for (int delay : delays) EXPECT_TRUE(delay == 2 || delay == 3) << delay;
+  EXPECT_EQ(std::accumulate(delays.begin(), delays.end(), 0), 25);
 
   // The report reads a BVH file as the other commands do: its units, its axes and its rate.
   const std::string page = test::temp_path("rate.html");

@@ -10,6 +10,7 @@
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <vector>
 
 #include "util/error.h"
 #include "util/files.h"
@@ -66,21 +67,18 @@ inline CommandResult run_posegen(const std::string& arguments) {
   return {WEXITSTATUS(status), text.str()};
 }
 
-// A written GIF's frame count and its first frame's delay in centiseconds (-1 and -1 if unreadable).
-struct GifFrames {
-  int count = -1;
-  int first_delay = -1;
-};
-inline GifFrames read_gif_frames(const std::string& path) {
+// A written GIF's frames' delays in centiseconds, in order (empty if unreadable).
+inline std::vector<int> read_gif_delays(const std::string& path) {
   int error = 0;
   GifFileType* gif = DGifOpenFileName(path.c_str(), &error);
   if (!gif) return {};
-  GifFrames frames;
+  std::vector<int> delays;
   GraphicsControlBlock control;
-  if (DGifSlurp(gif) == GIF_OK && gif->ImageCount > 0 && DGifSavedExtensionToGCB(gif, 0, &control) == GIF_OK)
-    frames = {gif->ImageCount, control.DelayTime};
+  if (DGifSlurp(gif) == GIF_OK)
+    for (int i = 0; i < gif->ImageCount && DGifSavedExtensionToGCB(gif, i, &control) == GIF_OK; ++i)
+      delays.push_back(control.DelayTime);
   DGifCloseFile(gif, &error);
-  return frames;
+  return delays;
 }
 
 }  // namespace posegen::test

@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <fstream>
+#include <numeric>
 #include <sstream>
 
 #include "data/bvh_file.h"
@@ -164,31 +165,45 @@ TEST(Render, VectorFormatsAndGifFrameCount) {
   EXPECT_EQ(read_file(test::temp_path("grid.pdf")).substr(0, 5), "%PDF-");
   const std::string gif_path = test::temp_path("clip.gif");
   write_gif(gif_path, humanact12_skeleton(), clip, 0, 20, RenderOptions{});
-  const auto frames = test::read_gif_frames(gif_path);
-  EXPECT_EQ(frames.count, 60);
-  EXPECT_EQ(frames.first_delay, 5);  // 20 fps
+  EXPECT_EQ(test::read_gif_delays(gif_path), std::vector<int>(60, 5));  // 20 fps
+  // 30 fps has no whole-centisecond delay: 3 and 4 alternate so that the loop lasts 2 s, not 1.8.
+  write_gif(gif_path, humanact12_skeleton(), clip, 0, 30, RenderOptions{});
+  const auto delays = test::read_gif_delays(gif_path);
+  ASSERT_EQ(delays.size(), 60u);
+  EXPECT_EQ(std::accumulate(delays.begin(), delays.end(), 0), 200);
+  EXPECT_EQ(std::vector<int>(delays.begin(), delays.begin() + 6), (std::vector<int>{3, 4, 3, 3, 4, 3}));
 }
 
-// Browsers play a GIF delay under 2 cs as 10 cs, so a fast capture keeps every k-th frame instead,
-// at a delay close to its own speed.
-TEST(Render, GifTimingPlaysFastCapturesAtTheirOwnSpeed) {
-  const auto same = [](GifTiming timing, int step, int delay) {
-    return timing.frame_step == step && timing.delay_centiseconds == delay;
-  };
-  EXPECT_TRUE(same(gif_timing(20), 1, 5));
-  EXPECT_TRUE(same(gif_timing(50), 1, 2));
-  EXPECT_TRUE(same(gif_timing(60), 3, 5));
-  EXPECT_TRUE(same(gif_timing(100), 2, 2));
-  EXPECT_TRUE(same(gif_timing(120), 6, 5));
-  for (double fps : {5.0, 24.0, 25.0, 30.0, 50.0, 51.0, 59.94, 72.0, 90.0, 119.88, 144.0, 240.0, 480.0, 1000.0}) {
+// Browsers play a GIF delay under 2 cs as 10 cs, so a fast capture keeps every k-th frame, the
+// fewest it must leave out; and delays are whole centiseconds, so they alternate between the true
+// delay rounded down and up, the running total never more than half a centisecond off.
+TEST(Render, GifTimingPlaysEveryRateAtItsOwnSpeed) {
+  EXPECT_EQ(gif_timing(20).frame_step, 1);
+  EXPECT_EQ(gif_timing(50).frame_step, 1);
+  EXPECT_EQ(gif_timing(60).frame_step, 2);
+  EXPECT_EQ(gif_timing(100).frame_step, 2);
+  EXPECT_EQ(gif_timing(120).frame_step, 3);
+  EXPECT_EQ(gif_timing(20).delay_centiseconds(7), 5);
+  EXPECT_EQ(gif_timing(100).delay_centiseconds(7), 2);
+  for (double fps : {0.5, 5.0, 23.976, 24.0, 25.0, 29.97, 30.0, 50.0, 51.0, 59.94, 60.0, 72.0, 90.0, 119.88, 120.0,
+                     144.0, 240.0, 480.0, 1000.0}) {
     const GifTiming timing = gif_timing(fps);
-    EXPECT_GE(timing.delay_centiseconds, 2) << fps;
-    if (fps <= 50) EXPECT_EQ(timing.frame_step, 1) << fps;
-    const double wanted = 100.0 * timing.frame_step / fps;  // centiseconds the kept frames stand for
-    EXPECT_LE(std::abs(timing.delay_centiseconds - wanted) / wanted, fps <= 50 ? 0.25 : 0.125) << fps;
+    const double frame_centiseconds = 100.0 / fps;
+    EXPECT_GE(timing.frame_step * frame_centiseconds, 2 - 1e-9) << fps;
+    EXPECT_LT((timing.frame_step - 1) * frame_centiseconds, 2) << fps;  // no smaller step would do
+    const double wanted = timing.frame_step * frame_centiseconds;      // what one kept frame stands for
+    int64_t total = 0;
+    for (int64_t k = 0; k < 5000; ++k) {
+      const int delay = timing.delay_centiseconds(k);
+      ASSERT_GE(delay, 2) << fps << " frame " << k;
+      ASSERT_LT(std::abs(delay - wanted), 1) << fps << " frame " << k;
+      total += delay;
+      ASSERT_LE(std::abs(total - (k + 1) * wanted), 0.5 + 1e-6) << fps << " frame " << k;
+    }
   }
   EXPECT_ERROR_CONTAINING(gif_timing(0), "--fps: must be a positive number");
   EXPECT_ERROR_CONTAINING(gif_timing(1e6), "--fps: a GIF cannot play");
+  EXPECT_ERROR_CONTAINING(gif_timing(1e-3), "--fps: a GIF cannot hold a frame for 1000");
 }
 
 TEST(Render, Mp4WhenFfmpegIsInstalled) {

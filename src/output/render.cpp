@@ -312,20 +312,20 @@ GifTiming gif_timing(double fps) {
   // Beyond this a GIF would show one frame in hundreds; no capture runs that fast.
   if (fps > 10000) fail("--fps", "a GIF cannot play " + std::to_string(fps) + " frames per second");
   const double frame_centiseconds = 100.0 / fps;
-  if (frame_centiseconds >= 2) return {1, std::max(1, static_cast<int>(std::lround(frame_centiseconds)))};
-  const int smallest = static_cast<int>(std::ceil(2 / frame_centiseconds));
-  GifTiming best{smallest, 0};
-  double best_error = std::numeric_limits<double>::infinity();
-  for (int step = smallest; step <= 2 * smallest; ++step) {
-    const double wanted = step * frame_centiseconds;
-    const int delay = std::max(2, static_cast<int>(std::lround(wanted)));
-    const double error = std::abs(delay - wanted) / wanted;
-    if (error < best_error - 1e-12) {
-      best = {step, delay};
-      best_error = error;
-    }
+  // A GIF delay is 16 bits of centiseconds.
+  if (frame_centiseconds > 65535) {
+    char seconds[32];
+    std::snprintf(seconds, sizeof seconds, "%g", 1 / fps);
+    fail("--fps", std::string("a GIF cannot hold a frame for ") + seconds + " s (655.35 s at most)");
   }
-  return best;
+  // The 1e-9 keeps a rate whose frames are exactly 2 cs apart (50, 100 fps) from rounding up a step.
+  const int step = frame_centiseconds >= 2 ? 1 : static_cast<int>(std::ceil(2 / frame_centiseconds - 1e-9));
+  return {step, step * frame_centiseconds};
+}
+
+int GifTiming::delay_centiseconds(int64_t kept_frame) const {
+  const auto elapsed = [&](int64_t frames) { return std::llround(static_cast<double>(frames) * kept_frame_centiseconds); };
+  return static_cast<int>(elapsed(kept_frame + 1) - elapsed(kept_frame));
 }
 
 bool ffmpeg_available() { return std::system("command -v ffmpeg > /dev/null 2>&1") == 0; }
@@ -391,9 +391,10 @@ void write_gif(const std::string& path, const Skeleton& skeleton, const torch::T
   EGifPutExtensionBlock(gif, 3, loop);
   EGifPutExtensionTrailer(gif);
   std::vector<GifByteType> line(size);
+  int64_t kept_frame = 0;
   for_each_animation_frame(skeleton, motions, index, options, timing.frame_step, [&](cairo_surface_t* surface) {
     GraphicsControlBlock control{};
-    control.DelayTime = timing.delay_centiseconds;
+    control.DelayTime = timing.delay_centiseconds(kept_frame++);
     control.TransparentColor = NO_TRANSPARENT_COLOR;
     GifByteType extension[4];
     const size_t length = EGifGCBToExtension(&control, extension);

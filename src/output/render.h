@@ -47,16 +47,20 @@ void render_grid(const std::string& path, const Skeleton& skeleton, const torch:
                  const RenderOptions& options);
 void render_overview(const std::string& path, const Skeleton& skeleton, const torch::Tensor& motions,
                      const RenderOptions& options);
-// Sample `index`, looping, at `fps`: every frame, or every gif_timing(fps).frame_step-th above 50 fps.
+// Sample `index`, looping, at `fps`: every gif_timing(fps).frame_step-th frame, at its delays.
 void write_gif(const std::string& path, const Skeleton& skeleton, const torch::Tensor& motions, int index, double fps,
                const RenderOptions& options);
 // A GIF's delays are whole centiseconds, and browsers play a delay under 2 cs as 10 cs, so a 120 fps
-// capture written frame by frame would play at a twelfth of its speed. Up to 50 fps every frame is
-// kept; above, every frame_step-th, the step from the smallest that allows 2 cs to twice it whose
-// rounded delay is nearest the motion's own speed (the smallest step on a tie).
+// capture written frame by frame would play at a twelfth of its speed, and one fixed rounded delay
+// plays a 30 fps motion 11% fast. So the GIF keeps every frame_step-th frame, the smallest step
+// whose frames stand for at least 2 cs, and the k-th kept frame's delay brings the running total to
+// the whole centisecond nearest k + 1 kept frames' true time: each delay is the true one rounded
+// down or up, and any stretch of the loop lasts its true length to within a centisecond (30 fps:
+// every frame at 3, 4, 3, 3, 4, 3 ...; 120 fps: every 3rd frame at 2, 3, 2, 3 ...).
 struct GifTiming {
   int frame_step = 1;
-  int delay_centiseconds = 5;
+  double kept_frame_centiseconds = 5;  // the true time one kept frame stands for
+  int delay_centiseconds(int64_t kept_frame) const;
 };
 GifTiming gif_timing(double fps);
 
