@@ -31,12 +31,11 @@ std::string write_bvh_skeleton(const ConvertOptions& options) {
   if (fs::path(options.output).extension() != ".json") fail(options.output, "--to skeleton writes a skeleton JSON; name it .json");
   const auto json = bvh_skeleton_json(options.input);
   write_text_atomically(options.output, json.dump(2) + "\n");
-  std::string left_out;
-  for (const auto& name : json.at("left_out")) left_out += (left_out.empty() ? "" : ", ") + name.get<std::string>();
+  const auto left_out = json.at("left_out").get<std::vector<std::string>>();
   return "wrote " + options.output + ": skeleton '" + json.at("name").get<std::string>() + "' of " +
          std::to_string(json.at("joints").size()) + " joints in " + std::to_string(json.at("chains").size()) +
-         " chains from the file's " + std::to_string(json.at("joints").size() + json.at("left_out").size()) + " joints" +
-         (left_out.empty() ? "" : " (left out, at their parent's place: " + left_out + ")");
+         " chains from the file's " + std::to_string(json.at("joints").size() + left_out.size()) + " joints" +
+         (left_out.empty() ? "" : " (left out, at their parent's place: " + comma_separated(left_out) + ")");
 }
 
 }  // namespace

@@ -339,16 +339,13 @@ nlohmann::json bvh_skeleton_json(const std::string& path) {
   const std::string file_name = std::filesystem::path(path).filename().string();
   const Skeleton skeleton = skeleton_from_bvh(motion, std::filesystem::path(path).stem().string(), path);
   std::vector<std::string> left_out;
-  std::string listed;
   for (const auto& name : motion.joint_names)
-    if (std::find(skeleton.joint_names.begin(), skeleton.joint_names.end(), name) == skeleton.joint_names.end()) {
+    if (std::find(skeleton.joint_names.begin(), skeleton.joint_names.end(), name) == skeleton.joint_names.end())
       left_out.push_back(name);
-      listed += (listed.empty() ? "" : ", ") + name;
-    }
   auto json = skeleton_to_json(skeleton);
   json["description"] = "Made by posegen from the hierarchy of " + file_name +
                         "; rest directions are its OFFSETs' directions" +
-                        (listed.empty() ? "." : "; left out, at their parent's place: " + listed + ".");
+                        (left_out.empty() ? "." : "; left out, at their parent's place: " + comma_separated(left_out) + ".");
   json["left_out"] = left_out;
   return json;
 }

@@ -19,9 +19,7 @@ const std::vector<std::string>& model_preset_names() {
 nlohmann::json preset_json(const std::string& name) {
   for (const auto& preset : builtin::kPresets)
     if (name == preset.name) return nlohmann::json::parse(preset.json);
-  std::string known;
-  for (const auto& preset : model_preset_names()) known += (known.empty() ? "" : ", ") + preset;
-  fail("--preset " + name, "unknown preset (use " + known + ", or --config FILE)");
+  fail("--preset " + name, "unknown preset (use " + comma_separated(model_preset_names()) + ", or --config FILE)");
 }
 
 ModelConfig model_preset(const std::string& name) {

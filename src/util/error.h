@@ -3,6 +3,7 @@
 #pragma once
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 namespace posegen {
 
@@ -15,5 +16,7 @@ struct Error : std::runtime_error {
 // Fails with "<option>: must be a positive number" unless `value` is finite and above 0 (a plain
 // `value <= 0` test would let NaN through).
 void require_positive(double value, const std::string& option);
+// "a, b, c": names listed in a message.
+std::string comma_separated(const std::vector<std::string>& names);
 
 }  // namespace posegen

@@ -17,6 +17,12 @@ namespace posegen {
 
 void fail(const std::string& where, const std::string& what) { throw Error(where + ": " + what); }
 
+std::string comma_separated(const std::vector<std::string>& names) {
+  std::string listed;
+  for (const auto& name : names) listed += (listed.empty() ? "" : ", ") + name;
+  return listed;
+}
+
 void require_positive(double value, const std::string& option) {
   if (!std::isfinite(value) || value <= 0) fail(option, "must be a positive number");
 }
