@@ -328,6 +328,20 @@ int GifTiming::delay_centiseconds(int64_t kept_frame) const {
   return static_cast<int>(elapsed(kept_frame + 1) - elapsed(kept_frame));
 }
 
+void render_file(const std::string& path, const Skeleton& skeleton, const torch::Tensor& motions, int index, double fps,
+                 const RenderOptions& options) {
+  const std::string ext = extension_of(path);
+  if (ext == ".gif") {
+    write_gif(path, skeleton, motions, index, fps, options);
+  } else if (ext == ".mp4") {
+    write_mp4(path, skeleton, motions, index, fps, options);
+  } else if (ext == ".png" || ext == ".svg" || ext == ".pdf") {
+    render_grid(path, skeleton, motions, index, options);
+  } else {
+    fail(path, "unknown format (use .gif, .mp4, or a figure: .png, .svg or .pdf)");
+  }
+}
+
 bool ffmpeg_available() { return std::system("command -v ffmpeg > /dev/null 2>&1") == 0; }
 
 void write_mp4(const std::string& path, const Skeleton& skeleton, const torch::Tensor& motions, int index, double fps,

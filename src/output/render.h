@@ -68,6 +68,10 @@ GifTiming gif_timing(double fps);
 void write_mp4(const std::string& path, const Skeleton& skeleton, const torch::Tensor& motions, int index, double fps,
                const RenderOptions& options);
 bool ffmpeg_available();
+// Sample `index` in the format the path's extension names: .gif (write_gif), .mp4 (write_mp4), or
+// a grid figure (render_grid: .png, .svg, .pdf). What Python's posegen.render writes.
+void render_file(const std::string& path, const Skeleton& skeleton, const torch::Tensor& motions, int index, double fps,
+                 const RenderOptions& options);
 
 // The colours bones are drawn in, by chain side (for tests and legends).
 std::array<double, 3> side_colour(const std::string& side);

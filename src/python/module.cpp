@@ -27,6 +27,7 @@
 #include "skeleton/skeleton.h"
 #include "models/checkpoint.h"
 #include "output/bvh.h"
+#include "output/render.h"
 #include "util/error.h"
 #include "util/files.h"
 #include "util/threads.h"
@@ -387,6 +388,25 @@ PYBIND11_MODULE(posegen, m) {
       },
       py::arg("path"), py::arg("joints"), py::arg("fps") = 20.0, py::arg("skeleton") = "humanact12",
       "Writes one sequence of joints (T, J, 3) as per-frame JSON for web viewers, as `posegen export --json`.");
+  m.def(
+      "render",
+      [](const std::string& path, const py::handle& joints, double fps, const std::string& skeleton,
+         const std::optional<std::string>& caption, int every, const std::optional<std::string>& up) {
+        posegen::RenderOptions options;
+        if (every < 1) fail("every", "must be at least 1");
+        options.every = every;
+        if (caption) options.captions = {*caption};
+        if (up) options.up = posegen::parse_up_axis(*up, "up");
+        const auto writer = [&](const std::string& file, const posegen::Skeleton& skeleton_, const torch::Tensor& joints_,
+                                double fps_) { posegen::render_file(file, skeleton_, joints_.unsqueeze(0), 0, fps_, options); };
+        write_sequence(writer, path, joints, fps, skeleton);
+      },
+      py::arg("path"), py::arg("joints"), py::arg("fps") = 20.0, py::arg("skeleton") = "humanact12",
+      py::arg("caption") = py::none(), py::arg("every") = 4, py::arg("up") = py::none(),
+      "Draws one sequence of joints (T, J, 3) in metres in the format the path's extension names: a looping "
+      ".gif or an .mp4 (needs ffmpeg) at fps, or a grid of every `every`-th frame as .png, .svg or .pdf; the "
+      "file `posegen render --gif/--mp4/--out` writes for it. caption: text before each panel's frame number "
+      "(the CLI's --labels); up: x, y, z, -x, -y or -z (None: from the skeleton's spine).");
   m.def("read_bvh", &read_bvh_array, py::arg("path"), py::arg("skeleton") = "humanact12", py::arg("unit_scale") = 1.0,
         py::arg("up_axis") = "y",
         "A BVH file's joints (T, J, 3) float64 in posegen's axes, each skeleton joint found by its name among the "

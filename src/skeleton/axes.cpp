@@ -30,7 +30,7 @@ std::array<double, 3> infer_up_axis(const Skeleton& skeleton, const torch::Tenso
   return up;
 }
 
-std::array<double, 3> parse_up_axis(const std::string& name) {
+std::array<double, 3> parse_up_axis(const std::string& name, const std::string& option) {
   const std::vector<std::string> names = {"x", "y", "z", "-x", "-y", "-z"};
   for (size_t i = 0; i < names.size(); ++i)
     if (name == names[i]) {
@@ -38,7 +38,7 @@ std::array<double, 3> parse_up_axis(const std::string& name) {
       up[i % 3] = i < 3 ? 1.0 : -1.0;
       return up;
     }
-  fail("--up " + name, "unknown axis (use x, y, z, -x, -y or -z)");
+  fail(option + " " + name, "unknown axis (use x, y, z, -x, -y or -z)");
 }
 
 torch::Tensor camera_lateral_axis(const torch::Tensor& up) {

@@ -22,8 +22,9 @@ struct SpineDirection {
 SpineDirection spine_direction(const Skeleton& skeleton, const torch::Tensor& joints);
 // The signed data axis closest to "up", spine_direction's mean. joints: (..., J, 3).
 std::array<double, 3> infer_up_axis(const Skeleton& skeleton, const torch::Tensor& joints);
-// "x", "-y", ... -> unit axis; throws posegen::Error otherwise.
-std::array<double, 3> parse_up_axis(const std::string& name);
+// "x", "-y", ... -> unit axis; otherwise throws posegen::Error naming `option` (the CLI's, or the
+// Python module's argument).
+std::array<double, 3> parse_up_axis(const std::string& name, const std::string& option = "--up");
 
 // The horizontal axis across a camera's view, for a unit vertical `up` (3,): up x z (z being
 // the camera's depth axis), or x when up is the depth axis itself. (3,) unit vector, up's dtype.

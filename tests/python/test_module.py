@@ -200,6 +200,36 @@ class ModuleTest(unittest.TestCase):
             posegen.write_bvh("/nonexistent/dir/out.bvh", motions[0])
         self.assertFalse(os.path.exists(target))
 
+    def test_render_matches_the_cli(self):
+        motions_file = os.path.join(self.scratch.name, "to_render.npy")
+        cli("generate", "--action", "boxing", "--count", "1", "--frames", "24", "--seed", "5", "--out", motions_file)
+        labels_file = os.path.join(self.scratch.name, "to_render_labels.npy")
+        motions = self.model.generate("boxing", 1, frames=24, seed=5)
+        # A GIF at 30 fps, a grid figure with a caption, each the bytes `posegen render` writes.
+        for extension, flag, options, cli_options in (
+                ("gif", "--gif", {"fps": 30}, ["--fps", "30"]),
+                ("png", "--out", {"caption": "boxing", "every": 6, "up": "-y"},
+                 ["--labels", labels_file, "--every", "6", "--up", "-y"])):
+            from_cli = os.path.join(self.scratch.name, "render_cli." + extension)
+            from_python = os.path.join(self.scratch.name, "render_python." + extension)
+            cli("render", motions_file, flag, from_cli, *cli_options)
+            posegen.render(from_python, motions[0], **options)
+            with open(from_cli, "rb") as a, open(from_python, "rb") as b:
+                self.assertEqual(a.read(), b.read(), extension)
+        self.assertEqual([name for name in os.listdir(self.scratch.name) if ".tmp." in name], [])
+        target = os.path.join(self.scratch.name, "refused.gif")
+        with self.assertRaisesRegex(posegen.Error, r"^joints: expected one sequence"):
+            posegen.render(target, motions)
+        with self.assertRaisesRegex(posegen.Error, "^every: must be at least 1"):
+            posegen.render(target, motions[0], every=0)
+        with self.assertRaisesRegex(posegen.Error, "^up sideways: unknown axis"):
+            posegen.render(target, motions[0], up="sideways")
+        with self.assertRaisesRegex(posegen.Error, "^fps: must be a positive number"):
+            posegen.render(target, motions[0], fps=-1.0)
+        with self.assertRaisesRegex(posegen.Error, r"refused.jpg: unknown format \(use .gif, .mp4"):
+            posegen.render(os.path.join(self.scratch.name, "refused.jpg"), motions[0])
+        self.assertFalse(os.path.exists(target))
+
     def test_ik_then_fk_reproduces_generated_joints(self):
         joints = self.model.generate("jump", 3, seed=2).astype(np.float64)
         lengths = posegen.bone_lengths(joints[:, :1])  # (N, 1, J): each motion's first frame
