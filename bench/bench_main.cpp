@@ -72,10 +72,7 @@ void BM_TrainIteration(benchmark::State& state, const std::string& preset, const
   // first is GEMM-bound; the second, a loop of small per-frame ops).
   if (const char* feed = std::getenv("POSEGEN_BENCH_FEED_PROBABILITY")) train.feed_predictions_probability = std::atof(feed);
   GeneratorTrainingTask task(model_preset(preset), train, bench_dataset(), torch::kCPU);
-  for (auto _ : state) {
-    auto losses = task.compute_losses();
-    task.apply(losses.at("total"));
-  }
+  for (auto _ : state) task.train_step();
   state.counters["peak_rss_MiB"] = peak_rss_mib();
 }
 
@@ -170,10 +167,7 @@ void compare_with_reference(int threads, int iterations) {
     TrainConfig train;
     train.precision = precision;
     GeneratorTrainingTask task(model_preset("a2m"), train, bench_dataset(), torch::kCPU);
-    auto step = [&] {
-      auto losses = task.compute_losses();
-      task.apply(losses.at("total"));
-    };
+    auto step = [&] { task.train_step(); };
     step();
     const auto start = std::chrono::steady_clock::now();
     for (int i = 0; i < iterations; ++i) step();
@@ -197,10 +191,7 @@ void profile_training_step(const std::string& preset, const std::string& precisi
   TrainConfig train;
   train.precision = precision;
   GeneratorTrainingTask task(model_preset(preset), train, bench_dataset(), torch::kCPU);
-  auto step = [&] {
-    auto losses = task.compute_losses();
-    task.apply(losses.at("total"));
-  };
+  auto step = [&] { task.train_step(); };
   step();
   profiler::enableProfilerLegacy(
       torch::profiler::impl::ProfilerConfig(torch::profiler::impl::ProfilerState::CPU, /*report_input_shapes=*/with_shapes));

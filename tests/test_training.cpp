@@ -267,11 +267,12 @@ class NaNAtTask : public TrainingTask {
     if (calls_ == bad_iteration_) loss = loss * std::nan("");
     return {{"total", loss}};
   }
-  void apply(const torch::Tensor& total) override {
+  std::map<std::string, double> backward(const std::map<std::string, torch::Tensor>& losses) override {
     optimizer_.zero_grad();
-    total.backward();
-    optimizer_.step();
+    losses.at("total").backward();
+    return loss_numbers(losses);
   }
+  void step() override { optimizer_.step(); }
   nlohmann::json config_json() const override { return {{"test", true}}; }
   void check_compatible(const nlohmann::json&, const std::string&) const override {}
   void save_state(torch::serialize::OutputArchive& archive) override { archive.write("weight", weight_); }
@@ -561,11 +562,9 @@ TEST(RealData, ThreeHundredIterationsHalveTheReconstructionLoss) {
     GeneratorTrainingTask task(model_preset(preset), train, dataset, torch::kCPU);
     double first = 0, last = 0;
     for (int i = 0; i < 300; ++i) {
-      auto losses = task.compute_losses();
-      const double recon = losses.at("recon").item<double>();
+      const double recon = task.train_step().at("recon");
       if (i < 10) first += recon / 10;
       if (i >= 290) last += recon / 10;
-      task.apply(losses.at("total"));
     }
     std::cout << preset << ": recon over the first 10 iterations " << first << ", over the last 10 " << last << "\n";
     EXPECT_LT(last, 0.5 * first) << preset;

@@ -84,17 +84,35 @@ void DataParallel::run(const std::function<void()>& collective, const std::strin
 }
 
 void DataParallel::average(const std::vector<torch::Tensor>& tensors) {
+  start_average(tensors);
+  finish_average();
+}
+
+void DataParallel::start_average(const std::vector<torch::Tensor>& tensors) {
+  if (pending_) fail("worker group", "an average was started before the last one finished");
+  pending_tensors_ = tensors;
   if (world_size_ == 1 || tensors.empty()) return;
   std::vector<torch::Tensor> flat_parts;
   for (const auto& tensor : tensors) flat_parts.push_back(tensor.reshape({-1}));
-  std::vector<torch::Tensor> buffer{torch::cat(flat_parts)};
-  run([&] { group_->allreduce(buffer)->wait(); }, "averaging");
-  buffer[0].div_(world_size_);
+  pending_buffer_ = {torch::cat(flat_parts)};
+  run([&] { pending_ = group_->allreduce(pending_buffer_); }, "averaging");
+}
+
+void DataParallel::finish_average() {
+  if (!pending_) {  // nothing to exchange (one worker, or no tensors)
+    pending_tensors_.clear();
+    return;
+  }
+  const auto work = std::move(pending_);
+  run([&] { work->wait(); }, "averaging");
+  const torch::Tensor buffer = pending_buffer_.at(0).div_(world_size_);
   int64_t offset = 0;
-  for (const auto& tensor : tensors) {
-    tensor.copy_(buffer[0].narrow(0, offset, tensor.numel()).view_as(tensor));
+  for (const auto& tensor : pending_tensors_) {
+    tensor.copy_(buffer.narrow(0, offset, tensor.numel()).view_as(tensor));
     offset += tensor.numel();
   }
+  pending_tensors_.clear();
+  pending_buffer_.clear();
 }
 
 pid_t start_worker(const std::vector<std::string>& command) {

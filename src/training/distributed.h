@@ -18,6 +18,7 @@
 namespace c10d {
 class Store;
 class ProcessGroupGloo;
+class Work;
 }  // namespace c10d
 
 namespace posegen {
@@ -41,12 +42,20 @@ class DataParallel {
   int world_size() const { return world_size_; }
   // In place: the mean over the group of each tensor (as one flattened all-reduce).
   void average(const std::vector<torch::Tensor>& tensors);
+  // The same in two halves, so the caller can work while the group exchanges: start_average
+  // hands the collective to the group's thread and returns; finish_average waits for it and
+  // writes the means into `tensors` (which must not change in between). One at a time.
+  void start_average(const std::vector<torch::Tensor>& tensors);
+  void finish_average();
 
  private:
   void run(const std::function<void()>& collective, const std::string& what);
   int rank_, world_size_;
   c10::intrusive_ptr<c10d::Store> store_;
   c10::intrusive_ptr<c10d::ProcessGroupGloo> group_;
+  // The collective start_average left running: its tensors and flattened buffer.
+  std::vector<torch::Tensor> pending_tensors_, pending_buffer_;
+  c10::intrusive_ptr<c10d::Work> pending_;
 };
 
 // HOST:PORT -> (host, port); fails naming `source` otherwise.

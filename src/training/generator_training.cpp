@@ -132,56 +132,63 @@ void GeneratorTrainingTask::join(DataParallel* parallel) {
   parallel_ = parallel;
 }
 
-std::map<std::string, torch::Tensor> GeneratorTrainingTask::compute_losses() {
-  GemmPrecisionScope precision(precision_);
+GeneratorTrainingTask::PreparedBatch GeneratorTrainingTask::prepare_batch() {
+  PreparedBatch prepared;
+  prepared.sampler_state = sampler_.state();
+  prepared.noise_state = noise_.get_state();
   // Every worker draws the same global batch and noise, then takes its own rows.
   Batch batch = sampler_.next(train_config_.batch_size);
-  const bool feed_predictions =
+  prepared.feed_predictions =
       std::bernoulli_distribution(train_config_.feed_predictions_probability)(sampler_.engine());
   auto noise = draw_training_noise(model_config_, train_config_.batch_size, train_config_.frames, noise_);
   const int64_t rows = parallel_ ? train_config_.batch_size / parallel_->world_size() : train_config_.batch_size;
   const int64_t first_row = parallel_ ? parallel_->rank() * rows : 0;
-  const Skeleton& skeleton = dataset_.skeleton;
-  auto joints = batch.joints.narrow(0, first_row, rows).to(device_);  // (B, T, J, 3)
-  auto labels = batch.labels.narrow(0, first_row, rows).to(device_);
+  prepared.noise = noise.rows(first_row, rows);
+  prepared.joints = batch.joints.narrow(0, first_row, rows).to(device_);  // (B, T, J, 3)
+  prepared.labels = batch.labels.narrow(0, first_row, rows).to(device_);
   std::vector<torch::Tensor> pose_crops;
   for (int64_t b = first_row; b < first_row + rows; ++b)
     pose_crops.push_back(crop_frames(clip_poses_[batch.clip_indices[b]], train_config_.frames, batch.starts[b]));
-  auto poses = torch::stack(pose_crops).to(device_);  // (B, T, J, 3), the model's representation
-  poses.select(2, 0).copy_(joints.select(2, 0));      // the root row: the crop's re-offset root
-  auto lengths = bone_lengths(skeleton, joints);             // (B, T, J): the target clip's
-  auto forward = model_->forward_train(poses, labels, feed_predictions, noise.rows(first_row, rows));
-  auto recon = reconstruction_loss(skeleton, forward.poses, joints, lengths);
+  prepared.poses = torch::stack(pose_crops).to(device_);          // (B, T, J, 3), the model's representation
+  prepared.poses.select(2, 0).copy_(prepared.joints.select(2, 0));  // the root row: the crop's re-offset root
+  prepared.lengths = bone_lengths(dataset_.skeleton, prepared.joints);  // (B, T, J): the target clip's
+  return prepared;
+}
+
+std::map<std::string, torch::Tensor> GeneratorTrainingTask::compute_losses() {
+  GemmPrecisionScope precision(precision_);
+  PreparedBatch batch = next_batch_ ? std::move(*next_batch_) : prepare_batch();
+  next_batch_.reset();
+  auto forward = model_->forward_train(batch.poses, batch.labels, batch.feed_predictions, batch.noise);
+  auto recon = reconstruction_loss(dataset_.skeleton, forward.poses, batch.joints, batch.lengths);
   auto total = recon + train_config_.lambda_kld * forward.kld + train_config_.lambda_kld_f * forward.kld_f;
   return {{"total", total}, {"recon", recon}, {"kld", forward.kld}, {"kld_f", forward.kld_f}};
 }
 
-std::map<std::string, double> GeneratorTrainingTask::loss_values(const std::map<std::string, torch::Tensor>& losses) {
-  if (!parallel_) return TrainingTask::loss_values(losses);
+std::map<std::string, double> GeneratorTrainingTask::backward(const std::map<std::string, torch::Tensor>& losses) {
+  // No precision scope: each backward node uses the operand precision its forward saved.
+  optimizer_->zero_grad();
+  losses.at("total").backward();
+  if (!parallel_) return loss_numbers(losses);
   // Each loss is a mean over this worker's equal share of rows, so the group's mean is the
-  // global batch's loss.
-  std::vector<torch::Tensor> scalars;
-  for (const auto& [name, value] : losses) scalars.push_back(value.detach().to(torch::kCPU, torch::kFloat64).reshape({1}));
-  auto stacked = torch::cat(scalars);
-  parallel_->average({stacked});
+  // global batch's loss; it rides in the gradients' collective (float32, as computed).
+  std::vector<torch::Tensor> loss_tensors;
+  for (const auto& [name, value] : losses) loss_tensors.push_back(value.detach().reshape({}));
+  std::vector<torch::Tensor> averaged{torch::stack(loss_tensors)};
+  for (const auto& parameter : model_->parameters())
+    if (parameter.grad().defined()) averaged.push_back(parameter.mutable_grad());
+  // The collective is mostly waiting on thread wake-ups, so the next batch, which depends on no
+  // weight, is drawn meanwhile.
+  parallel_->start_average(averaged);
+  next_batch_ = prepare_batch();
+  parallel_->finish_average();
   std::map<std::string, double> values;
   int64_t index = 0;
-  for (const auto& [name, value] : losses) values[name] = stacked[index++].item<double>();
+  for (const auto& [name, value] : losses) values[name] = averaged[0][index++].item<double>();
   return values;
 }
 
-void GeneratorTrainingTask::apply(const torch::Tensor& total) {
-  // No precision scope: each backward node uses the operand precision its forward saved.
-  optimizer_->zero_grad();
-  total.backward();
-  if (parallel_) {
-    std::vector<torch::Tensor> gradients;
-    for (const auto& parameter : model_->parameters())
-      if (parameter.grad().defined()) gradients.push_back(parameter.mutable_grad());
-    parallel_->average(gradients);
-  }
-  optimizer_->step();
-}
+void GeneratorTrainingTask::step() { optimizer_->step(); }
 
 nlohmann::json GeneratorTrainingTask::config_json() const {
   return {{"model", to_json(model_config_)},
@@ -214,8 +221,9 @@ void GeneratorTrainingTask::check_compatible(const nlohmann::json& saved, const 
 void GeneratorTrainingTask::save_state(torch::serialize::OutputArchive& archive) {
   save_module(*model_, archive, "model");
   save_optimizer(*optimizer_, archive);
-  write_string(archive, "sampler_state", sampler_.state());
-  archive.write("noise_state", noise_.get_state());
+  // A batch drawn ahead has not been trained on: save the generators as they were before it.
+  write_string(archive, "sampler_state", next_batch_ ? next_batch_->sampler_state : sampler_.state());
+  archive.write("noise_state", next_batch_ ? next_batch_->noise_state : noise_.get_state());
   archive.write("mean_bone_lengths", mean_bone_lengths_);
 }
 
@@ -224,6 +232,7 @@ void GeneratorTrainingTask::load_state(torch::serialize::InputArchive& archive, 
   load_optimizer(*optimizer_, archive, source);
   sampler_.set_state(read_string(archive, "sampler_state", source));
   noise_.set_state(read_tensor(archive, "noise_state", source));
+  next_batch_.reset();
 }
 
 TrainConfig training_for_resume(TrainConfig requested, const std::string& run_dir) {

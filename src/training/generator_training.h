@@ -2,6 +2,7 @@
 // reconstruction + KL terms) and teacher forcing. Loading a trained one is models/checkpoint.
 #pragma once
 #include <memory>
+#include <optional>
 #include <random>
 #include <string>
 
@@ -62,12 +63,12 @@ class GeneratorTrainingTask : public TrainingTask {
   std::string kind() const override { return "generator"; }
   std::vector<std::string> loss_names() const override { return {"total", "recon", "kld", "kld_f"}; }
   std::map<std::string, torch::Tensor> compute_losses() override;
-  void apply(const torch::Tensor& total) override;
+  std::map<std::string, double> backward(const std::map<std::string, torch::Tensor>& losses) override;
+  void step() override;
   nlohmann::json config_json() const override;
   void check_compatible(const nlohmann::json& saved, const std::string& source) const override;
   void save_state(torch::serialize::OutputArchive& archive) override;
   void load_state(torch::serialize::InputArchive& archive, const std::string& source) override;
-  std::map<std::string, double> loss_values(const std::map<std::string, torch::Tensor>& losses) override;
   bool writes_outputs() const override { return !parallel_ || parallel_->rank() == 0; }
 
   // Trains as one worker of `parallel` (not owned): this worker's rows of each global batch,
@@ -90,6 +91,20 @@ class GeneratorTrainingTask : public TrainingTask {
   std::vector<torch::Tensor> clip_poses_;
   at::Generator noise_;
   torch::Tensor mean_bone_lengths_;
+
+  // One step's rows of a global batch, with what drew it (the samplers' states before it).
+  struct PreparedBatch {
+    torch::Tensor joints, labels;  // (B, T, J, 3), (B,)
+    torch::Tensor poses;           // (B, T, J, 3): the model's representation of joints
+    torch::Tensor lengths;         // (B, T, J): the target clip's bone lengths
+    bool feed_predictions = false;
+    TrainingNoise noise;
+    std::string sampler_state;
+    torch::Tensor noise_state;
+  };
+  PreparedBatch prepare_batch();
+  // A worker of a group draws the next batch while its gradients are averaged (backward).
+  std::optional<PreparedBatch> next_batch_;
 };
 
 // The config overrides that fit a model to `dataset`: its class count and names, skeleton and

@@ -77,11 +77,12 @@ class RecognizerTrainingTask : public TrainingTask {
     auto accuracy = out.logits.argmax(1).eq(dominant).to(torch::kFloat32).mean();
     return {{"total", loss}, {"accuracy", accuracy.detach()}};
   }
-  void apply(const torch::Tensor& total) override {
+  std::map<std::string, double> backward(const std::map<std::string, torch::Tensor>& losses) override {
     optimizer_->zero_grad();
-    total.backward();
-    optimizer_->step();
+    losses.at("total").backward();
+    return loss_numbers(losses);
   }
+  void step() override { optimizer_->step(); }
   nlohmann::json config_json() const override {
     return {{"recognizer", to_json(config_)},
             {"classes", options_.classes},

@@ -118,9 +118,15 @@ void save_checkpoint(TrainingTask& task, const LoopConfig& config, int64_t itera
 
 }  // namespace
 
-std::map<std::string, double> TrainingTask::loss_values(const std::map<std::string, torch::Tensor>& losses) {
+std::map<std::string, double> loss_numbers(const std::map<std::string, torch::Tensor>& losses) {
   std::map<std::string, double> values;
   for (const auto& [name, value] : losses) values[name] = value.item<double>();
+  return values;
+}
+
+std::map<std::string, double> TrainingTask::train_step() {
+  const auto values = backward(compute_losses());
+  step();
   return values;
 }
 
@@ -165,14 +171,13 @@ void run_training(TrainingTask& task, const LoopConfig& config) {
   const int64_t start_iteration = iteration;
   int64_t last_logged = iteration;
   while (iteration < config.iterations) {
-    auto losses = task.compute_losses();
-    const auto values = task.loss_values(losses);
+    const auto values = task.backward(task.compute_losses());
     for (const auto& [name, number] : values) {
       if (!std::isfinite(number))
         fail(config.out_dir, "loss '" + name + "' is " + (std::isnan(number) ? "NaN" : "Inf") + " at iteration " +
                                  std::to_string(iteration + 1) + "; stopped, last good checkpoint kept at " + checkpoint);
     }
-    task.apply(losses.at("total"));
+    task.step();
     ++iteration;
 
     if (iteration % config.log_every == 0 || iteration == config.iterations) {

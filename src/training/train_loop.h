@@ -14,7 +14,7 @@
 namespace posegen {
 
 // One model's side of training: how to compute its losses for the next batch,
-// apply them, and save or restore everything a bit-for-bit resume needs.
+// backpropagate and apply them, and save or restore everything a bit-for-bit resume needs.
 class TrainingTask {
  public:
   virtual ~TrainingTask() = default;
@@ -22,18 +22,26 @@ class TrainingTask {
   virtual std::vector<std::string> loss_names() const = 0;  // logged columns, "total" first
   // Losses for the next batch; "total" is what gets minimised.
   virtual std::map<std::string, torch::Tensor> compute_losses() = 0;
-  virtual void apply(const torch::Tensor& total) = 0;  // backward and optimiser step
+  // Backpropagates losses.at("total") and returns every loss as a number, which the loop logs
+  // and checks for finiteness before step(). A data-parallel task returns the group's means and
+  // leaves the group's mean gradients, both from one collective (so every worker takes the same
+  // decisions): on these machines each collective costs milliseconds of thread wake-ups,
+  // whatever its size.
+  virtual std::map<std::string, double> backward(const std::map<std::string, torch::Tensor>& losses) = 0;
+  virtual void step() = 0;  // the optimiser step on the gradients backward() left
   virtual nlohmann::json config_json() const = 0;      // the full config, saved beside checkpoints
   // Throws posegen::Error naming `source` when a saved config is of another model.
   virtual void check_compatible(const nlohmann::json& saved, const std::string& source) const = 0;
   virtual void save_state(torch::serialize::OutputArchive& archive) = 0;
   virtual void load_state(torch::serialize::InputArchive& archive, const std::string& source) = 0;
-  // The numbers logged and checked for finiteness (a data-parallel task returns the group's mean,
-  // so every worker takes the same decisions).
-  virtual std::map<std::string, double> loss_values(const std::map<std::string, torch::Tensor>& losses);
+  // One step outside run_training (tests, benchmarks): compute_losses, backward, step.
+  std::map<std::string, double> train_step();
   // Whether this process writes the checkpoint, log and plot (one worker of a group does).
   virtual bool writes_outputs() const { return true; }
 };
+
+// Each loss tensor's value, as one process sees it.
+std::map<std::string, double> loss_numbers(const std::map<std::string, torch::Tensor>& losses);
 
 struct LoopConfig {
   std::string out_dir;
