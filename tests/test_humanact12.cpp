@@ -148,4 +148,11 @@ TEST(RealData, SamplerIsSeededAndFollowsTheCropProtocol) {
   auto next_a = a.next(4);
   b.set_state(state);
   EXPECT_TRUE(torch::equal(next_a.joints, b.next(4).joints));
+  // A worker's rows of a batch are those rows of the whole batch, and it draws as the whole would.
+  b.set_state(state);
+  auto rows = b.next_rows(4, 1, 2);
+  EXPECT_TRUE(torch::equal(rows.joints, next_a.joints.narrow(0, 1, 2)));
+  EXPECT_TRUE(torch::equal(rows.labels, next_a.labels.narrow(0, 1, 2)));
+  EXPECT_EQ(rows.starts, std::vector<int64_t>(next_a.starts.begin() + 1, next_a.starts.begin() + 3));
+  EXPECT_EQ(b.state(), a.state());
 }

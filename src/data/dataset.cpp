@@ -280,7 +280,9 @@ torch::Tensor crop_clip(const torch::Tensor& joints, int length, int64_t start) 
 ClipSampler::ClipSampler(const MotionDataset& dataset, int length, uint64_t seed)
     : dataset_(dataset), length_(length), engine_(seed) {}
 
-Batch ClipSampler::next(int batch_size) {
+Batch ClipSampler::next(int batch_size) { return next_rows(batch_size, 0, batch_size); }
+
+Batch ClipSampler::next_rows(int batch_size, int first_row, int rows) {
   Batch batch;
   std::vector<torch::Tensor> crops;
   std::vector<int64_t> labels;
@@ -291,6 +293,7 @@ Batch ClipSampler::next(int batch_size) {
     const int64_t frames = clip.joints.size(0);
     int64_t start = 0;
     if (frames > length_) start = std::uniform_int_distribution<int64_t>(0, frames - length_)(engine_);
+    if (b < first_row || b >= first_row + rows) continue;
     crops.push_back(crop_clip(clip.joints, length_, start));
     labels.push_back(clip.label);
     batch.clip_indices.push_back(static_cast<int>(index));

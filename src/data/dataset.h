@@ -105,6 +105,9 @@ class ClipSampler {
  public:
   ClipSampler(const MotionDataset& dataset, int length, uint64_t seed);
   Batch next(int batch_size);
+  // Rows [first_row, first_row + rows) of the batch next(batch_size) would return, drawing (and
+  // so advancing the engine) as it would: a data-parallel worker's share, without building the rest.
+  Batch next_rows(int batch_size, int first_row, int rows);
   std::string state() const;            // serialised engine state, for checkpoints
   void set_state(const std::string& state);
   std::mt19937_64& engine() { return engine_; }

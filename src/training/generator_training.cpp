@@ -136,18 +136,18 @@ GeneratorTrainingTask::PreparedBatch GeneratorTrainingTask::prepare_batch() {
   PreparedBatch prepared;
   prepared.sampler_state = sampler_.state();
   prepared.noise_state = noise_.get_state();
-  // Every worker draws the same global batch and noise, then takes its own rows.
-  Batch batch = sampler_.next(train_config_.batch_size);
+  // Every worker draws the same global batch and noise, and builds its own rows.
+  const int rows = parallel_ ? train_config_.batch_size / parallel_->world_size() : train_config_.batch_size;
+  const int first_row = parallel_ ? parallel_->rank() * rows : 0;
+  Batch batch = sampler_.next_rows(train_config_.batch_size, first_row, rows);
   prepared.feed_predictions =
       std::bernoulli_distribution(train_config_.feed_predictions_probability)(sampler_.engine());
   auto noise = draw_training_noise(model_config_, train_config_.batch_size, train_config_.frames, noise_);
-  const int64_t rows = parallel_ ? train_config_.batch_size / parallel_->world_size() : train_config_.batch_size;
-  const int64_t first_row = parallel_ ? parallel_->rank() * rows : 0;
   prepared.noise = noise.rows(first_row, rows);
-  prepared.joints = batch.joints.narrow(0, first_row, rows).to(device_);  // (B, T, J, 3)
-  prepared.labels = batch.labels.narrow(0, first_row, rows).to(device_);
+  prepared.joints = batch.joints.to(device_);  // (B, T, J, 3)
+  prepared.labels = batch.labels.to(device_);
   std::vector<torch::Tensor> pose_crops;
-  for (int64_t b = first_row; b < first_row + rows; ++b)
+  for (int b = 0; b < rows; ++b)
     pose_crops.push_back(crop_frames(clip_poses_[batch.clip_indices[b]], train_config_.frames, batch.starts[b]));
   prepared.poses = torch::stack(pose_crops).to(device_);          // (B, T, J, 3), the model's representation
   prepared.poses.select(2, 0).copy_(prepared.joints.select(2, 0));  // the root row: the crop's re-offset root
