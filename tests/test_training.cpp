@@ -139,6 +139,72 @@ TEST(Resume, TwoHalvesEqualOneRunBitForBit) {
   }
 }
 
+// training.weight_average_decay: the run keeps the moving average of its weights (recomputed here
+// from each step's weights), resumes it bit for bit, samples with it, and packages either set.
+TEST(WeightAverage, IsTheWeightsMovingAverageResumesAndIsWhatTheRunSamplesWith) {
+  const MotionDataset dataset = synthetic_dataset(12);
+  TrainConfig train = small_training();
+  train.weight_average_decay = 0.5;
+  GeneratorTrainingTask task(model_preset("a2m"), train, dataset, torch::kCPU);
+  std::vector<torch::Tensor> expected;
+  for (const auto& weight : task.model()->parameters()) expected.push_back(weight.detach().clone());
+  for (int n = 0; n < 4; ++n) {
+    task.train_step();
+    const double decay = std::min(0.5, (1.0 + n) / (10.0 + n));
+    const auto weights = task.model()->parameters();
+    for (size_t i = 0; i < weights.size(); ++i) expected[i] = decay * expected[i] + (1 - decay) * weights[i].detach();
+  }
+  const auto averages = task.average_model()->parameters(), weights = task.model()->parameters();
+  ASSERT_EQ(averages.size(), expected.size());
+  for (size_t i = 0; i < averages.size(); ++i) EXPECT_TRUE(torch::allclose(averages[i], expected[i], 1e-5, 1e-7)) << i;
+  EXPECT_FALSE(torch::equal(averages[0], weights[0]));
+
+  LoopConfig loop;
+  loop.iterations = 4;
+  loop.checkpoint_every = 2;
+  loop.quiet = true;
+  loop.out_dir = fresh_dir("average_full");
+  {
+    GeneratorTrainingTask full(model_preset("a2m"), train, dataset, torch::kCPU);
+    run_training(full, loop);
+  }
+  LoopConfig half = loop;
+  half.iterations = 2;
+  half.out_dir = fresh_dir("average_resumed");
+  {
+    GeneratorTrainingTask first(model_preset("a2m"), train, dataset, torch::kCPU);
+    run_training(first, half);
+  }
+  half.iterations = 4;
+  half.resume = true;
+  {
+    GeneratorTrainingTask second(model_preset("a2m"), train, dataset, torch::kCPU);
+    run_training(second, half);
+  }
+  const auto run_average = checkpoint_parameters(loop.out_dir), resumed_average = checkpoint_parameters(half.out_dir);
+  for (size_t i = 0; i < run_average.size(); ++i) EXPECT_TRUE(torch::equal(run_average[i], resumed_average[i])) << i;
+  std::vector<torch::Tensor> run_last;
+  for (const auto& weight : load_generator(loop.out_dir, torch::kCPU, "", GeneratorWeights::last).model->parameters())
+    run_last.push_back(weight.detach().clone());
+  EXPECT_FALSE(torch::equal(run_last[0], run_average[0]));
+
+  const std::string average_package = fresh_dir("average_package"), last_package = fresh_dir("average_package_last");
+  EXPECT_NE(package_generator(loop.out_dir, average_package).find("moving average"), std::string::npos);
+  EXPECT_NE(package_generator(loop.out_dir, last_package, GeneratorWeights::last).find("last weights"), std::string::npos);
+  const auto packaged_average = checkpoint_parameters(average_package), packaged_last = checkpoint_parameters(last_package);
+  for (size_t i = 0; i < run_average.size(); ++i) {
+    EXPECT_TRUE(torch::equal(packaged_average[i], run_average[i])) << i;
+    EXPECT_TRUE(torch::equal(packaged_last[i], run_last[i])) << i;
+  }
+  EXPECT_EQ(read_json_file(last_package + "/config.json")["config"]["packaged_weights"], "last");
+  EXPECT_EQ(read_json_file(average_package + "/config.json")["config"]["packaged_weights"], "average");
+  // A run keeps its own setting: resuming without it is refused.
+  loop.resume = true;
+  loop.iterations = 6;
+  GeneratorTrainingTask without(model_preset("a2m"), small_training(), dataset, torch::kCPU);
+  expect_training_error(without, loop, "training.weight_average_decay=0.5, not 0.0");
+}
+
 TEST(Package, PackagedRunSamplesTheSameAndCannotBeResumed) {
   const MotionDataset dataset = synthetic_dataset(12);
   LoopConfig loop;
@@ -538,7 +604,9 @@ TEST(CommandLine, TrainingValuesOutOfRangeAreRefused) {
            {"--set training.beta2=1", "training config key 'beta2' must lie in [0, 1), got 1.0"},
            {"--set training.lambda_kld=-0.5", "training config key 'lambda_kld' must be a number at least 0, got -0.5"},
            {"--set training.feed_predictions_probability=1.5",
-            "training config key 'feed_predictions_probability' must lie in [0, 1], got 1.5"}}) {
+            "training config key 'feed_predictions_probability' must lie in [0, 1], got 1.5"},
+           {"--set training.weight_average_decay=1",
+            "training config key 'weight_average_decay' must lie in [0, 1), got 1.0"}}) {
     auto refused = test::run_posegen("train --preset a2m " + arguments + " --print-config");
     EXPECT_EQ(refused.exit_code, 1) << arguments;
     EXPECT_EQ(refused.output, "posegen: error: preset a2m with --set: " + expected + "\n") << arguments;

@@ -12,7 +12,14 @@ void add_package_command(CLI::App& app, Action& selected) {
   auto run = std::make_shared<std::string>(), out = std::make_shared<std::string>();
   command->add_option("--run", *run, "training run directory")->required();
   command->add_option("--out", *out, "folder to write (e.g. models/default)")->required();
-  command->callback([=, &selected] { selected = [=] { std::cout << package_generator(*run, *out) << "\n"; }; });
+  auto last = std::make_shared<bool>(false);
+  command->add_flag("--last-weights", *last,
+                    "a run trained with training.weight_average_decay > 0: ship its last weights, not their moving average");
+  command->callback([=, &selected] {
+    selected = [=] {
+      std::cout << package_generator(*run, *out, *last ? GeneratorWeights::last : GeneratorWeights::sampling) << "\n";
+    };
+  });
 }
 
 }  // namespace posegen::cli

@@ -96,7 +96,7 @@ void write_checkpoint_header(torch::serialize::OutputArchive& archive, const Che
 }
 
 TrainedGenerator load_generator(const std::string& run_dir, const torch::Device& device,
-                                const std::string& expected_variant) {
+                                const std::string& expected_variant, GeneratorWeights weights) {
   const std::string path = checkpoint_path(run_dir);
   torch::serialize::InputArchive archive;
   CheckpointHeader header = open_checkpoint(path, archive, "generator");
@@ -110,7 +110,10 @@ TrainedGenerator load_generator(const std::string& run_dir, const torch::Device&
   if (!expected_variant.empty() && trained.model_config.variant != expected_variant)
     fail(path, "is a '" + trained.model_config.variant + "' model, not '" + expected_variant + "'");
   trained.model = MotionGenerator(trained.model_config, trained.skeleton);
-  load_module(*trained.model, archive, "model", path);
+  torch::serialize::InputArchive average;
+  const bool has_average = archive.try_read("average_model", average);
+  load_module(*trained.model, archive, has_average && weights == GeneratorWeights::sampling ? "average_model" : "model",
+              path);
   trained.model->to(device);
   trained.model->eval();
   trained.mean_bone_lengths = read_tensor(archive, "mean_bone_lengths", path).to(torch::kFloat32);
@@ -163,14 +166,20 @@ std::string write_generator_package(const TrainedGenerator& trained, const Check
   return target;
 }
 
-std::string package_generator(const std::string& run_dir, const std::string& out_dir) {
+std::string package_generator(const std::string& run_dir, const std::string& out_dir, GeneratorWeights weights) {
   const std::string source = checkpoint_path(run_dir);
   torch::serialize::InputArchive in;
-  const CheckpointHeader header = open_checkpoint(source, in, "generator");
-  TrainedGenerator trained = load_generator(run_dir, torch::kCPU);
+  CheckpointHeader header = open_checkpoint(source, in, "generator");
+  torch::serialize::InputArchive average;
+  const bool has_average = in.try_read("average_model", average);
+  // A package holds one set of weights; where a run had two, its config says which.
+  if (has_average) header.config["packaged_weights"] = weights == GeneratorWeights::last ? "last" : "average";
+  TrainedGenerator trained = load_generator(run_dir, torch::kCPU, "", weights);
   const std::string target = write_generator_package(trained, header, run_dir, out_dir);
-  return "packaged the '" + trained.model_config.variant + "' model at iteration " + std::to_string(header.iteration) +
-         " into " + out_dir + " (" + std::to_string(fs::file_size(target) / 1024) + " KiB)";
+  const std::string which =
+      has_average ? (weights == GeneratorWeights::last ? " (its last weights)" : " (its weights' moving average)") : "";
+  return "packaged the '" + trained.model_config.variant + "' model" + which + " at iteration " +
+         std::to_string(header.iteration) + " into " + out_dir + " (" + std::to_string(fs::file_size(target) / 1024) + " KiB)";
 }
 
 ActionRecognizerImpl::Output TrainedRecognizer::run(const torch::Tensor& joints) {

@@ -56,17 +56,25 @@ struct TrainedGenerator {
   // initial_prior_fit); 0 where the prior is the one trained.
   int64_t initial_prior_refit_components = 0;
 };
+// Which of a checkpoint's weights to load. A run trained with training.weight_average_decay > 0
+// saves its last weights ("model", what --resume continues) and their moving average
+// ("average_model"), and samples with the average; every other checkpoint has its last weights only.
+enum class GeneratorWeights { sampling, last };
 // `expected_variant` empty accepts any; otherwise a checkpoint of another variant is an error.
 TrainedGenerator load_generator(const std::string& run_dir, const torch::Device& device,
-                                const std::string& expected_variant = "");
+                                const std::string& expected_variant = "",
+                                GeneratorWeights weights = GeneratorWeights::sampling);
 // The generator in `model_dir`, or the bundled one (util/files.h default_model_dir) when it is empty.
 TrainedGenerator load_generator_or_default(const std::string& model_dir, const torch::Device& device);
 
 // `posegen package`: copies a trained run into out_dir for shipping: a checkpoint
 // with the model, its config and mean bone lengths but no optimiser or RNG state
 // (a third of the size; it samples but cannot be resumed), plus config.json,
-// log.csv and loss.png. Returns a one-line summary.
-std::string package_generator(const std::string& run_dir, const std::string& out_dir);
+// log.csv and loss.png. Returns a one-line summary. The package holds the run's sampling weights,
+// or with GeneratorWeights::last its last ones where those differ (its config then says
+// "packaged_weights": "last").
+std::string package_generator(const std::string& run_dir, const std::string& out_dir,
+                              GeneratorWeights weights = GeneratorWeights::sampling);
 // The writing half of package_generator, for a generator changed after training: `trained` with
 // `header` as its checkpoint, config.json, and log.csv and loss.png copied from `run_dir` where
 // present. Returns the checkpoint's path.

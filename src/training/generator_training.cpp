@@ -14,7 +14,8 @@ namespace posegen {
 // Read with util/config_json.h. Checkpoints from before `precision` existed trained in fp32 (the
 // resume check and training_for_resume read a missing key so).
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE(TrainConfig, batch_size, frames, learning_rate, beta1, beta2, weight_decay,
-                                   lambda_kld, lambda_kld_f, feed_predictions_probability, seed, precision)
+                                   lambda_kld, lambda_kld_f, feed_predictions_probability, seed, precision,
+                                   weight_average_decay)
 
 nlohmann::json to_json(const TrainConfig& config) { return nlohmann::json(config); }
 
@@ -33,6 +34,8 @@ TrainConfig train_config_from_json(const nlohmann::json& json, const std::string
   for (const char* key : {"weight_decay", "lambda_kld", "lambda_kld_f"})
     require(in_range(values[key].get<double>(), 0, HUGE_VAL), key, "must be a number at least 0");
   require(in_range(config.feed_predictions_probability, 0, 1), "feed_predictions_probability", "must lie in [0, 1]");
+  require(in_range(config.weight_average_decay, 0, 1) && config.weight_average_decay < 1, "weight_average_decay",
+          "must lie in [0, 1)");
   // precision is checked where it is used (gemm_precision_from_name), with the CPU's own answer for bf16.
   return config;
 }
@@ -116,6 +119,13 @@ GeneratorTrainingTask::GeneratorTrainingTask(const ModelConfig& model_config, co
   model_ = MotionGenerator(model_config_, dataset.skeleton);
   model_->to(device_);
   model_->train();
+  if (train_config_.weight_average_decay > 0) {
+    average_model_ = MotionGenerator(model_config_, dataset.skeleton);
+    average_model_->to(device_);
+    torch::NoGradGuard no_grad;
+    const auto weights = model_->parameters(), averages = average_model_->parameters();
+    for (size_t i = 0; i < weights.size(); ++i) averages[i].copy_(weights[i]).set_requires_grad(false);
+  }
   optimizer_ = std::make_unique<torch::optim::Adam>(
       model_->parameters(), torch::optim::AdamOptions(train_config.learning_rate)
                                 .betas({train_config.beta1, train_config.beta2})
@@ -188,7 +198,16 @@ std::map<std::string, double> GeneratorTrainingTask::backward(const std::map<std
   return values;
 }
 
-void GeneratorTrainingTask::step() { optimizer_->step(); }
+void GeneratorTrainingTask::step() {
+  optimizer_->step();
+  if (!average_model_) return;
+  const double decay = std::min(train_config_.weight_average_decay,
+                                (1.0 + static_cast<double>(average_updates_)) / (10.0 + static_cast<double>(average_updates_)));
+  ++average_updates_;
+  torch::NoGradGuard no_grad;
+  const auto weights = model_->parameters(), averages = average_model_->parameters();
+  for (size_t i = 0; i < weights.size(); ++i) averages[i].mul_(decay).add_(weights[i], 1.0 - decay);
+}
 
 nlohmann::json GeneratorTrainingTask::config_json() const {
   return {{"model", to_json(model_config_)},
@@ -220,6 +239,10 @@ void GeneratorTrainingTask::check_compatible(const nlohmann::json& saved, const 
 
 void GeneratorTrainingTask::save_state(torch::serialize::OutputArchive& archive) {
   save_module(*model_, archive, "model");
+  if (average_model_) {
+    save_module(*average_model_, archive, "average_model");
+    archive.write("average_updates", torch::tensor(average_updates_));
+  }
   save_optimizer(*optimizer_, archive);
   // A batch drawn ahead has not been trained on: save the generators as they were before it.
   write_string(archive, "sampler_state", next_batch_ ? next_batch_->sampler_state : sampler_.state());
@@ -229,6 +252,10 @@ void GeneratorTrainingTask::save_state(torch::serialize::OutputArchive& archive)
 
 void GeneratorTrainingTask::load_state(torch::serialize::InputArchive& archive, const std::string& source) {
   load_module(*model_, archive, "model", source);
+  if (average_model_) {
+    load_module(*average_model_, archive, "average_model", source);
+    average_updates_ = read_tensor(archive, "average_updates", source).item<int64_t>();
+  }
   load_optimizer(*optimizer_, archive, source);
   sampler_.set_state(read_string(archive, "sampler_state", source));
   noise_.set_state(read_tensor(archive, "noise_state", source));

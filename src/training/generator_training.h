@@ -32,6 +32,10 @@ struct TrainConfig {
   // GEMM operands: "fp32", "bf16" (fp32 weights, Adam state, losses, FK and KL; models/dense), or
   // "auto", bf16 where the CPU has AVX-512 BF16 and fp32 elsewhere. A run records which it trained.
   std::string precision = "auto";
+  // Above 0: the run also keeps an exponential moving average of its weights, each step
+  // average = d * average + (1 - d) * weights with d = min(decay, (1 + n) / (10 + n)) after n
+  // steps, and samples, evaluates and ships with it (models/checkpoint). 0: the last weights.
+  double weight_average_decay = 0;
 };
 nlohmann::json to_json(const TrainConfig& config);
 TrainConfig train_config_from_json(const nlohmann::json& json, const std::string& source);
@@ -75,6 +79,8 @@ class GeneratorTrainingTask : public TrainingTask {
   // gradients and logged losses averaged over the group. The global batch must split evenly.
   void join(DataParallel* parallel);
   MotionGenerator& model() { return model_; }
+  // The weights' moving average (null unless training.weight_average_decay > 0).
+  MotionGenerator& average_model() { return average_model_; }
 
  private:
   ModelConfig model_config_;
@@ -82,6 +88,8 @@ class GeneratorTrainingTask : public TrainingTask {
   const MotionDataset& dataset_;
   torch::Device device_;
   MotionGenerator model_{nullptr};
+  MotionGenerator average_model_{nullptr};
+  int64_t average_updates_ = 0;
   std::unique_ptr<torch::optim::Adam> optimizer_;
   ClipSampler sampler_;
   GemmPrecision precision_;
