@@ -18,6 +18,9 @@
 # PRECISION=bf16 trains with --precision bf16 (default fp32, not posegen's "auto": the ablation's
 # runs are all fp32, so its later seeds stay comparable); give a bf16 run its own RUNS_DIR too
 # (issue #18's quality check, e.g. runs/humanact12-50k-bf16).
+# SET="SECTION.KEY=VALUE ..." passes each as --set (a recipe change; give it its own RUNS_DIR), e.g.
+#   SET="training.weight_average_decay=0.999" SEED=1 WORKERS=2 PRESETS="proposed-plus" nohup \
+#     scripts/train-ablation.sh runs/humanact12-50k-average-seed1 50000 50000 > average-seed1.log 2>&1 &
 set -euo pipefail
 cd "$(dirname "$0")/.."
 runs=${1:?runs directory}
@@ -27,6 +30,8 @@ threads=${4:-1}
 data="${POSEGEN_SHARED:-../shared}/data/HumanAct12"
 mkdir -p "$runs"
 if [ -n "${WORKERS:-}" ]; then train=(train --workers "$WORKERS"); else train=(--threads "$threads" train); fi
+overrides=()
+for item in ${SET:-}; do overrides+=(--set "$item"); done
 target=0
 while [ "$target" -lt "$total" ]; do
   target=$(( target + chunk > total ? total : target + chunk ))
@@ -35,6 +40,6 @@ while [ "$target" -lt "$total" ]; do
     [ -f "$runs/$preset/checkpoint.pt" ] && resume="--resume"
     echo "$(date -u +%FT%TZ) $preset -> $target"
     "${POSEGEN_BIN:-./build/posegen}" "${train[@]}" --preset "$preset" --data "$data" --out "$runs/$preset" \
-      --iters "$target" --seed "${SEED:-1}" --precision "${PRECISION:-fp32}" --checkpoint-every 250 $resume
+      --iters "$target" --seed "${SEED:-1}" --precision "${PRECISION:-fp32}" --checkpoint-every 250 "${overrides[@]}" $resume
   done
 done
