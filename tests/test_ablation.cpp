@@ -27,6 +27,7 @@ struct Recorded {
   int64_t seed = -1;       // -1: none recorded
   double accuracy = 0.8, multimodality = 3.0;
   int64_t prior_refit_components = 0;  // 0: the class prior as trained
+  bool weights_averaged = false;        // sampled with the run's weight average
 };
 
 // Writes DIR/FILE.json in exactly the format `posegen evaluate --json` writes; FILE is the
@@ -52,6 +53,7 @@ void write_evaluation(const std::string& dir, const std::string& file, double fi
   if (!recorded.variant.empty()) result.settings["model_variant"] = recorded.variant;
   if (recorded.seed >= 0) result.settings["model_seed"] = recorded.seed;
   if (recorded.prior_refit_components > 0) result.settings["model_initial_prior_refit"] = recorded.prior_refit_components;
+  if (recorded.weights_averaged) result.settings["model_weights"] = "average";
   write_text_atomically(dir + "/" + name + ".json", to_json(result).dump());
 }
 
@@ -361,4 +363,30 @@ TEST(Ablation, RowsOfRefittedPriorsSayItAndDoNotMixWithTheTrainedOnes) {
   EXPECT_ERROR_CONTAINING(load_ablation(dir), dir + "/proposed-plus-seed3.json: has its class prior as trained and " +
                                                     dir + "/proposed-plus.json a refitted one (posegen fit-prior): "
                                                           "one row is one recipe");
+}
+
+// A run's weight average (training.weight_average_decay) is a step of the recipe too: its row says
+// so, and a row mixing averaged and last weights is refused.
+TEST(Ablation, RowsOfAveragedWeightsSayItAndDoNotMixWithLastWeights) {
+  const std::vector<RowFigures> rows = {{"real", 0.05, 0.03, 0}, {"a2m", 3.0, 0.02, 5000}, {"init", 2.9, 0.02, 5000},
+                                        {"gcn", 2.0, 0.01, 5000}, {"proposed", 2.0, 0.02, 5000}};
+  std::string dir = write_evaluations("averaged_rows", rows);
+  write_evaluation(dir, "proposed-plus", 1.0, 0.02, 5000, -1, "matched", {"proposed-plus", 1, 0.9, 2.8, 0, true});
+  write_evaluation(dir, "proposed-plus-seed2", 1.1, 0.02, 5000, -1, "matched", {"proposed-plus", 2, 0.9, 2.8, 0, true});
+  const AblationTable table = load_ablation(dir);
+  EXPECT_TRUE(table.rows.back().weights_averaged);
+  EXPECT_FALSE(table.rows[1].weights_averaged);
+  const std::string markdown = ablation_markdown(table);
+  EXPECT_NE(markdown.find("| extension, not the paper's (`proposed-plus`), weights averaged | 5000 | 2 |"), std::string::npos)
+      << markdown;
+  EXPECT_NE(markdown.find("### Issue #19's bar for `proposed-plus` (this project's extension, sampled with its weights' "
+                          "moving average)"),
+            std::string::npos) << markdown;
+  EXPECT_EQ(ablation_json(table)["measured"]["proposed-plus"]["weights_averaged"], true);
+  EXPECT_FALSE(ablation_json(table)["measured"]["a2m"].contains("weights_averaged"));
+
+  write_evaluation(dir, "proposed-plus-seed3", 1.2, 0.02, 5000, -1, "matched", {"proposed-plus", 3, 0.9, 2.8, 0, false});
+  EXPECT_ERROR_CONTAINING(load_ablation(dir), dir + "/proposed-plus-seed3.json: samples with its run's last weights and " +
+                                                    dir + "/proposed-plus.json with the average "
+                                                          "(training.weight_average_decay): one row is one recipe");
 }

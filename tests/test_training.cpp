@@ -192,6 +192,11 @@ TEST(WeightAverage, IsTheWeightsMovingAverageResumesAndIsWhatTheRunSamplesWith) 
   EXPECT_NE(package_generator(loop.out_dir, average_package).find("moving average"), std::string::npos);
   EXPECT_NE(package_generator(loop.out_dir, last_package, GeneratorWeights::last).find("last weights"), std::string::npos);
   const auto packaged_average = checkpoint_parameters(average_package), packaged_last = checkpoint_parameters(last_package);
+  // What a model samples with is recorded where evaluations read it (settings' model_weights).
+  EXPECT_TRUE(load_generator(loop.out_dir, torch::kCPU).weights_averaged);
+  EXPECT_FALSE(load_generator(loop.out_dir, torch::kCPU, "", GeneratorWeights::last).weights_averaged);
+  EXPECT_TRUE(load_generator(average_package, torch::kCPU).weights_averaged);
+  EXPECT_FALSE(load_generator(last_package, torch::kCPU).weights_averaged);
   for (size_t i = 0; i < run_average.size(); ++i) {
     EXPECT_TRUE(torch::equal(packaged_average[i], run_average[i])) << i;
     EXPECT_TRUE(torch::equal(packaged_last[i], run_last[i])) << i;
@@ -828,6 +833,18 @@ TEST(PriorFit, RefittedModelKeepsItsWeightsAndSamplesFromTheMixture) {
     const std::string bad = fresh_dir("prior_fit_bad_record");
     write_generator_package(refitted, header, out, bad);
     EXPECT_ERROR_CONTAINING(load_generator(bad, torch::kCPU), "initial_prior_fit has no positive integer 'components'");
+  }
+  EXPECT_FALSE(refitted.weights_averaged);
+  {  // A refit of a run with a weight average keeps the average, and its package says so.
+    TrainConfig train = small_training();
+    train.weight_average_decay = 0.5;
+    const std::string run = trained_run("proposed-plus", train, dataset, "prior_fit_averaged_run", 2).out_dir;
+    TrainedGenerator averaged = load_generator(run, torch::kCPU);
+    PriorFitOptions one = options;
+    one.components = 1;
+    const std::string averaged_out = fresh_dir("prior_fit_averaged_refit");
+    write_refitted_model(run, averaged, fit_initial_prior(averaged, dataset, one), averaged_out);
+    EXPECT_TRUE(load_generator(averaged_out, torch::kCPU).weights_averaged);
   }
 
   auto labels = torch::full({6}, 3, torch::kLong);

@@ -110,6 +110,7 @@ struct EvaluationFile {
   std::map<std::string, MetricSummary> metrics;
   int64_t iterations = -1, seed = -1;
   int64_t prior_refit_components = 0;  // 0: the class prior as trained (or none)
+  bool weights_averaged = false;        // the run's weight average (training.weight_average_decay)
   std::string protocol, variant;
 };
 
@@ -131,6 +132,7 @@ EvaluationFile read_evaluation_file(const std::string& path, bool is_real) {
     file.variant = settings.value("model_variant", "");  // files from before session 23 lack both
     file.seed = settings.value("model_seed", int64_t{-1});
     file.prior_refit_components = settings.value("model_initial_prior_refit", int64_t{0});
+    file.weights_averaged = settings.value("model_weights", std::string("last")) == "average";
   } catch (const nlohmann::json::exception& e) {
     fail(path, std::string("not an evaluation JSON: ") + e.what());
   }
@@ -180,6 +182,10 @@ AblationRow read_row(const std::string& name, const std::vector<std::pair<std::s
                            " has its prior as trained: one row is one recipe"
                      : "has its class prior as trained and " + row.sources.front() +
                            " a refitted one (posegen fit-prior): one row is one recipe");
+    if (!parsed.empty() && file.weights_averaged != parsed.front().weights_averaged)
+      fail(path, std::string(file.weights_averaged ? "samples with its run's weight average" : "samples with its run's last weights") +
+                     " and " + row.sources.front() + (file.weights_averaged ? " with its last weights" : " with the average") +
+                     " (training.weight_average_decay): one row is one recipe");
     if (!parsed.empty() && file.protocol != parsed.front().protocol)
       fail(path, "was evaluated under protocol " + file.protocol + ", " + row.sources.front() + " under " +
                      parsed.front().protocol);
@@ -190,6 +196,7 @@ AblationRow read_row(const std::string& name, const std::vector<std::pair<std::s
   row.iterations = parsed.front().iterations;
   row.protocol = parsed.front().protocol;
   row.initial_prior_refitted = parsed.front().prior_refit_components > 0;
+  row.weights_averaged = parsed.front().weights_averaged;
   for (const auto& entry : parsed.front().metrics) {
     const std::string& metric = entry.first;
     std::vector<MetricSummary> seeds;
@@ -413,6 +420,7 @@ nlohmann::json ablation_json(const AblationTable& table) {
     }
     rows[row.name] = {{"sources", row.sources}, {"seeds", row.seeds}, {"metrics", metrics}};
     if (row.initial_prior_refitted) rows[row.name]["initial_prior_refitted"] = true;
+    if (row.weights_averaged) rows[row.name]["weights_averaged"] = true;
     if (row.sources.size() > 1) rows[row.name]["per_seed"] = per_seed;
     if (row.iterations >= 0) rows[row.name]["iterations"] = row.iterations;
   }
@@ -457,7 +465,8 @@ std::string ablation_markdown(const AblationTable& table) {
     if (shown(column)) out << " --- |";
   out << "\n";
   for (const auto& row : table.rows) {
-    out << "| " << display_name(row.name) << (row.initial_prior_refitted ? ", class prior refitted" : "") << " | "
+    out << "| " << display_name(row.name) << (row.weights_averaged ? ", weights averaged" : "")
+        << (row.initial_prior_refitted ? ", class prior refitted" : "") << " | "
         << (row.iterations < 0 ? std::string("-") : std::to_string(row.iterations))
         << " | " << (row.name == "real" ? std::string("-") : std::to_string(row.sources.size())) << " |";
     for (const auto& column : kColumns)
@@ -506,6 +515,7 @@ std::string ablation_markdown(const AblationTable& table) {
   if (!table.extension_bar.empty()) {
     const AblationRow* extension = find_row(table, kExtension);
     out << "\n### Issue #19's bar for `" << kExtension << "` (this project's extension"
+        << (extension && extension->weights_averaged ? ", sampled with its weights' moving average" : "")
         << (extension && extension->initial_prior_refitted ? ", its class prior refitted after training by `posegen fit-prior`"
                                                            : "")
         << ")\n\n";

@@ -22,6 +22,8 @@ struct AblationRow {
   std::string protocol;     // the evaluation protocol (files from before protocols existed: a2m-uniform)
   // Its models' class prior was refitted after training (posegen fit-prior): every seed's or none.
   bool initial_prior_refitted = false;
+  // Its models sample with their run's weight average (training.weight_average_decay): every seed's or none.
+  bool weights_averaged = false;
   // fid, accuracy, diversity, multimodality, first_frame_diversity, ...: one summary per seed,
   // in the order of `sources`.
   std::map<std::string, std::vector<MetricSummary>> per_seed;

@@ -477,6 +477,7 @@ EvaluationResult evaluate(EvaluationInputs& inputs, const EvaluationConfig& requ
     if (generator->training_seed >= 0) result.settings["model_seed"] = generator->training_seed;
     if (generator->initial_prior_refit_components > 0)
       result.settings["model_initial_prior_refit"] = generator->initial_prior_refit_components;
+    if (generator->weights_averaged) result.settings["model_weights"] = "average";
     result.settings["temperature"] = config.temperature.frames;
     result.settings["initial_temperature"] = config.temperature.initial();
   }

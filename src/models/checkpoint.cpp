@@ -112,6 +112,8 @@ TrainedGenerator load_generator(const std::string& run_dir, const torch::Device&
   trained.model = MotionGenerator(trained.model_config, trained.skeleton);
   torch::serialize::InputArchive average;
   const bool has_average = archive.try_read("average_model", average);
+  trained.weights_averaged = has_average ? weights == GeneratorWeights::sampling
+                                         : header.config.value("packaged_weights", std::string()) == "average";
   load_module(*trained.model, archive, has_average && weights == GeneratorWeights::sampling ? "average_model" : "model",
               path);
   trained.model->to(device);

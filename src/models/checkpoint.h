@@ -55,6 +55,8 @@ struct TrainedGenerator {
   // The components of the class prior `posegen fit-prior` put in after training (its config's
   // initial_prior_fit); 0 where the prior is the one trained.
   int64_t initial_prior_refit_components = 0;
+  // The weights are a run's moving average (training.weight_average_decay), not its last ones.
+  bool weights_averaged = false;
 };
 // Which of a checkpoint's weights to load. A run trained with training.weight_average_decay > 0
 // saves its last weights ("model", what --resume continues) and their moving average

@@ -193,6 +193,8 @@ std::string write_refitted_model(const std::string& model_dir, TrainedGenerator&
   header.config["model"] = to_json(refitted.model_config);
   header.config["initial_prior_fit"] = fit.to_json();
   header.config["initial_prior_fit"]["from"] = model_dir;
+  // The weights kept are the ones load_generator gave (a run's moving average, where it had one).
+  if (generator.weights_averaged) header.config["packaged_weights"] = "average";
   refitted.model = MotionGenerator(refitted.model_config, refitted.skeleton);
   torch::NoGradGuard no_grad;
   // Every trained tensor as it was; the prior's from the fit.
