@@ -95,6 +95,17 @@ void write_checkpoint_header(torch::serialize::OutputArchive& archive, const Che
   archive.write("iteration", torch::tensor(header.iteration, torch::kLong));
 }
 
+namespace {
+
+// Whether a checkpoint holds a weight average beside its last weights (a training run's, trained
+// with training.weight_average_decay > 0).
+bool has_weight_average(torch::serialize::InputArchive& archive) {
+  torch::serialize::InputArchive average;
+  return archive.try_read("average_model", average);
+}
+
+}  // namespace
+
 TrainedGenerator load_generator(const std::string& run_dir, const torch::Device& device,
                                 const std::string& expected_variant, GeneratorWeights weights) {
   const std::string path = checkpoint_path(run_dir);
@@ -110,12 +121,11 @@ TrainedGenerator load_generator(const std::string& run_dir, const torch::Device&
   if (!expected_variant.empty() && trained.model_config.variant != expected_variant)
     fail(path, "is a '" + trained.model_config.variant + "' model, not '" + expected_variant + "'");
   trained.model = MotionGenerator(trained.model_config, trained.skeleton);
-  torch::serialize::InputArchive average;
-  const bool has_average = archive.try_read("average_model", average);
-  trained.weights_averaged = has_average ? weights == GeneratorWeights::sampling
-                                         : header.config.value("packaged_weights", std::string()) == "average";
-  load_module(*trained.model, archive, has_average && weights == GeneratorWeights::sampling ? "average_model" : "model",
-              path);
+  const bool has_average = has_weight_average(archive);
+  const bool load_average = has_average && weights == GeneratorWeights::sampling;
+  trained.weights_averaged =
+      load_average || (!has_average && header.config.value("packaged_weights", std::string()) == "average");
+  load_module(*trained.model, archive, load_average ? "average_model" : "model", path);
   trained.model->to(device);
   trained.model->eval();
   trained.mean_bone_lengths = read_tensor(archive, "mean_bone_lengths", path).to(torch::kFloat32);
@@ -172,8 +182,7 @@ std::string package_generator(const std::string& run_dir, const std::string& out
   const std::string source = checkpoint_path(run_dir);
   torch::serialize::InputArchive in;
   CheckpointHeader header = open_checkpoint(source, in, "generator");
-  torch::serialize::InputArchive average;
-  const bool has_average = in.try_read("average_model", average);
+  const bool has_average = has_weight_average(in);
   // A package holds one set of weights; where a run had two, its config says which.
   if (has_average) header.config["packaged_weights"] = weights == GeneratorWeights::last ? "last" : "average";
   TrainedGenerator trained = load_generator(run_dir, torch::kCPU, "", weights);

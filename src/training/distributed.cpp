@@ -83,11 +83,6 @@ void DataParallel::run(const std::function<void()>& collective, const std::strin
   }
 }
 
-void DataParallel::average(const std::vector<torch::Tensor>& tensors) {
-  start_average(tensors);
-  finish_average();
-}
-
 void DataParallel::start_average(const std::vector<torch::Tensor>& tensors) {
   if (pending_) fail("worker group", "an average was started before the last one finished");
   pending_tensors_ = tensors;

@@ -40,11 +40,10 @@ class DataParallel {
   ~DataParallel();
   int rank() const { return rank_; }
   int world_size() const { return world_size_; }
-  // In place: the mean over the group of each tensor (as one flattened all-reduce).
-  void average(const std::vector<torch::Tensor>& tensors);
-  // The same in two halves, so the caller can work while the group exchanges: start_average
-  // hands the collective to the group's thread and returns; finish_average waits for it and
-  // writes the means into `tensors` (which must not change in between). One at a time.
+  // In place: the mean over the group of each tensor (as one flattened all-reduce), in two halves
+  // so the caller can work while the group exchanges: start_average hands the collective to the
+  // group's thread and returns; finish_average waits for it and writes the means into `tensors`
+  // (which must not change in between). One at a time.
   void start_average(const std::vector<torch::Tensor>& tensors);
   void finish_average();
 

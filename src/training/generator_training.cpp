@@ -144,8 +144,6 @@ void GeneratorTrainingTask::join(DataParallel* parallel) {
 
 GeneratorTrainingTask::PreparedBatch GeneratorTrainingTask::prepare_batch() {
   PreparedBatch prepared;
-  prepared.sampler_state = sampler_.state();
-  prepared.noise_state = noise_.get_state();
   // Every worker draws the same global batch and noise, and builds its own rows.
   const int rows = parallel_ ? train_config_.batch_size / parallel_->world_size() : train_config_.batch_size;
   const int first_row = parallel_ ? parallel_->rank() * rows : 0;
@@ -190,7 +188,11 @@ std::map<std::string, double> GeneratorTrainingTask::backward(const std::map<std
   // The collective is mostly waiting on thread wake-ups, so the next batch, which depends on no
   // weight, is drawn meanwhile.
   parallel_->start_average(averaged);
+  std::string sampler_state = sampler_.state();
+  torch::Tensor noise_state = noise_.get_state();
   next_batch_ = prepare_batch();
+  next_batch_->sampler_state = std::move(sampler_state);
+  next_batch_->noise_state = std::move(noise_state);
   parallel_->finish_average();
   std::map<std::string, double> values;
   int64_t index = 0;

@@ -100,7 +100,8 @@ class GeneratorTrainingTask : public TrainingTask {
   at::Generator noise_;
   torch::Tensor mean_bone_lengths_;
 
-  // One step's rows of a global batch, with what drew it (the samplers' states before it).
+  // One step's rows of a global batch; a batch drawn ahead also keeps the samplers' states from
+  // before it, which a checkpoint saved meanwhile stores.
   struct PreparedBatch {
     torch::Tensor joints, labels;  // (B, T, J, 3), (B,)
     torch::Tensor poses;           // (B, T, J, 3): the model's representation of joints
