@@ -15,6 +15,10 @@
 #   refits       with a class prior (proposed-plus): scripts/refit-prior.sh on the model
 # PROTOCOLS (default "matched actor"), POSEGEN_BIN, THREADS and POSEGEN_SHARED as for
 # scripts/evaluate-protocols.sh; RESULTS (default results/humanact12) moves all of the above.
+# BASELINE (a results tree, e.g. results/humanact12) links that tree's evaluations of the same
+# budget, every variant but the landed one's, into RESULTS' before the tables are written, so a
+# recipe landed in its own tree (RESULTS=results/humanact12/weight-average) is judged against the
+# paper's variants as trained (and its refit tables too, which link RESULTS' rows).
 # Rerunning it keeps evaluations of the same weights. (The 20,000-iteration results predate this
 # layout: their evaluations are in results/humanact12/evaluations/.)
 set -euo pipefail
@@ -38,6 +42,16 @@ model="$results/models/$name"
 evaluations="$results/evaluations-$budget"
 row="$variant$suffix"
 echo "$run: $variant, seed $seed, $iteration iterations -> $model, row $row"
+if [ -n "${BASELINE:-}" ]; then
+  for protocol in $protocols; do
+    mkdir -p "$evaluations/$protocol"
+    for file in "$BASELINE/evaluations-$budget/$protocol"/*.json; do
+      base=$(basename "$file")
+      [[ $base == "$variant.json" || $base == "$variant"-seed*.json ]] && continue
+      ln -sfn "$(realpath --relative-to="$evaluations/$protocol" "$file")" "$evaluations/$protocol/$base"
+    done
+  done
+fi
 "$bin" package --run "$run" --out "$model"
 PROTOCOLS="$protocols" scripts/evaluate-protocols.sh "$evaluations" "$row=$model"
 PYTHONPATH=build/python /usr/bin/python3 scripts/first-frame-nearest.py --data "$shared/data/HumanAct12" \
