@@ -115,6 +115,15 @@ TEST(Render, GridHasTheExpectedPanelsAndBonesInsideThem) {
   EXPECT_EQ(drawn, 0);
 }
 
+TEST(Render, PanelCaptionsNumberSequencesOnlyWhenThereAreSeveral) {
+  RenderOptions options;
+  options.captions = {"walk", "drink"};
+  EXPECT_EQ(panel_caption(options, 0, 1, 0), "walk  frame 1");
+  EXPECT_EQ(panel_caption(options, 1, 2, 9), "drink  #1  frame 10");
+  EXPECT_EQ(panel_caption(RenderOptions{}, 0, 1, 4), "frame 5");
+  EXPECT_EQ(panel_caption(RenderOptions{}, 2, 3, 4), "#2  frame 5");
+}
+
 TEST(Render, StandingPersonIsRightWayUp) {
   POSEGEN_REQUIRE_SHARED(shared);
   auto clip = read_npy(humanact12_clip(shared)).narrow(0, 0, 1).unsqueeze(0);  // one standing frame

@@ -175,14 +175,15 @@ void check_motions(const torch::Tensor& motions, const Skeleton& skeleton, int i
     fail("--index " + std::to_string(index), "out of range (the file has " + std::to_string(motions.size(0)) + " sequences)");
 }
 
-std::string caption_for(const RenderOptions& options, int sample, int frame) {
+}  // namespace
+
+std::string panel_caption(const RenderOptions& options, int sample, int sequences, int frame) {
   std::ostringstream text;
   if (sample < static_cast<int>(options.captions.size())) text << options.captions[sample] << "  ";
-  text << "#" << sample << "  frame " << frame + 1;
+  if (sequences > 1) text << "#" << sample << "  ";
+  text << "frame " << frame + 1;
   return text.str();
 }
-
-}  // namespace
 
 std::array<double, 3> side_colour(const std::string& side) {
   if (side == "left") return {0.12, 0.38, 0.85};
@@ -251,7 +252,7 @@ void render_grid(const std::string& path, const Skeleton& skeleton, const torch:
   const int rows = (static_cast<int>(boxes.size()) + options.columns - 1) / options.columns;
   Canvas canvas(path, columns * options.panel_size, rows * options.panel_size);
   for (const auto& box : boxes)
-    draw_panel(canvas.cr(), skeleton, scene, motion[box.frame], box.x, box.y, caption_for(options, index, box.frame));
+    draw_panel(canvas.cr(), skeleton, scene, motion[box.frame], box.x, box.y, panel_caption(options, index, static_cast<int>(motions.size(0)), box.frame));
   canvas.finish();
 }
 
@@ -293,7 +294,7 @@ void for_each_animation_frame(const Skeleton& skeleton, const torch::Tensor& mot
       cairo_t* cr = cairo_create(surface);
       cairo_set_source_rgb(cr, 1, 1, 1);
       cairo_paint(cr);
-      draw_panel(cr, skeleton, scene, motion[frame], 0, 0, caption_for(options, index, static_cast<int>(frame)));
+      draw_panel(cr, skeleton, scene, motion[frame], 0, 0, panel_caption(options, index, static_cast<int>(motions.size(0)), static_cast<int>(frame)));
       cairo_destroy(cr);
       cairo_surface_flush(surface);
       consume(surface);

@@ -38,6 +38,9 @@ struct PanelBox {
   double x, y, size;
   int sample, frame;
 };
+// A panel's caption: the sample's caption (its action), its number in the file only when the file
+// holds several sequences (a lone sequence would read "#0"), and the frame, counted from 1.
+std::string panel_caption(const RenderOptions& options, int sample, int sequences, int frame);
 // Panel rectangles of the grid for T frames: frame 0 top left, every k-th frame after it.
 std::vector<PanelBox> grid_layout(int frames, const RenderOptions& options);
 
