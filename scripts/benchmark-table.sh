@@ -8,7 +8,7 @@
 #   - sampling 3000 x 60 for each variant, 2 threads.
 #   scripts/benchmark-table.sh [OUT.md]      (needs ../shared for the real data; build/ built)
 # PRESETS (default: all five) narrows the table, e.g. PRESETS=a2m for the reference ratios alone
-# in a few minutes.
+# in a few minutes. With a2m it ends with scripts/speed-ratio.sh's interleaved rounds (ROUNDS, default 3).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out=${1:-/dev/stdout}
@@ -79,4 +79,9 @@ print("| sampling 3000 x 60, 2 threads (s) | " + " | ".join(f"`{p}`" for p in pr
 print("| --- |" + " --- |" * len(presets))
 print("| fp32, oneDNN | " + " | ".join(f"{two['sample_3000x60/' + p]:.2f}" for p in presets) + " |")
 PY
+if [[ " $presets " == *" a2m "* ]]; then
+  # The ratio target again, its two sides timed back to back in rounds (scripts/speed-ratio.sh):
+  # the row above takes the reference and the workers minutes apart.
+  { echo; echo "Interleaved rounds (scripts/speed-ratio.sh):"; echo; ROUNDS=${ROUNDS:-3} scripts/speed-ratio.sh; } >> "$out"
+fi
 rm -rf "$work"
