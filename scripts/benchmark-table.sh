@@ -11,7 +11,7 @@
 # in a few minutes. With a2m it ends with scripts/speed-ratio.sh's interleaved rounds (ROUNDS, default 3).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-out=${1:-/dev/stdout}
+[ -z "${1:-}" ] || exec > "$1"  # else standard output (see scripts/speed-ratio.sh)
 data=${POSEGEN_SHARED:-../shared}/data/HumanAct12
 work=$(mktemp -d)  # kept, with the raw benchmark output, if the table cannot be made
 presets=${PRESETS:-a2m init gcn proposed proposed-plus}
@@ -32,7 +32,7 @@ for preset in $presets; do
   done
 done
 
-/usr/bin/python3 - "$work" $presets > "$out" <<'PY'
+/usr/bin/python3 - "$work" $presets <<'PY'
 import csv, json, re, sys
 work, presets = sys.argv[1], sys.argv[2:]
 def bench(threads):
@@ -82,6 +82,6 @@ PY
 if [[ " $presets " == *" a2m "* ]]; then
   # The ratio target again, its two sides timed back to back in rounds (scripts/speed-ratio.sh):
   # the row above takes the reference and the workers minutes apart.
-  { echo; echo "Interleaved rounds (scripts/speed-ratio.sh):"; echo; ROUNDS=${ROUNDS:-3} scripts/speed-ratio.sh; } >> "$out"
+  { echo; echo "Interleaved rounds (scripts/speed-ratio.sh):"; echo; ROUNDS=${ROUNDS:-3} scripts/speed-ratio.sh; }
 fi
 rm -rf "$work"

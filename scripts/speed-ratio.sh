@@ -11,7 +11,9 @@
 # ROUNDS (default 5), REFERENCE_ITERS (default 20), PRECISIONS (default "bf16 fp32").
 set -euo pipefail
 cd "$(dirname "$0")/.."
-out=${1:-/dev/stdout}
+# Written to standard output unless OUT.md is given: reopening /dev/stdout would truncate a file
+# the caller appends to (scripts/benchmark-table.sh does).
+[ -z "${1:-}" ] || exec > "$1"
 data=${POSEGEN_SHARED:-../shared}/data/HumanAct12
 rounds=${ROUNDS:-5}
 reference_iters=${REFERENCE_ITERS:-20}
@@ -27,7 +29,7 @@ for round in $(seq 1 "$rounds"); do
   done
   echo "round $round of $rounds done" >&2
 done
-/usr/bin/python3 - "$work" "$rounds" $precisions > "$out" <<'PY'
+/usr/bin/python3 - "$work" "$rounds" $precisions <<'PY'
 import csv, re, statistics, sys
 work, rounds, precisions = sys.argv[1], int(sys.argv[2]), sys.argv[3:]
 def reference(round_):
