@@ -23,6 +23,7 @@
 # layout: their evaluations are in results/humanact12/evaluations/.)
 set -euo pipefail
 cd "$(dirname "$0")/.."
+source scripts/lib/link-rows.sh
 run=${1:?RUN_DIR (a finished training run)}
 shared="${POSEGEN_SHARED:-../shared}"
 bin="${POSEGEN_BIN:-./build/posegen}"
@@ -44,12 +45,7 @@ row="$variant$suffix"
 echo "$run: $variant, seed $seed, $iteration iterations -> $model, row $row"
 if [ -n "${BASELINE:-}" ]; then
   for protocol in $protocols; do
-    mkdir -p "$evaluations/$protocol"
-    for file in "$BASELINE/evaluations-$budget/$protocol"/*.json; do
-      base=$(basename "$file")
-      [[ $base == "$variant.json" || $base == "$variant"-seed*.json ]] && continue
-      ln -sfn "$(realpath --relative-to="$evaluations/$protocol" "$file")" "$evaluations/$protocol/$base"
-    done
+    link_other_rows "$BASELINE/evaluations-$budget/$protocol" "$evaluations/$protocol" "$variant"
   done
 fi
 "$bin" package --run "$run" --out "$model"

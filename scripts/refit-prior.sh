@@ -18,6 +18,7 @@
 # already written is kept, and so is an evaluation already made of it.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+source scripts/lib/link-rows.sh
 model=${1:?MODEL_DIR (a trained model with a class prior)}
 model=${model%/}
 shared="${POSEGEN_SHARED:-../shared}"
@@ -45,12 +46,7 @@ print(c["config"]["model"]["variant"], c["config"]["training"]["seed"], c["itera
 suffix=""; [ "$seed" = 1 ] || suffix="-seed$seed"
 refit_evaluations="$results/evaluations-$iteration-refit"
 for protocol in matched actor; do
-  mkdir -p "$refit_evaluations/$protocol"
-  for file in "$results/evaluations-$iteration/$protocol"/*.json; do
-    base=$(basename "$file")
-    [[ $base == "$variant.json" || $base == "$variant"-seed*.json ]] && continue
-    ln -sfn "../../evaluations-$iteration/$protocol/$base" "$refit_evaluations/$protocol/$base"
-  done
+  link_other_rows "$results/evaluations-$iteration/$protocol" "$refit_evaluations/$protocol" "$variant"
 done
 THREADS=$threads PROTOCOLS="matched actor" POSEGEN_BIN="$bin" scripts/evaluate-protocols.sh "$refit_evaluations" \
   "$variant$suffix=$model-mixture"
