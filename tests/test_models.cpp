@@ -835,6 +835,46 @@ TEST(DenseKernels, Bf16OperandsStayNearFp32) {
   }
 }
 
+// A GRU layer (one autograd node over all frames, writing into (T, B, .) buffers) computes bit for
+// bit what the same frames give as a loop of GRU cells, the fed-back loop's form: the states, and
+// the gradients of the input gates and of h0, in fp32 and bf16, so the two paths cannot drift
+// apart (a frame offset, a carry, an operand's rounding). The weights' gradients differ in rounding:
+// the layer sums them in one product. H = 20 and B = 9 put every frame's block at an offset that
+// is not a multiple of the 16 lanes.
+TEST(DenseKernels, GruLayerFramesMatchALoopOfCellsBitForBit) {
+  std::vector<GemmPrecision> precisions{GemmPrecision::fp32};
+  try {
+    gemm_precision_from_name("bf16", "test");
+    precisions.push_back(GemmPrecision::bf16);
+  } catch (const Error&) {
+  }
+  torch::manual_seed(12);
+  const int64_t frames = 5, batch = 9, h = 20;
+  // input gates (T, B, 3H), h0 (B, H), w_hh, b_hh
+  const auto inputs = leaves({torch::randn({frames, batch, 3 * h}), torch::randn({batch, h}),
+                              torch::randn({3 * h, h}) * 0.4, torch::randn({3 * h})});
+  for (const auto precision : precisions) {
+    SCOPED_TRACE(precision == GemmPrecision::bf16 ? "bf16" : "fp32");
+    GemmPrecisionScope scope(precision);
+    auto layer_inputs = leaves(inputs), cell_inputs = leaves(inputs);
+    const auto layer = gru_layer_from_gates(layer_inputs[0], layer_inputs[1], layer_inputs[2], layer_inputs[3]);
+    std::vector<torch::Tensor> states;
+    auto hidden = cell_inputs[1];
+    for (int64_t t = 0; t < frames; ++t) {
+      hidden = gru_cell_from_gates(cell_inputs[0][t], hidden, cell_inputs[2], cell_inputs[3]);
+      states.push_back(hidden);
+    }
+    const auto cells = torch::stack(states);
+    EXPECT_TRUE(torch::equal(layer, cells)) << "max |difference| " << (layer - cells).abs().max().item<double>();
+    const auto layer_gradients = gradients(layer, {layer_inputs[0], layer_inputs[1]});
+    const auto cell_gradients = gradients(cells, {cell_inputs[0], cell_inputs[1]});
+    for (size_t i = 0; i < 2; ++i)
+      EXPECT_TRUE(torch::equal(layer_gradients[i], cell_gradients[i]))
+          << (i == 0 ? "input gates" : "h0") << ": max |difference| "
+          << (layer_gradients[i] - cell_gradients[i]).abs().max().item<double>();
+  }
+}
+
 TEST(DenseKernels, LinearModuleKeepsTorchNames) {
   // A posegen::Linear is a torch::nn::Linear: same parameter names, so checkpoints load either way.
   Linear layer(48, 40);
