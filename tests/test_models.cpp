@@ -562,6 +562,16 @@ TEST(DenseKernels, MatchLibtorchWithoutGradients) {
 
 namespace {
 
+// Why this CPU cannot run the bf16 GEMMs (the refusal `--precision bf16` would print), or "" where it can.
+std::string bf16_unavailable() {
+  try {
+    gemm_precision_from_name("bf16", "test");
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "";
+}
+
 // Leaf copies of `tensors` that want gradients.
 std::vector<torch::Tensor> leaves(const std::vector<torch::Tensor>& tensors) {
   std::vector<torch::Tensor> copies;
@@ -736,11 +746,7 @@ TEST(DenseKernels, SharedWeightGradientsMatchPerFrameAccumulation) {
 // outputs are bit for bit those of products that round the weight themselves, the gradients agree
 // up to the order of fp32 additions, and each kept copy is its weight's bf16 rounding.
 TEST(DenseKernels, SharedScopeRoundsEachWeightToBf16Once) {
-  try {
-    gemm_precision_from_name("bf16", "test");
-  } catch (const Error& e) {
-    GTEST_SKIP() << e.what();
-  }
+  if (const auto why = bf16_unavailable(); !why.empty()) GTEST_SKIP() << why;
   torch::manual_seed(10);
   const auto inputs = frame_loop_inputs(5, 12);
   GemmPrecisionScope bf16(GemmPrecision::bf16);
@@ -805,11 +811,7 @@ TEST(DenseKernels, SharedWeightGradientsRefuseASecondBackward) {
 // bf16 rounds only the GEMM operands: results stay within bf16's relative precision of fp32's,
 // gradients included, and the scope ends where it is closed.
 TEST(DenseKernels, Bf16OperandsStayNearFp32) {
-  try {
-    gemm_precision_from_name("bf16", "test");
-  } catch (const Error& e) {
-    GTEST_SKIP() << e.what();
-  }
+  if (const auto why = bf16_unavailable(); !why.empty()) GTEST_SKIP() << why;
   EXPECT_THROW(gemm_precision_from_name("fp16", "--precision"), Error);
   torch::manual_seed(6);
   // x (T, B, 64), a Linear's weight, h0 (B, 64), w_ih, w_hh, b_ih
@@ -843,11 +845,7 @@ TEST(DenseKernels, Bf16OperandsStayNearFp32) {
 // is not a multiple of the 16 lanes.
 TEST(DenseKernels, GruLayerFramesMatchALoopOfCellsBitForBit) {
   std::vector<GemmPrecision> precisions{GemmPrecision::fp32};
-  try {
-    gemm_precision_from_name("bf16", "test");
-    precisions.push_back(GemmPrecision::bf16);
-  } catch (const Error&) {
-  }
+  if (bf16_unavailable().empty()) precisions.push_back(GemmPrecision::bf16);
   torch::manual_seed(12);
   const int64_t frames = 5, batch = 9, h = 20;
   // input gates (T, B, 3H), h0 (B, H), w_hh, b_hh
