@@ -1,5 +1,6 @@
 #include <cmath>
 #include <algorithm>
+#include <limits>
 #include <optional>
 
 #include <gtest/gtest.h>
@@ -806,6 +807,27 @@ TEST(DenseKernels, SharedWeightGradientsRefuseASecondBackward) {
   const auto expected = x.sum(0).mul(3).expand({6, 8});
   EXPECT_TRUE(torch::allclose(weight.grad(), expected, 1e-5, 1e-5));
   EXPECT_ERROR_CONTAINING(loss.backward(), "backpropagated twice");
+}
+
+// bf16_rounded gives the bits libtorch's cast gives, on random bit patterns (every exponent:
+// denormals, infinities, ties to even among them), at a length that leaves a tail past the last
+// 16 lanes and on a transposed (non-contiguous) view. NaN stays NaN (libtorch's own vectorised and
+// scalar casts give different NaN bits).
+TEST(DenseKernels, Bf16RoundingIsLibtorchs) {
+  torch::manual_seed(13);
+  auto bits = torch::randint(std::numeric_limits<int32_t>::min(), std::numeric_limits<int32_t>::max(), {2 * 1037},
+                             torch::kInt32);
+  bits.narrow(0, 0, 64).bitwise_and_(~0xFFFF).bitwise_or_(0x8000);  // exact ties, odd and even kept bits
+  const auto values = bits.view(torch::kFloat32).view({2, 1037});
+  for (const auto& tensor : {values, values.t()}) {
+    const auto ours = bf16_rounded(tensor), theirs = tensor.to(torch::kBFloat16).contiguous();
+    ASSERT_EQ(ours.sizes(), theirs.sizes());
+    ASSERT_TRUE(ours.is_contiguous());
+    const auto nan = torch::isnan(tensor);
+    ASSERT_GT(nan.sum().item<int64_t>(), 0);
+    EXPECT_TRUE(torch::equal(torch::isnan(ours), nan));
+    EXPECT_TRUE(torch::equal(ours.view(torch::kInt16).masked_fill(nan, 0), theirs.view(torch::kInt16).masked_fill(nan, 0)));
+  }
 }
 
 // bf16 rounds only the GEMM operands: results stay within bf16's relative precision of fp32's,

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 
 #include "util/error.h"
 
@@ -14,8 +15,11 @@ extern "C" dnnl_status_t dnnl_gemm_bf16bf16f32(char transa, char transb, dnnl_di
                                                float alpha, const uint16_t* A, dnnl_dim_t lda, const uint16_t* B,
                                                dnnl_dim_t ldb, float beta, float* C, dnnl_dim_t ldc);
 
-#if defined(POSEGEN_HAVE_MVEC) && defined(__x86_64__) && defined(__GNUC__)
+#if defined(__x86_64__) && defined(__GNUC__)
 #include <immintrin.h>
+#define POSEGEN_X86_INTRINSICS 1
+#endif
+#if defined(POSEGEN_HAVE_MVEC) && defined(POSEGEN_X86_INTRINSICS)
 #define POSEGEN_FUSED_GATES 1
 // glibc's libmvec (libc6, linked as -lmvec): expf and tanhf on 16 lanes, the AVX-512 variants of
 // the x86-64 vector function ABI. Declared by hand because glibc's header only declares them
@@ -60,9 +64,41 @@ void gemm(const Tensor& a, bool transpose_a, const Tensor& b, bool transpose_b, 
   if (status != dnnl_success) fail("oneDNN GEMM", "failed with status " + std::to_string(static_cast<int>(status)));
 }
 
+// A float rounded to bf16 as c10::BFloat16 rounds it (to nearest, ties to even; NaN to a quiet NaN).
+uint16_t bf16_bits(float value) {
+  if (std::isnan(value)) return 0x7FC0;
+  uint32_t bits;
+  std::memcpy(&bits, &value, sizeof bits);
+  return static_cast<uint16_t>((bits + 0x7FFFu + ((bits >> 16) & 1u)) >> 16);
+}
+
+#ifdef POSEGEN_X86_INTRINSICS
+__attribute__((target("avx512f"))) void round_to_bf16_avx512(const float* in, uint16_t* out, int64_t count) {
+  const __m512i bias = _mm512_set1_epi32(0x7FFF), one = _mm512_set1_epi32(1), quiet_nan = _mm512_set1_epi32(0x7FC0);
+  int64_t i = 0;
+  for (; i + 16 <= count; i += 16) {
+    const __m512 values = _mm512_loadu_ps(in + i);
+    const __m512i bits = _mm512_castps_si512(values);
+    const __m512i lowest_kept = _mm512_and_si512(_mm512_srli_epi32(bits, 16), one);
+    __m512i rounded = _mm512_srli_epi32(_mm512_add_epi32(bits, _mm512_add_epi32(bias, lowest_kept)), 16);
+    rounded = _mm512_mask_blend_epi32(_mm512_cmp_ps_mask(values, values, _CMP_ORD_Q), quiet_nan, rounded);
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(out + i), _mm512_cvtepi32_epi16(rounded));
+  }
+  for (; i < count; ++i) out[i] = bf16_bits(in[i]);
+}
+#endif
+
+void round_to_bf16(const float* in, uint16_t* out, int64_t count) {
+#ifdef POSEGEN_X86_INTRINSICS
+  static const bool avx512 = __builtin_cpu_supports("avx512f");
+  if (avx512) return round_to_bf16_avx512(in, out, count);
+#endif
+  for (int64_t i = 0; i < count; ++i) out[i] = bf16_bits(in[i]);
+}
+
 // A GEMM operand in the given precision, contiguous.
 Tensor operand(const Tensor& tensor, GemmPrecision precision) {
-  return precision == GemmPrecision::bf16 ? tensor.to(torch::kBFloat16).contiguous() : tensor.contiguous();
+  return precision == GemmPrecision::bf16 ? bf16_rounded(tensor) : tensor.contiguous();
 }
 
 GemmPrecision precision_of(const Tensor& operand_tensor) {
@@ -71,9 +107,17 @@ GemmPrecision precision_of(const Tensor& operand_tensor) {
 
 // A fresh (rows, columns) output holding the bias in every row. Always a new buffer: for one row,
 // bias.expand(...).contiguous() would be the bias itself, and the GEMM would accumulate into it.
+// Filled by a memcpy a row rather than copy_ of the expanded bias, whose dispatch costs more than
+// the copy at a frame's size, several times a frame in the fed-back loop.
 Tensor bias_rows(const Tensor& bias, int64_t rows, int64_t columns, const torch::TensorOptions& options) {
   if (!bias.defined() || bias.numel() == 0) return torch::zeros({rows, columns}, options);
-  return torch::empty({rows, columns}, options).copy_(bias.expand({rows, columns}));
+  auto out = torch::empty({rows, columns}, options);
+  if (!dense_route({&bias}) || !bias.is_contiguous() || bias.numel() != columns)
+    return out.copy_(bias.expand({rows, columns}));
+  const float* source = bias.data_ptr<float>();
+  float* target = out.data_ptr<float>();
+  for (int64_t row = 0; row < rows; ++row) std::memcpy(target + row * columns, source, columns * sizeof(float));
+  return out;
 }
 
 // libtorch's custom functions take no undefined tensor inputs, so "no bias" travels as an empty one.
@@ -621,6 +665,18 @@ bool dense_route(std::initializer_list<const torch::Tensor*> tensors) {
   for (const torch::Tensor* tensor : tensors)
     if (tensor->defined() && (!tensor->device().is_cpu() || tensor->scalar_type() != torch::kFloat32)) return false;
   return true;
+}
+
+torch::Tensor bf16_rounded(const torch::Tensor& tensor) {
+  if (!dense_route({&tensor})) return tensor.to(torch::kBFloat16).contiguous();
+  const auto source = tensor.contiguous();
+  auto out = torch::empty(source.sizes(), source.options().dtype(torch::kBFloat16));
+  const float* in = source.data_ptr<float>();
+  auto* bits = reinterpret_cast<uint16_t*>(out.data_ptr());
+  at::parallel_for(0, source.numel(), /*grain_size=*/1 << 15, [&](int64_t begin, int64_t end) {
+    round_to_bf16(in + begin, bits + begin, end - begin);
+  });
+  return out;
 }
 
 torch::Tensor dense_linear(const torch::Tensor& input, const torch::Tensor& weight, const torch::Tensor& bias) {

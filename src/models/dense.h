@@ -96,6 +96,11 @@ torch::Tensor layer_norm_leaky_relu(const torch::Tensor& x, const torch::Tensor&
 // Whether the oneDNN routes above serve these tensors (CPU float32); otherwise callers use libtorch's ops.
 bool dense_route(std::initializer_list<const torch::Tensor*> tensors);
 
+// tensor.to(kBFloat16), contiguous: the same bits (round to nearest, ties to even) for a CPU float32
+// tensor, by one pass without libtorch's dispatch, which costs more than the rounding of a (B, H)
+// GEMM operand; a step rounds over a thousand. Other tensors go through libtorch.
+torch::Tensor bf16_rounded(const torch::Tensor& tensor);
+
 // torch::nn::Linear whose forward is dense_linear; same parameters, names and initialisation,
 // so checkpoints of either load into the other.
 struct LinearImpl : torch::nn::LinearImpl {
