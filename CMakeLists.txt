@@ -100,9 +100,29 @@ endfunction()
 target_compile_definitions(posegen_core PUBLIC
   $<BUILD_INTERFACE:POSEGEN_SOURCE_DIR="${CMAKE_SOURCE_DIR}">)
 
+# tcmalloc (Debian's libgoogle-perftools-dev) serves the programs' heap: a training step allocates
+# and frees thousands of tensors, and glibc's path for the 64-byte aligned blocks libtorch asks for
+# cost about 6% of the `a2m` step (session 46; tcmalloc makes the step 4% faster). Programs only:
+# a library loaded into another process (the Python module) must keep that process's malloc.
+# Under tcmalloc retain_freed_memory's glibc settings (src/util/threads.h) are no-ops: tcmalloc
+# keeps freed pages by its own rules, and an evaluation ran as fast as with glibc's kept pages.
+option(POSEGEN_TCMALLOC "Link posegen's programs with tcmalloc where it is installed" ON)
+find_library(TCMALLOC_LIBRARY tcmalloc_minimal)
+function(posegen_use_tcmalloc target)
+  if(POSEGEN_TCMALLOC AND TCMALLOC_LIBRARY)
+    # --no-as-needed (Debian's default, not every linker's): the program calls nothing of
+    # tcmalloc's by name, yet malloc must resolve to it.
+    target_link_libraries(${target} PRIVATE -Wl,--no-as-needed ${TCMALLOC_LIBRARY})
+  endif()
+endfunction()
+if(POSEGEN_TCMALLOC AND NOT TCMALLOC_LIBRARY)
+  message(STATUS "tcmalloc not found (libgoogle-perftools-dev): the programs use glibc's malloc")
+endif()
+
 add_executable(posegen src/cli/main.cpp)
 target_link_libraries(posegen PRIVATE posegen_core CLI11::CLI11)
 posegen_reuse_precompiled_headers(posegen)
+posegen_use_tcmalloc(posegen)
 
 # The `posegen` Python module (src/python/module.cpp) from Debian's pybind11-dev, built for
 # Debian's python3 (the one with python3-numpy and python3-torch), not whichever python3 is first
