@@ -74,7 +74,7 @@ target_link_libraries(posegen_core PUBLIC ${TORCH_LIBRARIES} nlohmann_json::nloh
                       PkgConfig::CAIRO GIF::GIF ${DNNL_LIBRARY})
 if(MVEC_LIBRARY AND CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
   target_link_libraries(posegen_core PUBLIC ${MVEC_LIBRARY})
-  # PUBLIC although only src/models/dense.cpp reads it: a precompiled header is only used with
+  # PUBLIC although only src/util/simd.h reads it: a precompiled header is only used with
   # the macros it was built with, and the other targets reuse posegen_core's (below).
   target_compile_definitions(posegen_core PUBLIC POSEGEN_HAVE_MVEC)
 endif()

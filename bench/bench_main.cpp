@@ -1,6 +1,6 @@
 // posegen benchmarks: one training iteration (batch 128, 60 frames) in fp32 and bf16, and
 // sampling 3000 sequences of 60 frames, for each variant; peak memory is reported as a
-// counter (max RSS of the process so far, in MiB); and, for the roofline, the
+// counter (max RSS of the process so far, in MiB); FK over a worker's batch; and, for the roofline, the
 // machine's matrix-multiply rate at the step's shapes, through libtorch (OpenBLAS's AVX2 kernels
 // here) and through posegen's inference GEMM (oneDNN's AVX-512 sgemm); and, with ../shared, one
 // full evaluation row (20 x 3000, matched, with fid_gcn) of the bundled model.
@@ -28,6 +28,7 @@
 #include "evaluation/evaluate.h"
 #include "models/dense.h"
 #include "models/generator.h"
+#include "skeleton/kinematics.h"
 #include "training/generator_training.h"
 #include "util/files.h"
 #include "util/threads.h"
@@ -104,6 +105,20 @@ void BM_GRULayer(benchmark::State& state, bool fused_gates) {
   for (auto _ : state) {
     auto states = gru_layer_from_gates(input_gates, initial, weight, bias);
     benchmark::DoNotOptimize(torch::autograd::grad({states}, {input_gates, initial, weight, bias}, {upstream}));
+  }
+}
+
+// FK forward and backward over one worker's batch (64 clips x 60 frames of HumanAct12's 24
+// joints), the skeleton pass every training step ends with.
+void BM_ForwardKinematics(benchmark::State& state) {
+  torch::manual_seed(0);
+  const Skeleton& skeleton = humanact12_skeleton();
+  auto pose = (torch::randn({64, 60, 24, 3}) * 0.8).requires_grad_(true);
+  const auto lengths = torch::rand({64, 1, 24}) * 0.3 + 0.05;
+  const auto upstream = torch::randn({64, 60, 24, 3});
+  for (auto _ : state) {
+    auto joints = forward_kinematics(skeleton, pose, lengths);
+    benchmark::DoNotOptimize(torch::autograd::grad({joints}, {pose}, {upstream}));
   }
 }
 
@@ -299,6 +314,9 @@ int main(int argc, char** argv) {
                                  BM_GRULayer, fused)
         ->Unit(benchmark::kMillisecond)
         ->MinTime(1.0);
+  benchmark::RegisterBenchmark("forward_kinematics_64x60", BM_ForwardKinematics)
+      ->Unit(benchmark::kMillisecond)
+      ->MinTime(1.0);
   // A GRU cell's gates for one frame of the batch; the same over all 60 frames at
   // once (the teacher-forced path); and a large square product (the BLAS's best case).
   for (const auto& shape : std::vector<std::vector<int64_t>>{{128, 128, 384}, {7680, 128, 384}, {1024, 1024, 1024}}) {

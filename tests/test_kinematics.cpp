@@ -132,17 +132,18 @@ TEST(ForwardKinematics, GradientsMatchFiniteDifferences) {
 // The CPU's one pass (Rodrigues and the chain) and the op-by-op FK other devices run agree,
 // forward and backward, for a batch with leading dimensions and bone lengths broadcast from (J,),
 // with angles up to about pi, and zero and tiny ones (exp_map's Taylor branch and just above it).
+// 39 frames: in float32 on an AVX-512 CPU, two full blocks of 16 lanes and a block of 7.
 TEST(ForwardKinematics, OnePassChainMatchesTheOpByOpChain) {
   const Skeleton& skeleton = humanact12_skeleton();
   torch::manual_seed(8);
   for (auto dtype : {torch::kFloat64, torch::kFloat32}) {
-    auto pose = torch::randn({3, 5, 24, 3}, dtype) * 0.8;
+    auto pose = torch::randn({3, 13, 24, 3}, dtype) * 0.8;
     pose.narrow(2, 3, 2).zero_();
     pose.narrow(2, 5, 2).mul_(1e-5);
     pose.narrow(2, 7, 2).mul_(2e-4);
     pose.requires_grad_(true);
     auto lengths = (torch::rand({24}, dtype) * 0.3 + 0.05).requires_grad_(true);
-    auto weights = torch::randn({3, 5, 24, 3}, dtype);
+    auto weights = torch::randn({3, 13, 24, 3}, dtype);
     auto ours = forward_kinematics(skeleton, pose, lengths);
     auto ours_grad = torch::autograd::grad({(ours * weights).sum()}, {pose, lengths});
     auto by_ops = forward_kinematics_by_ops(skeleton, pose, lengths);
@@ -151,7 +152,33 @@ TEST(ForwardKinematics, OnePassChainMatchesTheOpByOpChain) {
     EXPECT_LT(max_abs(ours - by_ops), tolerance);
     EXPECT_LT(max_abs(ours_grad[0] - by_ops_grad[0]), tolerance);
     EXPECT_LT(max_abs(ours_grad[1] - by_ops_grad[1]), tolerance * 10);
+    // Bone lengths from data (no gradient wanted, as in training) leave the pose's gradient as it was.
+    auto fixed = forward_kinematics(skeleton, pose, lengths.detach());
+    auto fixed_grad = torch::autograd::grad({(fixed * weights).sum()}, {pose});
+    EXPECT_TRUE(torch::equal(fixed_grad[0], ours_grad[0]));
   }
+}
+
+// Just above exp_map's Taylor threshold (|a| of 1e-4 to 1e-3) float32 loses 1 - cos(theta) to
+// cancellation; both float32 routes must still give the float64 pose gradient (about 10 at most
+// here) to float accuracy. With 1 - cos(theta) they were off by 4e-4 (libtorch ops) and 6e-4 (one pass).
+TEST(ForwardKinematics, Float32GradientHoldsJustAboveTheSmallAngleThreshold) {
+  const Skeleton& skeleton = humanact12_skeleton();
+  torch::manual_seed(9);
+  auto pose = torch::randn({40, 24, 3}, torch::kFloat64);
+  pose.narrow(1, 1, 23).mul_(torch::logspace(-4, -3, 40, 10.0, torch::kFloat64).view({40, 1, 1}));
+  pose.narrow(1, 12, 12).mul_(2000.0);  // the other half at ordinary angles
+  const auto lengths = torch::rand({24}, torch::kFloat64) * 0.3 + 0.05;
+  const auto weights = torch::randn({40, 24, 3}, torch::kFloat64);
+  auto pose_gradient = [&](torch::ScalarType dtype, bool by_ops) {
+    auto p = pose.to(dtype).requires_grad_(true);
+    const auto l = lengths.to(dtype);
+    auto joints = by_ops ? forward_kinematics_by_ops(skeleton, p, l) : forward_kinematics(skeleton, p, l);
+    return torch::autograd::grad({(joints * weights.to(dtype)).sum()}, {p})[0].to(torch::kFloat64);
+  };
+  const auto reference = pose_gradient(torch::kFloat64, false);
+  EXPECT_LT(max_abs(pose_gradient(torch::kFloat32, false) - reference), 1e-5);
+  EXPECT_LT(max_abs(pose_gradient(torch::kFloat32, true) - reference), 1e-5);
 }
 
 TEST(Kinematics, InverseThenForwardOnRandomSkeletonPoses) {

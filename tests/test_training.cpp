@@ -672,12 +672,17 @@ std::string train_command(const std::string& data, const std::string& out, int i
 // Two local workers split each batch of 8 and average gradients over c10d Gloo: the same training
 // as one process on the whole batch, to float tolerance; and a two-worker run resumed halfway is
 // bit for bit the straight one.
+// The match is timed in fp32. In bf16 each GEMM operand's rounding is a step function: the two runs'
+// last-bit differences (8 rows summed at once, or 4 + 4 through the all-reduce) flip a few
+// roundings, and Adam's first steps amplify those to 1e-5 in some weights (seeds 11 and 13 here,
+// before and after session 47's FK), which is bf16's precision, not the workers'. Resume is bit for
+// bit in both precisions.
 TEST(DataParallel, TwoLocalWorkersMatchOneProcessAndResumeBitForBit) {
   const std::string data = test::humanact12_dir();
   if (data.empty()) GTEST_SKIP() << "../shared not found (set POSEGEN_SHARED): skipping";
   const std::string one = fresh_dir("dp_one"), two = fresh_dir("dp_two"), resumed = fresh_dir("dp_resumed");
-  ASSERT_EQ(test::run_posegen(train_command(data, one, 4, "")).exit_code, 0);
-  auto result = test::run_posegen(train_command(data, two, 4, "--workers 2"));
+  ASSERT_EQ(test::run_posegen(train_command(data, one, 4, "--precision fp32")).exit_code, 0);
+  auto result = test::run_posegen(train_command(data, two, 4, "--workers 2 --precision fp32"));
   ASSERT_EQ(result.exit_code, 0) << result.output;
   const auto single = logged_losses(one), parallel = logged_losses(two);
   ASSERT_EQ(single.size(), 4u);
@@ -690,13 +695,19 @@ TEST(DataParallel, TwoLocalWorkersMatchOneProcessAndResumeBitForBit) {
   for (size_t i = 0; i < single_parameters.size(); ++i)
     EXPECT_TRUE(torch::allclose(parallel_parameters[i], single_parameters[i], 1e-4, 1e-6)) << "parameter " << i;
 
-  ASSERT_EQ(test::run_posegen(train_command(data, resumed, 2, "--workers 2")).exit_code, 0);
-  result = test::run_posegen(train_command(data, resumed, 4, "--workers 2 --resume"));
-  ASSERT_EQ(result.exit_code, 0) << result.output;
-  const auto resumed_parameters = checkpoint_parameters(resumed);
-  for (size_t i = 0; i < parallel_parameters.size(); ++i)
-    EXPECT_TRUE(torch::equal(resumed_parameters[i], parallel_parameters[i])) << "parameter " << i;
-  EXPECT_EQ(logged_losses(resumed), parallel);
+  for (const std::string precision : {"fp32", "bf16"}) {
+    const std::string whole = precision == "fp32" ? two : fresh_dir("dp_two_bf16");
+    if (precision == "bf16")
+      ASSERT_EQ(test::run_posegen(train_command(data, whole, 4, "--workers 2 --precision bf16")).exit_code, 0);
+    fs::remove_all(resumed);
+    ASSERT_EQ(test::run_posegen(train_command(data, resumed, 2, "--workers 2 --precision " + precision)).exit_code, 0);
+    result = test::run_posegen(train_command(data, resumed, 4, "--workers 2 --resume --precision " + precision));
+    ASSERT_EQ(result.exit_code, 0) << result.output;
+    const auto whole_parameters = checkpoint_parameters(whole), resumed_parameters = checkpoint_parameters(resumed);
+    for (size_t i = 0; i < whole_parameters.size(); ++i)
+      EXPECT_TRUE(torch::equal(resumed_parameters[i], whole_parameters[i])) << precision << " parameter " << i;
+    EXPECT_EQ(logged_losses(resumed), logged_losses(whole)) << precision;
+  }
 }
 
 // Killing a worker mid-run ends the run with one clear line and status 1, and the last

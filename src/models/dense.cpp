@@ -8,6 +8,7 @@
 #include <cstring>
 
 #include "util/error.h"
+#include "util/simd.h"
 
 // oneDNN 2.6 exports its bf16 GEMM (row-major, bf16 A and B, fp32 C) but its public header does
 // not declare it; its bfloat16_t is a 16-bit value type, passed here as its bit pattern.
@@ -15,20 +16,8 @@ extern "C" dnnl_status_t dnnl_gemm_bf16bf16f32(char transa, char transb, dnnl_di
                                                float alpha, const uint16_t* A, dnnl_dim_t lda, const uint16_t* B,
                                                dnnl_dim_t ldb, float beta, float* C, dnnl_dim_t ldc);
 
-#if defined(__x86_64__) && defined(__GNUC__)
-#include <immintrin.h>
-#define POSEGEN_X86_INTRINSICS 1
-#endif
-#if defined(POSEGEN_HAVE_MVEC) && defined(POSEGEN_X86_INTRINSICS)
+#if defined(POSEGEN_MVEC_AVX512)
 #define POSEGEN_FUSED_GATES 1
-// glibc's libmvec (libc6, linked as -lmvec): expf and tanhf on 16 lanes, the AVX-512 variants of
-// the x86-64 vector function ABI. Declared by hand because glibc's header only declares them
-// under -ffast-math, which this project does not use.
-#pragma GCC push_options
-#pragma GCC target("avx512f")
-extern "C" __m512 _ZGVeN16v_expf(__m512);
-extern "C" __m512 _ZGVeN16v_tanhf(__m512);
-#pragma GCC pop_options
 #endif
 
 namespace posegen {
@@ -90,8 +79,7 @@ __attribute__((target("avx512f"))) void round_to_bf16_avx512(const float* in, ui
 
 void round_to_bf16(const float* in, uint16_t* out, int64_t count) {
 #ifdef POSEGEN_X86_INTRINSICS
-  static const bool avx512 = __builtin_cpu_supports("avx512f");
-  if (avx512) return round_to_bf16_avx512(in, out, count);
+  if (cpu_has_avx512()) return round_to_bf16_avx512(in, out, count);
 #endif
   for (int64_t i = 0; i < count; ++i) out[i] = bf16_bits(in[i]);
 }
@@ -648,8 +636,7 @@ GemmPrecisionScope::~GemmPrecisionScope() { current_precision = previous; }
 
 bool fused_gates_available() {
 #ifdef POSEGEN_FUSED_GATES
-  static const bool available = __builtin_cpu_supports("avx512f");
-  return available;
+  return cpu_has_avx512();
 #else
   return false;
 #endif

@@ -5,6 +5,7 @@
 #include <vector>
 
 #include "util/error.h"
+#include "util/simd.h"
 
 namespace posegen {
 namespace {
@@ -46,51 +47,188 @@ ChainOrder chain_order(const Skeleton& skeleton) {
 
 // Rodrigues' formula for one joint, as exp_map below computes it: R = I + s K + c K^2 with K the
 // cross-product matrix of a, u = |a|^2, s = sin(theta)/theta and c = (1 - cos(theta))/u, or
-// their Taylor series below kSmallAngleSquared. (3,) -> row-major (3, 3).
+// their Taylor series below kSmallAngleSquared. c comes from the half angle, 2 sin^2(theta/2) / u:
+// 1 - cos(theta) cancels to nothing in float32 just above the threshold (c off by up to ~10x
+// there, and the pose gradient with it). The forward keeps s, c and their derivatives in u for
+// the backward, which then needs no sine or cosine of its own (they were half of FK's time).
 template <typename scalar_t>
-void rodrigues(const scalar_t* a, scalar_t* rotation) {
-  const scalar_t x = a[0], y = a[1], z = a[2], u = x * x + y * y + z * z;
-  scalar_t s, c;
-  if (u < scalar_t(kSmallAngleSquared)) {
-    s = scalar_t(1) - u / scalar_t(6);
-    c = scalar_t(0.5) - u / scalar_t(24);
-  } else {
-    const scalar_t theta = std::sqrt(u);
-    s = std::sin(theta) / theta;
-    c = (scalar_t(1) - std::cos(theta)) / u;
-  }
-  rotation[0] = scalar_t(1) + c * (x * x - u), rotation[1] = -s * z + c * x * y, rotation[2] = s * y + c * x * z;
-  rotation[3] = s * z + c * x * y, rotation[4] = scalar_t(1) + c * (y * y - u), rotation[5] = -s * x + c * y * z;
-  rotation[6] = -s * y + c * x * z, rotation[7] = s * x + c * y * z, rotation[8] = scalar_t(1) + c * (z * z - u);
+struct RodriguesCoefficients {
+  scalar_t s, c, ds, dc;
+};
+
+template <typename scalar_t>
+RodriguesCoefficients<scalar_t> rodrigues_coefficients(const scalar_t* a) {
+  const scalar_t u = a[0] * a[0] + a[1] * a[1] + a[2] * a[2];
+  if (u < scalar_t(kSmallAngleSquared))
+    return {scalar_t(1) - u / scalar_t(6), scalar_t(0.5) - u / scalar_t(24), scalar_t(-1) / scalar_t(6),
+            scalar_t(-1) / scalar_t(24)};
+  const scalar_t theta = std::sqrt(u), sin_half = std::sin(theta / 2), cos_half = std::cos(theta / 2);
+  const scalar_t s = 2 * sin_half * cos_half / theta, c = 2 * sin_half * sin_half / u;
+  const scalar_t cos_theta = 1 - 2 * sin_half * sin_half;
+  return {s, c, (cos_theta - s) / (2 * u), (s - 2 * c) / (2 * u)};
+}
+
+// The two Rodrigues steps below are written once for a value that is a float, a double, or 16
+// floats in AVX-512 lanes (the lanes pass): always inlined, so that in the lanes pass they are
+// compiled for its target.
+#define POSEGEN_ALWAYS_INLINE inline __attribute__((always_inline))
+
+// a (3,) and its coefficients -> row-major (3, 3).
+template <typename Value>
+POSEGEN_ALWAYS_INLINE void rodrigues(const Value* a, Value s, Value c, Value* rotation) {
+  const Value x = a[0], y = a[1], z = a[2], u = x * x + y * y + z * z;
+  rotation[0] = 1 + c * (x * x - u), rotation[1] = -s * z + c * x * y, rotation[2] = s * y + c * x * z;
+  rotation[3] = s * z + c * x * y, rotation[4] = 1 + c * (y * y - u), rotation[5] = -s * x + c * y * z;
+  rotation[6] = -s * y + c * x * z, rotation[7] = s * x + c * y * z, rotation[8] = 1 + c * (z * z - u);
 }
 
 // The gradient of <G, R(a)> with respect to a, for G = dL/dR (3, 3):
 //   2a (s'(u) <G, K> + c'(u) <G, K^2>) + s v + c (G a + G^T a - 2 a tr G),
 // where v = (G21 - G12, G02 - G20, G10 - G01), so that <G, K> = a . v, and <G, K^2> = a^T G a - u tr G.
-template <typename scalar_t>
-void rodrigues_backward(const scalar_t* a, const scalar_t* g, scalar_t* d_a) {
-  const scalar_t x = a[0], y = a[1], z = a[2], u = x * x + y * y + z * z;
-  scalar_t s, c, ds, dc;  // s, c and their derivatives in u
-  if (u < scalar_t(kSmallAngleSquared)) {
-    s = scalar_t(1) - u / scalar_t(6), c = scalar_t(0.5) - u / scalar_t(24);
-    ds = scalar_t(-1) / scalar_t(6), dc = scalar_t(-1) / scalar_t(24);
-  } else {
-    const scalar_t theta = std::sqrt(u), cos_theta = std::cos(theta);
-    s = std::sin(theta) / theta, c = (scalar_t(1) - cos_theta) / u;
-    ds = (cos_theta - s) / (2 * u), dc = (s - 2 * c) / (2 * u);
-  }
-  const scalar_t v[3] = {g[7] - g[5], g[2] - g[6], g[3] - g[1]};
-  const scalar_t trace = g[0] + g[4] + g[8];
-  scalar_t g_a[3], gt_a[3];  // G a, G^T a
+template <typename Value>
+POSEGEN_ALWAYS_INLINE void rodrigues_backward(const Value* a, Value s, Value c, Value ds, Value dc, const Value* g,
+                                              Value* d_a) {
+  const Value x = a[0], y = a[1], z = a[2], u = x * x + y * y + z * z;
+  const Value v[3] = {g[7] - g[5], g[2] - g[6], g[3] - g[1]};
+  const Value trace = g[0] + g[4] + g[8];
+  Value g_a[3], gt_a[3];  // G a, G^T a
   for (int i = 0; i < 3; ++i) {
     g_a[i] = g[i * 3] * x + g[i * 3 + 1] * y + g[i * 3 + 2] * z;
     gt_a[i] = g[i] * x + g[3 + i] * y + g[6 + i] * z;
   }
-  const scalar_t g_k = x * v[0] + y * v[1] + z * v[2];
-  const scalar_t g_k_squared = x * g_a[0] + y * g_a[1] + z * g_a[2] - u * trace;
-  const scalar_t common = 2 * (ds * g_k + dc * g_k_squared);
+  const Value g_k = x * v[0] + y * v[1] + z * v[2];
+  const Value g_k_squared = x * g_a[0] + y * g_a[1] + z * g_a[2] - u * trace;
+  const Value common = 2 * (ds * g_k + dc * g_k_squared);
   for (int i = 0; i < 3; ++i) d_a[i] = common * a[i] + s * v[i] + c * (g_a[i] + gt_a[i] - 2 * a[i] * trace);
 }
+
+#ifdef POSEGEN_MVEC_AVX512
+// The same FK on 16 frames at once, one AVX-512 lane a frame (float32, where the CPU has
+// AVX-512): the scalar pass spends most of its time in the divisions, square root, sine and
+// cosine of each joint's coefficients and in the chain's 3x3 products, which every frame repeats
+// with the same joints. A block's lanes read and write the (N, J, 3) tensors by gather and scatter;
+// what the backward needs is kept lane-major, (blocks, J, 9 or 4, 16). sinf and cosf are
+// libmvec's (within 4 ulp), so results agree with the scalar pass to float rounding, not bit for bit.
+#pragma GCC push_options
+#pragma GCC target("avx512f")
+
+using Lanes = __m512;
+constexpr int64_t kLanes = 16;
+
+struct LaneBlock {
+  __mmask16 active;  // the block's frames (the last block may hold fewer than 16)
+  __m512i index;     // lane l -> l * J * 3: the lane's frame in an (N, J, 3) tensor
+};
+
+LaneBlock lane_block(int64_t first, int64_t frames, int64_t joints) {
+  const int64_t count = std::min<int64_t>(kLanes, frames - first);
+  const __m512i lane = _mm512_set_epi32(15, 14, 13, 12, 11, 10, 9, 8, 7, 6, 5, 4, 3, 2, 1, 0);
+  return {static_cast<__mmask16>(count == kLanes ? 0xFFFF : (1u << count) - 1),
+          _mm512_mullo_epi32(lane, _mm512_set1_epi32(static_cast<int>(joints * 3)))};
+}
+
+inline Lanes gather(const LaneBlock& block, const float* at) {
+  return _mm512_mask_i32gather_ps(_mm512_setzero_ps(), block.active, block.index, at, 4);
+}
+inline void scatter(const LaneBlock& block, float* at, Lanes value) {
+  _mm512_mask_i32scatter_ps(at, block.active, block.index, value, 4);
+}
+inline Lanes lanes_of(float value) { return _mm512_set1_ps(value); }
+
+// One block's forward. pose, offsets and positions point at the block's first frame; local
+// (J, 9), world (J, 9) and coefficients (J, 4: s, c, ds, dc) are the block's kept lanes, and
+// position (J, 3) scratch.
+void forward_kinematics_lanes(const LaneBlock& block, const float* pose, const float* offsets,
+                              const ChainOrder& order, int64_t joints, Lanes* local, Lanes* world,
+                              Lanes* coefficients, Lanes* position, float* positions) {
+  const Lanes one = lanes_of(1.0f), two = lanes_of(2.0f);
+  for (int64_t j = 1; j < joints; ++j) {
+    const Lanes x = gather(block, pose + j * 3), y = gather(block, pose + j * 3 + 1), z = gather(block, pose + j * 3 + 2);
+    const Lanes u = x * x + y * y + z * z;
+    const __mmask16 small = _mm512_cmp_ps_mask(u, lanes_of(static_cast<float>(kSmallAngleSquared)), _CMP_LT_OQ);
+    const Lanes theta = _mm512_sqrt_ps(u), half = theta * lanes_of(0.5f);
+    const Lanes sin_half = _ZGVeN16v_sinf(half), cos_half = _ZGVeN16v_cosf(half);
+    const Lanes cos_theta = one - two * sin_half * sin_half;
+    // Lanes below the threshold (and idle ones) divide by zero here; the blend replaces them.
+    Lanes s = two * sin_half * cos_half / theta, c = two * sin_half * sin_half / u;
+    Lanes ds = (cos_theta - s) / (two * u), dc = (s - two * c) / (two * u);
+    s = _mm512_mask_blend_ps(small, s, one - u / lanes_of(6.0f));
+    c = _mm512_mask_blend_ps(small, c, lanes_of(0.5f) - u / lanes_of(24.0f));
+    ds = _mm512_mask_blend_ps(small, ds, lanes_of(-1.0f / 6.0f));
+    dc = _mm512_mask_blend_ps(small, dc, lanes_of(-1.0f / 24.0f));
+    Lanes* k = coefficients + j * 4;
+    k[0] = s, k[1] = c, k[2] = ds, k[3] = dc;
+    const Lanes a[3] = {x, y, z};
+    rodrigues(a, s, c, local + j * 9);
+  }
+  for (int c = 0; c < 3; ++c) position[c] = gather(block, pose + c);
+  for (size_t k = 0; k < order.joint.size(); ++k) {
+    const int64_t j = order.joint[k], p = order.parent[k];
+    Lanes *wj = world + j * 9, *lj = local + j * 9;
+    if (order.inherits[k]) {
+      const Lanes* wp = world + p * 9;
+      for (int a = 0; a < 3; ++a)
+        for (int b = 0; b < 3; ++b) wj[a * 3 + b] = wp[a * 3] * lj[b] + wp[a * 3 + 1] * lj[3 + b] + wp[a * 3 + 2] * lj[6 + b];
+    } else {
+      for (int e = 0; e < 9; ++e) wj[e] = lj[e];
+    }
+    const Lanes o[3] = {gather(block, offsets + j * 3), gather(block, offsets + j * 3 + 1),
+                        gather(block, offsets + j * 3 + 2)};
+    for (int a = 0; a < 3; ++a)
+      position[j * 3 + a] = position[p * 3 + a] + wj[a * 3] * o[0] + wj[a * 3 + 1] * o[1] + wj[a * 3 + 2] * o[2];
+  }
+  for (int64_t j = 0; j < joints; ++j)
+    for (int c = 0; c < 3; ++c) scatter(block, positions + j * 3 + c, position[j * 3 + c]);
+}
+
+// One block's backward, from d positions (pointing at the block's first frame): writes d pose
+// and, where d_offsets is not null, d offsets. d_position (J, 3) and d_world (J, 9) are scratch.
+void forward_kinematics_lanes_backward(const LaneBlock& block, const float* pose, const float* offsets,
+                                       const float* d_positions, const ChainOrder& order, int64_t joints,
+                                       const Lanes* local, const Lanes* world, const Lanes* coefficients,
+                                       Lanes* d_position, Lanes* d_world, float* d_pose, float* d_offsets) {
+  for (int64_t j = 0; j < joints; ++j)
+    for (int c = 0; c < 3; ++c) d_position[j * 3 + c] = gather(block, d_positions + j * 3 + c);
+  for (int64_t e = 0; e < joints * 9; ++e) d_world[e] = _mm512_setzero_ps();
+  for (int64_t k = static_cast<int64_t>(order.joint.size()) - 1; k >= 0; --k) {
+    const int64_t j = order.joint[k], p = order.parent[k];
+    const Lanes *wj = world + j * 9, *lj = local + j * 9;
+    Lanes* dwj = d_world + j * 9;
+    const Lanes* g = d_position + j * 3;  // complete: every descendant came later in the order
+    const Lanes o[3] = {gather(block, offsets + j * 3), gather(block, offsets + j * 3 + 1),
+                        gather(block, offsets + j * 3 + 2)};
+    for (int a = 0; a < 3; ++a) {
+      d_position[p * 3 + a] = d_position[p * 3 + a] + g[a];
+      for (int b = 0; b < 3; ++b) dwj[a * 3 + b] = dwj[a * 3 + b] + g[a] * o[b];  // d W_j += g o_j^T
+    }
+    if (d_offsets)
+      for (int b = 0; b < 3; ++b) scatter(block, d_offsets + j * 3 + b, wj[b] * g[0] + wj[3 + b] * g[1] + wj[6 + b] * g[2]);
+    Lanes d_local[9];
+    if (order.inherits[k]) {
+      const Lanes* wp = world + p * 9;
+      Lanes* dwp = d_world + p * 9;
+      for (int a = 0; a < 3; ++a)
+        for (int b = 0; b < 3; ++b) {
+          d_local[a * 3 + b] = wp[a] * dwj[b] + wp[3 + a] * dwj[3 + b] + wp[6 + a] * dwj[6 + b];  // W_p^T d W_j
+          dwp[a * 3 + b] = dwp[a * 3 + b] + dwj[a * 3] * lj[b * 3] + dwj[a * 3 + 1] * lj[b * 3 + 1] +
+                           dwj[a * 3 + 2] * lj[b * 3 + 2];  // d W_p += d W_j L_j^T
+        }
+    } else {
+      for (int e = 0; e < 9; ++e) d_local[e] = dwj[e];
+    }
+    const Lanes a[3] = {gather(block, pose + j * 3), gather(block, pose + j * 3 + 1), gather(block, pose + j * 3 + 2)};
+    const Lanes* kj = coefficients + j * 4;
+    Lanes d_a[3];
+    rodrigues_backward(a, kj[0], kj[1], kj[2], kj[3], d_local, d_a);
+    for (int i = 0; i < 3; ++i) scatter(block, d_pose + j * 3 + i, d_a[i]);
+  }
+  for (int c = 0; c < 3; ++c) scatter(block, d_pose + c, d_position[c]);  // the root's position
+}
+
+#pragma GCC pop_options
+
+bool lanes_serve(const torch::Tensor& pose) { return pose.scalar_type() == torch::kFloat32 && cpu_has_avx512(); }
+#endif
 
 // FK on the CPU, with its backward written out: per frame, each joint's local rotation
 // L_j = exp_map(a_j), world rotation W_j = W_parent L_j (or L_j for a chain's first bone) and
@@ -103,18 +241,57 @@ struct ForwardKinematicsFunction : torch::autograd::Function<ForwardKinematicsFu
                                const torch::Tensor& offsets_in, const ChainOrder& order) {
     const auto pose = pose_in.contiguous(), offsets = offsets_in.contiguous();
     const int64_t frames = pose.size(0), joints = pose.size(1), links = order.joint.size();
+    ctx->saved_data["pose"] = pose;
+    ctx->saved_data["offsets"] = offsets;
+    ctx->saved_data["joint"] = order.joint;
+    ctx->saved_data["parent"] = order.parent;
+    ctx->saved_data["inherits"] = std::vector<int64_t>(order.inherits.begin(), order.inherits.end());
+    ctx->saved_data["lanes"] = false;
+#ifdef POSEGEN_MVEC_AVX512
+    if (lanes_serve(pose)) {
+      const int64_t blocks = (frames + kLanes - 1) / kLanes;
+      auto local = torch::empty({blocks, joints, 9, kLanes}, pose.options());
+      auto world = torch::empty_like(local);
+      auto coefficients = torch::empty({blocks, joints, 4, kLanes}, pose.options());
+      auto positions = torch::empty_like(offsets);
+      const float *q = pose.data_ptr<float>(), *o = offsets.data_ptr<float>();
+      float* x = positions.data_ptr<float>();
+      auto *l = reinterpret_cast<Lanes*>(local.data_ptr<float>()), *w = reinterpret_cast<Lanes*>(world.data_ptr<float>());
+      auto* k = reinterpret_cast<Lanes*>(coefficients.data_ptr<float>());
+      at::parallel_for(0, blocks, 1, [&](int64_t begin, int64_t end) {
+        auto scratch = torch::empty({joints * 3, kLanes}, pose.options());
+        auto* position = reinterpret_cast<Lanes*>(scratch.data_ptr<float>());
+        for (int64_t b = begin; b < end; ++b) {
+          const int64_t first = b * kLanes, start = first * joints * 3;
+          forward_kinematics_lanes(lane_block(first, frames, joints), q + start, o + start, order, joints, l + b * joints * 9,
+                                   w + b * joints * 9, k + b * joints * 4, position, x + start);
+        }
+      });
+      ctx->saved_data["lanes"] = true;
+      ctx->saved_data["local"] = local;
+      ctx->saved_data["world"] = world;
+      ctx->saved_data["coefficients"] = coefficients;
+      return positions;
+    }
+#endif
     auto local = torch::empty({frames, joints, 3, 3}, pose.options());
     auto world = torch::zeros_like(local);
+    auto coefficients = torch::empty({frames, joints, 4}, pose.options());  // s, c, ds, dc; row 0 unused
     auto positions = torch::empty_like(offsets);
     AT_DISPATCH_FLOATING_TYPES(pose.scalar_type(), "forward_kinematics", [&] {
       const scalar_t *q = pose.data_ptr<scalar_t>(), *o = offsets.data_ptr<scalar_t>();
       scalar_t *l = local.data_ptr<scalar_t>(), *w = world.data_ptr<scalar_t>(), *x = positions.data_ptr<scalar_t>();
+      auto* kept = reinterpret_cast<RodriguesCoefficients<scalar_t>*>(coefficients.data_ptr<scalar_t>());
       at::parallel_for(0, frames, 16, [&](int64_t begin, int64_t end) {
         for (int64_t n = begin; n < end; ++n) {
           const scalar_t *qn = q + n * joints * 3, *on = o + n * joints * 3;
           scalar_t *ln = l + n * joints * 9, *wn = w + n * joints * 9, *xn = x + n * joints * 3;
           for (int e = 0; e < 9; ++e) ln[e] = e % 4 == 0 ? 1 : 0;  // identity: row 0 is the root's position
-          for (int64_t j = 1; j < joints; ++j) rodrigues(qn + j * 3, ln + j * 9);
+          RodriguesCoefficients<scalar_t>* kn = kept + n * joints;
+          for (int64_t j = 1; j < joints; ++j) {
+            kn[j] = rodrigues_coefficients(qn + j * 3);
+            rodrigues(qn + j * 3, kn[j].s, kn[j].c, ln + j * 9);
+          }
           for (int c = 0; c < 3; ++c) xn[c] = qn[c];
           for (int64_t k = 0; k < links; ++k) {
             const int64_t j = order.joint[k], p = order.parent[k];
@@ -135,13 +312,9 @@ struct ForwardKinematicsFunction : torch::autograd::Function<ForwardKinematicsFu
         }
       });
     });
-    ctx->saved_data["pose"] = pose;
     ctx->saved_data["local"] = local;
-    ctx->saved_data["offsets"] = offsets;
     ctx->saved_data["world"] = world;
-    ctx->saved_data["joint"] = order.joint;
-    ctx->saved_data["parent"] = order.parent;
-    ctx->saved_data["inherits"] = std::vector<int64_t>(order.inherits.begin(), order.inherits.end());
+    ctx->saved_data["coefficients"] = coefficients;
     return positions;
   }
 
@@ -149,24 +322,52 @@ struct ForwardKinematicsFunction : torch::autograd::Function<ForwardKinematicsFu
                                                  torch::autograd::variable_list grads) {
     const auto pose = ctx->saved_data["pose"].toTensor(), local = ctx->saved_data["local"].toTensor();
     const auto offsets = ctx->saved_data["offsets"].toTensor(), world = ctx->saved_data["world"].toTensor();
+    const auto coefficients = ctx->saved_data["coefficients"].toTensor();
     const auto joint = ctx->saved_data["joint"].toIntVector(), parent = ctx->saved_data["parent"].toIntVector();
     const auto inherits = ctx->saved_data["inherits"].toIntVector();
-    const int64_t frames = local.size(0), joints = local.size(1), links = joint.size();
+    const int64_t frames = pose.size(0), joints = pose.size(1), links = joint.size();
+    // Training's offsets come from data: their gradient is only made where something asks for it.
+    auto d_pose = torch::zeros_like(pose);
+    const auto d_offsets = ctx->needs_input_grad(1) ? torch::zeros_like(offsets) : torch::Tensor();
+#ifdef POSEGEN_MVEC_AVX512
+    if (ctx->saved_data["lanes"].toBool()) {
+      const ChainOrder order{joint, parent, std::vector<bool>(inherits.begin(), inherits.end())};
+      const auto d_positions = grads[0].contiguous();
+      const int64_t blocks = local.size(0);
+      const float *q = pose.data_ptr<float>(), *o = offsets.data_ptr<float>(), *dx = d_positions.data_ptr<float>();
+      float *dq = d_pose.data_ptr<float>(), *dof = d_offsets.defined() ? d_offsets.data_ptr<float>() : nullptr;
+      const auto* l = reinterpret_cast<const Lanes*>(local.data_ptr<float>());
+      const auto* w = reinterpret_cast<const Lanes*>(world.data_ptr<float>());
+      const auto* k = reinterpret_cast<const Lanes*>(coefficients.data_ptr<float>());
+      at::parallel_for(0, blocks, 1, [&](int64_t begin, int64_t end) {
+        auto scratch = torch::empty({joints * 12, kLanes}, pose.options());  // d positions (J, 3), d world (J, 9)
+        auto* d_position = reinterpret_cast<Lanes*>(scratch.data_ptr<float>());
+        Lanes* d_world = d_position + joints * 3;
+        for (int64_t b = begin; b < end; ++b) {
+          const int64_t first = b * kLanes, start = first * joints * 3;
+          forward_kinematics_lanes_backward(lane_block(first, frames, joints), q + start, o + start, dx + start, order, joints,
+                                            l + b * joints * 9, w + b * joints * 9, k + b * joints * 4,
+                                            d_position, d_world, dq + start, dof ? dof + start : nullptr);
+        }
+      });
+      return {d_pose, d_offsets, torch::Tensor()};
+    }
+#endif
     // d positions accumulates each joint's descendants' share as the pass walks back up the chains.
     auto d_positions = grads[0].contiguous().clone();
-    auto d_pose = torch::zeros_like(pose), d_offsets = torch::zeros_like(offsets);
     AT_DISPATCH_FLOATING_TYPES(local.scalar_type(), "forward_kinematics_backward", [&] {
       const scalar_t *q = pose.data_ptr<scalar_t>(), *l = local.data_ptr<scalar_t>();
       const scalar_t *o = offsets.data_ptr<scalar_t>(), *w = world.data_ptr<scalar_t>();
       scalar_t *dx = d_positions.data_ptr<scalar_t>(), *dq = d_pose.data_ptr<scalar_t>();
-      scalar_t* dof = d_offsets.data_ptr<scalar_t>();
+      scalar_t* dof = d_offsets.defined() ? d_offsets.data_ptr<scalar_t>() : nullptr;
+      const auto* kept = reinterpret_cast<const RodriguesCoefficients<scalar_t>*>(coefficients.data_ptr<scalar_t>());
       at::parallel_for(0, frames, 16, [&](int64_t begin, int64_t end) {
         std::vector<scalar_t> d_world(joints * 9);
         scalar_t d_local[9];
         for (int64_t n = begin; n < end; ++n) {
           const scalar_t *qn = q + n * joints * 3, *ln = l + n * joints * 9, *on = o + n * joints * 3;
           const scalar_t* wn = w + n * joints * 9;
-          scalar_t *dxn = dx + n * joints * 3, *dqn = dq + n * joints * 3, *don = dof + n * joints * 3;
+          scalar_t *dxn = dx + n * joints * 3, *dqn = dq + n * joints * 3, *don = dof ? dof + n * joints * 3 : nullptr;
           std::fill(d_world.begin(), d_world.end(), scalar_t(0));
           for (int64_t k = links - 1; k >= 0; --k) {
             const int64_t j = joint[k], p = parent[k];
@@ -177,7 +378,8 @@ struct ForwardKinematicsFunction : torch::autograd::Function<ForwardKinematicsFu
               dxn[p * 3 + a] += g[a];
               for (int b = 0; b < 3; ++b) dwj[a * 3 + b] += g[a] * on[j * 3 + b];  // d W_j += g o_j^T
             }
-            for (int b = 0; b < 3; ++b) don[j * 3 + b] = wj[b] * g[0] + wj[3 + b] * g[1] + wj[6 + b] * g[2];  // W_j^T g
+            if (don)
+              for (int b = 0; b < 3; ++b) don[j * 3 + b] = wj[b] * g[0] + wj[3 + b] * g[1] + wj[6 + b] * g[2];  // W_j^T g
             if (inherits[k]) {
               const scalar_t* wp = wn + p * 9;
               scalar_t* dwp = d_world.data() + p * 9;
@@ -191,7 +393,9 @@ struct ForwardKinematicsFunction : torch::autograd::Function<ForwardKinematicsFu
             } else {
               for (int e = 0; e < 9; ++e) d_local[e] = dwj[e];
             }
-            rodrigues_backward(qn + j * 3, d_local, dqn + j * 3);
+            const RodriguesCoefficients<scalar_t>& coefficient = kept[n * joints + j];
+            rodrigues_backward(qn + j * 3, coefficient.s, coefficient.c, coefficient.ds, coefficient.dc, d_local,
+                               dqn + j * 3);
           }
           for (int c = 0; c < 3; ++c) dqn[c] = dxn[c];  // the root's position
         }
@@ -229,8 +433,9 @@ torch::Tensor exp_map(const torch::Tensor& axis_angle) {
   auto safe_sq = torch::where(small, torch::ones_like(theta_sq), theta_sq);
   auto safe_theta = safe_sq.sqrt();
   auto sin_over_theta = torch::where(small, 1.0 - theta_sq / 6.0, safe_theta.sin() / safe_theta);
+  // (1 - cos(theta)) / theta^2 by the half angle, which does not cancel in float32 (see rodrigues_coefficients).
   auto one_minus_cos_over_sq =
-      torch::where(small, 0.5 - theta_sq / 24.0, (1.0 - safe_theta.cos()) / safe_sq);
+      torch::where(small, 0.5 - theta_sq / 24.0, 2.0 * (0.5 * safe_theta).sin().square() / safe_sq);
   // unbind, not select: select's backward writes a full-size zero gradient per component.
   const auto components = axis_angle.unbind(-1);
   const auto &x = components[0], &y = components[1], &z = components[2];
