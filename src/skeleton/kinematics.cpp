@@ -68,7 +68,7 @@ RodriguesCoefficients<scalar_t> rodrigues_coefficients(const scalar_t* a) {
   return {s, c, (cos_theta - s) / (2 * u), (s - 2 * c) / (2 * u)};
 }
 
-// The two Rodrigues steps below are written once for a value that is a float, a double, or 16
+// The Rodrigues and chain steps below are written once for a value that is a float, a double, or 16
 // floats in AVX-512 lanes (the lanes pass): always inlined, so that in the lanes pass they are
 // compiled for its target.
 #define POSEGEN_ALWAYS_INLINE inline __attribute__((always_inline))
@@ -100,6 +100,50 @@ POSEGEN_ALWAYS_INLINE void rodrigues_backward(const Value* a, Value s, Value c, 
   const Value g_k_squared = x * g_a[0] + y * g_a[1] + z * g_a[2] - u * trace;
   const Value common = 2 * (ds * g_k + dc * g_k_squared);
   for (int i = 0; i < 3; ++i) d_a[i] = common * a[i] + s * v[i] + c * (g_a[i] + gt_a[i] - 2 * a[i] * trace);
+}
+
+// One link of the chain, for either pass: W_j = W_p L_j (L_j alone for a chain's first bone, whose
+// parent_world is null) and x_j = x_p + W_j o_j. All (3, 3) row-major, (3,) vectors.
+template <typename Value>
+POSEGEN_ALWAYS_INLINE void chain_link(const Value* parent_world, const Value* local, const Value* parent_position,
+                                      const Value* offset, Value* world, Value* position) {
+  if (parent_world) {
+    for (int a = 0; a < 3; ++a)
+      for (int b = 0; b < 3; ++b)
+        world[a * 3 + b] = parent_world[a * 3] * local[b] + parent_world[a * 3 + 1] * local[3 + b] +
+                           parent_world[a * 3 + 2] * local[6 + b];
+  } else {
+    for (int e = 0; e < 9; ++e) world[e] = local[e];
+  }
+  for (int a = 0; a < 3; ++a)
+    position[a] = parent_position[a] + world[a * 3] * offset[0] + world[a * 3 + 1] * offset[1] + world[a * 3 + 2] * offset[2];
+}
+
+// Its backward, from g = d x_j, complete once every descendant (later in the chain order) has
+// added its share: adds to d x_p, d W_j and d W_p, and writes d L_j and, where d_offset is not
+// null, d o_j = W_j^T g.
+template <typename Value>
+POSEGEN_ALWAYS_INLINE void chain_link_backward(const Value* parent_world, const Value* local, const Value* world,
+                                               const Value* offset, const Value* g, Value* d_parent_position,
+                                               Value* d_world, Value* d_parent_world, Value* d_local, Value* d_offset) {
+  for (int a = 0; a < 3; ++a) {
+    d_parent_position[a] = d_parent_position[a] + g[a];
+    for (int b = 0; b < 3; ++b) d_world[a * 3 + b] = d_world[a * 3 + b] + g[a] * offset[b];  // d W_j += g o_j^T
+  }
+  if (d_offset)
+    for (int b = 0; b < 3; ++b) d_offset[b] = world[b] * g[0] + world[3 + b] * g[1] + world[6 + b] * g[2];
+  if (parent_world) {
+    for (int a = 0; a < 3; ++a)
+      for (int b = 0; b < 3; ++b) {
+        // d L_j = W_p^T d W_j;  d W_p += d W_j L_j^T
+        d_local[a * 3 + b] = parent_world[a] * d_world[b] + parent_world[3 + a] * d_world[3 + b] +
+                             parent_world[6 + a] * d_world[6 + b];
+        d_parent_world[a * 3 + b] = d_parent_world[a * 3 + b] + d_world[a * 3] * local[b * 3] +
+                                    d_world[a * 3 + 1] * local[b * 3 + 1] + d_world[a * 3 + 2] * local[b * 3 + 2];
+      }
+  } else {
+    for (int e = 0; e < 9; ++e) d_local[e] = d_world[e];
+  }
 }
 
 #ifdef POSEGEN_MVEC_AVX512
@@ -164,18 +208,10 @@ void forward_kinematics_lanes(const LaneBlock& block, const float* pose, const f
   for (int c = 0; c < 3; ++c) position[c] = gather(block, pose + c);
   for (size_t k = 0; k < order.joint.size(); ++k) {
     const int64_t j = order.joint[k], p = order.parent[k];
-    Lanes *wj = world + j * 9, *lj = local + j * 9;
-    if (order.inherits[k]) {
-      const Lanes* wp = world + p * 9;
-      for (int a = 0; a < 3; ++a)
-        for (int b = 0; b < 3; ++b) wj[a * 3 + b] = wp[a * 3] * lj[b] + wp[a * 3 + 1] * lj[3 + b] + wp[a * 3 + 2] * lj[6 + b];
-    } else {
-      for (int e = 0; e < 9; ++e) wj[e] = lj[e];
-    }
     const Lanes o[3] = {gather(block, offsets + j * 3), gather(block, offsets + j * 3 + 1),
                         gather(block, offsets + j * 3 + 2)};
-    for (int a = 0; a < 3; ++a)
-      position[j * 3 + a] = position[p * 3 + a] + wj[a * 3] * o[0] + wj[a * 3 + 1] * o[1] + wj[a * 3 + 2] * o[2];
+    chain_link(order.inherits[k] ? world + p * 9 : nullptr, local + j * 9, position + p * 3, o, world + j * 9,
+               position + j * 3);
   }
   for (int64_t j = 0; j < joints; ++j)
     for (int c = 0; c < 3; ++c) scatter(block, positions + j * 3 + c, position[j * 3 + c]);
@@ -192,30 +228,13 @@ void forward_kinematics_lanes_backward(const LaneBlock& block, const float* pose
   for (int64_t e = 0; e < joints * 9; ++e) d_world[e] = _mm512_setzero_ps();
   for (int64_t k = static_cast<int64_t>(order.joint.size()) - 1; k >= 0; --k) {
     const int64_t j = order.joint[k], p = order.parent[k];
-    const Lanes *wj = world + j * 9, *lj = local + j * 9;
-    Lanes* dwj = d_world + j * 9;
-    const Lanes* g = d_position + j * 3;  // complete: every descendant came later in the order
     const Lanes o[3] = {gather(block, offsets + j * 3), gather(block, offsets + j * 3 + 1),
                         gather(block, offsets + j * 3 + 2)};
-    for (int a = 0; a < 3; ++a) {
-      d_position[p * 3 + a] = d_position[p * 3 + a] + g[a];
-      for (int b = 0; b < 3; ++b) dwj[a * 3 + b] = dwj[a * 3 + b] + g[a] * o[b];  // d W_j += g o_j^T
-    }
+    Lanes d_local[9], d_offset[3];
+    chain_link_backward(order.inherits[k] ? world + p * 9 : nullptr, local + j * 9, world + j * 9, o, d_position + j * 3,
+                        d_position + p * 3, d_world + j * 9, d_world + p * 9, d_local, d_offsets ? d_offset : nullptr);
     if (d_offsets)
-      for (int b = 0; b < 3; ++b) scatter(block, d_offsets + j * 3 + b, wj[b] * g[0] + wj[3 + b] * g[1] + wj[6 + b] * g[2]);
-    Lanes d_local[9];
-    if (order.inherits[k]) {
-      const Lanes* wp = world + p * 9;
-      Lanes* dwp = d_world + p * 9;
-      for (int a = 0; a < 3; ++a)
-        for (int b = 0; b < 3; ++b) {
-          d_local[a * 3 + b] = wp[a] * dwj[b] + wp[3 + a] * dwj[3 + b] + wp[6 + a] * dwj[6 + b];  // W_p^T d W_j
-          dwp[a * 3 + b] = dwp[a * 3 + b] + dwj[a * 3] * lj[b * 3] + dwj[a * 3 + 1] * lj[b * 3 + 1] +
-                           dwj[a * 3 + 2] * lj[b * 3 + 2];  // d W_p += d W_j L_j^T
-        }
-    } else {
-      for (int e = 0; e < 9; ++e) d_local[e] = dwj[e];
-    }
+      for (int b = 0; b < 3; ++b) scatter(block, d_offsets + j * 3 + b, d_offset[b]);
     const Lanes a[3] = {gather(block, pose + j * 3), gather(block, pose + j * 3 + 1), gather(block, pose + j * 3 + 2)};
     const Lanes* kj = coefficients + j * 4;
     Lanes d_a[3];
@@ -295,19 +314,7 @@ struct ForwardKinematicsFunction : torch::autograd::Function<ForwardKinematicsFu
           for (int c = 0; c < 3; ++c) xn[c] = qn[c];
           for (int64_t k = 0; k < links; ++k) {
             const int64_t j = order.joint[k], p = order.parent[k];
-            scalar_t* wj = wn + j * 9;
-            if (order.inherits[k]) {
-              const scalar_t* wp = wn + p * 9;
-              for (int a = 0; a < 3; ++a)
-                for (int b = 0; b < 3; ++b)
-                  wj[a * 3 + b] = wp[a * 3] * ln[j * 9 + b] + wp[a * 3 + 1] * ln[j * 9 + 3 + b] +
-                                  wp[a * 3 + 2] * ln[j * 9 + 6 + b];
-            } else {
-              for (int e = 0; e < 9; ++e) wj[e] = ln[j * 9 + e];
-            }
-            for (int a = 0; a < 3; ++a)
-              xn[j * 3 + a] = xn[p * 3 + a] + wj[a * 3] * on[j * 3] + wj[a * 3 + 1] * on[j * 3 + 1] +
-                              wj[a * 3 + 2] * on[j * 3 + 2];
+            chain_link(order.inherits[k] ? wn + p * 9 : nullptr, ln + j * 9, xn + p * 3, on + j * 3, wn + j * 9, xn + j * 3);
           }
         }
       });
@@ -371,28 +378,9 @@ struct ForwardKinematicsFunction : torch::autograd::Function<ForwardKinematicsFu
           std::fill(d_world.begin(), d_world.end(), scalar_t(0));
           for (int64_t k = links - 1; k >= 0; --k) {
             const int64_t j = joint[k], p = parent[k];
-            const scalar_t* wj = wn + j * 9;
-            scalar_t* dwj = d_world.data() + j * 9;
-            const scalar_t* g = dxn + j * 3;  // d x_j, complete: every descendant came later in the order
-            for (int a = 0; a < 3; ++a) {
-              dxn[p * 3 + a] += g[a];
-              for (int b = 0; b < 3; ++b) dwj[a * 3 + b] += g[a] * on[j * 3 + b];  // d W_j += g o_j^T
-            }
-            if (don)
-              for (int b = 0; b < 3; ++b) don[j * 3 + b] = wj[b] * g[0] + wj[3 + b] * g[1] + wj[6 + b] * g[2];  // W_j^T g
-            if (inherits[k]) {
-              const scalar_t* wp = wn + p * 9;
-              scalar_t* dwp = d_world.data() + p * 9;
-              for (int a = 0; a < 3; ++a)
-                for (int b = 0; b < 3; ++b) {
-                  // d L_j = W_p^T d W_j;  d W_p += d W_j L_j^T
-                  d_local[a * 3 + b] = wp[a] * dwj[b] + wp[3 + a] * dwj[3 + b] + wp[6 + a] * dwj[6 + b];
-                  dwp[a * 3 + b] += dwj[a * 3] * ln[j * 9 + b * 3] + dwj[a * 3 + 1] * ln[j * 9 + b * 3 + 1] +
-                                    dwj[a * 3 + 2] * ln[j * 9 + b * 3 + 2];
-                }
-            } else {
-              for (int e = 0; e < 9; ++e) d_local[e] = dwj[e];
-            }
+            chain_link_backward(inherits[k] ? wn + p * 9 : nullptr, ln + j * 9, wn + j * 9, on + j * 3, dxn + j * 3,
+                                dxn + p * 3, d_world.data() + j * 9, d_world.data() + p * 9, d_local,
+                                don ? don + j * 3 : nullptr);
             const RodriguesCoefficients<scalar_t>& coefficient = kept[n * joints + j];
             rodrigues_backward(qn + j * 3, coefficient.s, coefficient.c, coefficient.ds, coefficient.dc, d_local,
                                dqn + j * 3);
