@@ -33,7 +33,10 @@ for protocol in $protocols; do
   cp "$evaluation" "$target.tmp" && mv "$target.tmp" "$target"
   shipped+=("$protocol=$(basename "$target")")
 done
-DEFAULT_EVALUATIONS="$default_evaluations" python3 - "$out" "$source_dir" "$row" "$evaluations" "$(date -u +%F)" "${WHY:-}" "${shipped[@]}" \
+# The preset's resolved training config, so the README's training line can name each --set the run
+# made beyond it (a key the preset has since changed too).
+preset_config=$("$bin" train --preset "$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["config"]["model"]["variant"])' "$out/config.json")" --print-config 2>/dev/null || true)
+PRESET_CONFIG="$preset_config" DEFAULT_EVALUATIONS="$default_evaluations" python3 - "$out" "$source_dir" "$row" "$evaluations" "$(date -u +%F)" "${WHY:-}" "${shipped[@]}" \
   > "$out/README.md.tmp" <<'EOF_PY'
 import json, os, sys
 out, source, row, evaluations, day, why = sys.argv[1:7]
@@ -71,6 +74,11 @@ if fit:
              f"--components {0 if fit.get('held_out_kl_bound') else fit['components']} --out {source}\n\n"
              "(weights unchanged, only the prior replaced; results README, session 32),")
 recipe = f"--preset {variant}" if preset else "--config RECIPE.json"
+if preset and os.environ.get("PRESET_CONFIG"):
+    preset_training = json.loads(os.environ["PRESET_CONFIG"])["training"]
+    for key, value in sorted(training.items()):  # seed and precision have their own flags below
+        if key not in ("seed", "precision") and preset_training.get(key) != value:
+            recipe += f" --set training.{key}={json.dumps(value)}"
 print(f"Trained {iterations} iterations with the `{variant}` {'preset' if preset else 'config'} (seed {training['seed']}, batch "
       f"{training['batch_size']}, {training.get('precision', 'fp32')}, {training['frames']}-frame crops of HumanAct12), as\n\n"
       f"    posegen train {recipe} --data ../shared/data/HumanAct12 --out RUN --iters {iterations} "
