@@ -466,7 +466,8 @@ TEST(Config, PresetsAndTrainingConfigRoundTripThroughJson) {
 TEST(Config, PresetFilesAreTheFourVariantsOnTheDefaults) {
   // configs/*.json set exactly the flags of the paper's two changes (and the name); every other
   // field is the struct's default, as the presets were before they became files. proposed-plus
-  // is the paper's proposed plus this project's class prior for z_f (issue #19).
+  // is the paper's proposed plus this project's class prior for z_f and, since session 48, the
+  // weights' moving average (issue #19).
   std::vector<std::string> names = model_preset_names();
   std::sort(names.begin(), names.end());
   EXPECT_EQ(names, (std::vector<std::string>{"a2m", "gcn", "init", "proposed", "proposed-plus"}));
@@ -479,7 +480,9 @@ TEST(Config, PresetFilesAreTheFourVariantsOnTheDefaults) {
     if (plus) expected.initial_prior = "class";
     EXPECT_EQ(to_json(model_preset(name)), to_json(expected)) << name;
     const GeneratorConfigs resolved = resolve_generator_configs(name, "", {});
-    EXPECT_EQ(to_json(resolved.training), to_json(TrainConfig{})) << name;
+    TrainConfig expected_training;
+    if (plus) expected_training.weight_average_decay = 0.999;
+    EXPECT_EQ(to_json(resolved.training), to_json(expected_training)) << name;
   }
 }
 
