@@ -19,8 +19,9 @@
 # runs are all fp32, so its later seeds stay comparable); give a bf16 run its own RUNS_DIR too
 # (issue #18's quality check, e.g. runs/humanact12-50k-bf16).
 # SET="SECTION.KEY=VALUE ..." passes each as --set (a recipe change; give it its own RUNS_DIR), e.g.
-#   SET="training.weight_average_decay=0.999" SEED=1 WORKERS=2 PRESETS="proposed-plus" nohup \
-#     scripts/train-ablation.sh runs/humanact12-50k-average-seed1 50000 50000 > average-seed1.log 2>&1 &
+# the weights' moving average on a paper preset (proposed-plus sets it itself since session 48):
+#   SET="training.weight_average_decay=0.999" SEED=1 WORKERS=2 PRESETS="a2m" nohup \
+#     scripts/train-ablation.sh runs/humanact12-50k-a2m-average 50000 50000 > a2m-average.log 2>&1 &
 set -euo pipefail
 cd "$(dirname "$0")/.."
 runs=${1:?runs directory}
