@@ -33,12 +33,9 @@ for protocol in $protocols; do
   cp "$evaluation" "$target.tmp" && mv "$target.tmp" "$target"
   shipped+=("$protocol=$(basename "$target")")
 done
-# The preset's resolved training config, so the README's training line can name each --set the run
-# made beyond it (a key the preset has since changed too).
-preset_config=$("$bin" train --preset "$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["config"]["model"]["variant"])' "$out/config.json")" --print-config 2>/dev/null || true)
-PRESET_CONFIG="$preset_config" DEFAULT_EVALUATIONS="$default_evaluations" python3 - "$out" "$source_dir" "$row" "$evaluations" "$(date -u +%F)" "${WHY:-}" "${shipped[@]}" \
+POSEGEN_BIN="$bin" DEFAULT_EVALUATIONS="$default_evaluations" python3 - "$out" "$source_dir" "$row" "$evaluations" "$(date -u +%F)" "${WHY:-}" "${shipped[@]}" \
   > "$out/README.md.tmp" <<'EOF_PY'
-import json, os, sys
+import json, os, subprocess, sys
 out, source, row, evaluations, day, why = sys.argv[1:7]
 files = dict(item.split("=", 1) for item in sys.argv[7:])
 checkpoint = json.load(open(f"{out}/config.json"))
@@ -74,9 +71,16 @@ if fit:
              f"--components {0 if fit.get('held_out_kl_bound') else fit['components']} --out {source}\n\n"
              "(weights unchanged, only the prior replaced; results README, session 32),")
 recipe = f"--preset {variant}" if preset else "--config RECIPE.json"
-if preset and os.environ.get("PRESET_CONFIG"):
-    preset_training = json.loads(os.environ["PRESET_CONFIG"])["training"]
-    for key, value in sorted(training.items()):  # seed and precision have their own flags below
+def resolved_training(*source, stdin=None):  # posegen train's resolved training config
+    printed = subprocess.run([os.environ["POSEGEN_BIN"], "train", *source, "--print-config"], input=stdin,
+                             check=True, capture_output=True, text=True).stdout
+    return json.loads(printed)["training"]
+if preset:
+    # The line names each --set the run made beyond its preset (a key the preset has changed since,
+    # too). A key the run's config lacks predates it and took the default.
+    preset_training = resolved_training("--preset", variant)
+    run_training = {**resolved_training("--config", "/dev/stdin", stdin='{"training": {}}'), **training}
+    for key, value in sorted(run_training.items()):  # seed and precision have their own flags below
         if key not in ("seed", "precision") and preset_training.get(key) != value:
             recipe += f" --set training.{key}={json.dumps(value)}"
 print(f"Trained {iterations} iterations with the `{variant}` {'preset' if preset else 'config'} (seed {training['seed']}, batch "
