@@ -11,6 +11,7 @@
 #include "models/sampling.h"
 #include "skeleton/kinematics.h"
 #include "test_helpers.h"
+#include "training/adam.h"
 #include "training/generator_training.h"
 #include "training/prior_fit.h"
 #include "util/config_json.h"
@@ -92,6 +93,63 @@ TrainedGenerator briefly_trained(const std::string& preset, const MotionDataset&
 }
 
 }  // namespace
+
+// The one-pass step is libtorch's Adam bit for bit: with and without weight decay, at lengths
+// that leave a tail after the 16-lane blocks, gradients from 1e-3 to 1 (in some steps), a
+// parameter with no gradient (skipped by both), after a hand-over of libtorch's state mid-run
+// (a checkpoint saved by the old trainer resumes), and a non-contiguous gradient (libtorch's step).
+TEST(FusedAdam, IsLibtorchsAdamBitForBit) {
+  for (const double weight_decay : {0.0, 1e-5}) {
+    torch::manual_seed(3);
+    const std::vector<std::vector<int64_t>> shapes{{384, 128}, {384}, {69, 69}, {7}, {3, 5, 2}};
+    std::vector<torch::Tensor> reference, fused;
+    for (const auto& shape : shapes) {
+      reference.push_back(torch::randn(shape).requires_grad_());
+      fused.push_back(reference.back().detach().clone().requires_grad_());
+    }
+    const auto options = torch::optim::AdamOptions(2e-4).betas({0.9, 0.999}).weight_decay(weight_decay);
+    torch::optim::Adam libtorch_adam(reference, options);
+    // The fused optimiser takes over libtorch's state after step 20, as a resumed run would.
+    torch::optim::Adam first_steps(fused, options);
+    std::optional<FusedAdam> fused_adam;
+    for (int step = 1; step <= 120; ++step) {
+      for (size_t i = 0; i < shapes.size(); ++i) {
+        if (i == 3 && step % 5 == 0) {  // no gradient this step
+          reference[i].mutable_grad() = torch::Tensor();
+          fused[i].mutable_grad() = torch::Tensor();
+          continue;
+        }
+        auto gradient = torch::randn(shapes[i]) * (step % 7 == 0 ? 1e-3 : 1.0);
+        reference[i].mutable_grad() = gradient.clone();
+        fused[i].mutable_grad() = gradient.clone();
+      }
+      if (step == 100) {  // a transposed copy's transpose: the same values, not contiguous
+        fused[0].mutable_grad() = fused[0].grad().t().contiguous().t();
+        ASSERT_FALSE(fused[0].grad().is_contiguous());
+      }
+      libtorch_adam.step();
+      if (step <= 20) {
+        first_steps.step();
+      } else {
+        if (!fused_adam) {
+          std::stringstream saved;
+          torch::serialize::OutputArchive archive;
+          first_steps.save(archive);
+          archive.save_to(saved);
+          torch::serialize::InputArchive loaded;
+          loaded.load_from(saved);
+          fused_adam.emplace(fused, options);
+          fused_adam->load(loaded);
+        }
+        fused_adam->step();
+      }
+      for (size_t i = 0; i < shapes.size(); ++i)
+        ASSERT_TRUE(torch::equal(reference[i].detach(), fused[i].detach()))
+            << "weight decay " << weight_decay << ", step " << step << ", parameter " << i << ": max difference "
+            << (reference[i] - fused[i]).abs().max().item<float>();
+    }
+  }
+}
 
 TEST(Resume, TwoHalvesEqualOneRunBitForBit) {
   const MotionDataset dataset = synthetic_dataset(16);

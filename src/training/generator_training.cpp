@@ -4,6 +4,7 @@
 #include <filesystem>
 
 #include "skeleton/kinematics.h"
+#include "training/adam.h"
 #include "util/config_json.h"
 #include "util/error.h"
 #include "util/files.h"
@@ -126,7 +127,7 @@ GeneratorTrainingTask::GeneratorTrainingTask(const ModelConfig& model_config, co
     const auto weights = model_->parameters(), averages = average_model_->parameters();
     for (size_t i = 0; i < weights.size(); ++i) averages[i].copy_(weights[i]).set_requires_grad(false);
   }
-  optimizer_ = std::make_unique<torch::optim::Adam>(
+  optimizer_ = std::make_unique<FusedAdam>(
       model_->parameters(), torch::optim::AdamOptions(train_config.learning_rate)
                                 .betas({train_config.beta1, train_config.beta2})
                                 .weight_decay(train_config.weight_decay));

@@ -8,6 +8,7 @@
 #include "evaluation/metrics.h"
 #include "skeleton/axes.h"
 #include "skeleton/kinematics.h"
+#include "training/adam.h"
 #include "util/error.h"
 #include "util/files.h"
 #include "util/threads.h"
@@ -35,7 +36,7 @@ class RecognizerTrainingTask : public TrainingTask {
     if (config_.canonical_bones) model_->reference_bone_lengths.copy_(training.mean_bone_lengths());
     model_->to(device_);
     model_->train();
-    optimizer_ = std::make_unique<torch::optim::Adam>(
+    optimizer_ = std::make_unique<FusedAdam>(
         model_->parameters(), torch::optim::AdamOptions(options.learning_rate).weight_decay(options.weight_decay));
   }
   std::string kind() const override { return "recognizer"; }
