@@ -646,12 +646,15 @@ TEST(DenseKernels, GradientsMatchLibtorchAutograd) {
 }
 
 // The fused gate pass (AVX-512 CPUs) computes what libtorch's elementwise ops compute, forward and
-// backward, for one cell and a whole layer; H = 20 is not a multiple of the 16 lanes, so the
-// masked tail runs too.
+// backward, for one cell and a whole layer, in fp32 and with bf16 GEMM operands (where the pass
+// writes d gh rounded to bf16 itself); H = 20 is not a multiple of the 16 lanes, so the masked tail
+// runs too, and B = 40 puts the bias gradient's rows in a full block of 32 and a partial one.
 TEST(DenseKernels, FusedGatesMatchLibtorchOps) {
   if (!fused_gates_available()) GTEST_SKIP() << "no AVX-512 (or no libmvec): the gates always run as libtorch's ops";
+  std::vector<GemmPrecision> precisions{GemmPrecision::fp32};
+  if (bf16_unavailable().empty()) precisions.push_back(GemmPrecision::bf16);
   torch::manual_seed(8);
-  const int64_t frames = 7, batch = 9, in = 12, h = 20;
+  const int64_t frames = 7, batch = 40, in = 12, h = 20;
   // x (T, B, in), h0 (B, H), w_ih, w_hh, b_ih, b_hh
   const auto inputs = leaves({torch::randn({frames, batch, in}), torch::randn({batch, h}),
                               torch::randn({3 * h, in}) * 0.4, torch::randn({3 * h, h}) * 0.4, torch::randn({3 * h}),
@@ -666,23 +669,57 @@ TEST(DenseKernels, FusedGatesMatchLibtorchOps) {
     for (auto& g : gradients(out, copies)) result.push_back(g);
     return result;
   };
-  for (const bool whole_layer : {false, true}) {
-    SCOPED_TRACE(whole_layer ? "layer" : "cell");
-    const auto fused = run(true, whole_layer), libtorch = run(false, whole_layer);
+  for (const auto precision : precisions) {
+    GemmPrecisionScope precision_scope(precision);
     // fp32 rounding only: within 1e-5 of each tensor's largest entry (gradients of the weights are
     // sums over frames and rows, so an element-wise relative bound would measure cancellation).
-    bool any_difference = false;
-    for (size_t i = 0; i < fused.size(); ++i) {
-      ASSERT_EQ(fused[i].sizes(), libtorch[i].sizes()) << "output " << i;
-      const double scale = libtorch[i].abs().max().item<double>();
-      const double difference = (fused[i] - libtorch[i]).abs().max().item<double>();
-      EXPECT_LE(difference, 1e-5 * scale) << "output " << i << " (0: the states; then the inputs' gradients)";
-      any_difference |= difference > 0.0;
+    // In bf16 the two routes' float d gh can round to neighbouring bf16 values (2^-8 apart).
+    const double tolerance = precision == GemmPrecision::bf16 ? 1e-2 : 1e-5;
+    for (const bool whole_layer : {false, true}) {
+      SCOPED_TRACE(std::string(whole_layer ? "layer" : "cell") + (precision == GemmPrecision::bf16 ? ", bf16" : ", fp32"));
+      const auto fused = run(true, whole_layer), libtorch = run(false, whole_layer);
+      bool any_difference = false;
+      for (size_t i = 0; i < fused.size(); ++i) {
+        ASSERT_EQ(fused[i].sizes(), libtorch[i].sizes()) << "output " << i;
+        const double scale = libtorch[i].abs().max().item<double>();
+        const double difference = (fused[i] - libtorch[i]).abs().max().item<double>();
+        EXPECT_LE(difference, tolerance * scale) << "output " << i << " (0: the states; then the inputs' gradients)";
+        any_difference |= difference > 0.0;
+      }
+      // Different exp and tanh kernels round differently somewhere: equal bits would mean the
+      // fused pass did not run.
+      EXPECT_TRUE(any_difference);
     }
-    // Different exp and tanh kernels round differently somewhere: equal bits would mean the
-    // fused pass did not run.
-    EXPECT_TRUE(any_difference);
   }
+}
+
+// The fused pass splits a frame's rows between threads in whole blocks of the bias gradient's
+// rows, so a GRU layer's and a cell's gradients (the bias's sums included) are the same bits at
+// one thread and at two.
+TEST(DenseKernels, GruGradientsAreTheSameAtOneAndTwoThreads) {
+  if (!fused_gates_available()) GTEST_SKIP() << "no AVX-512 (or no libmvec): the gates always run as libtorch's ops";
+  torch::manual_seed(13);
+  const int64_t frames = 6, batch = 100, in = 12, h = 24;
+  const auto inputs = leaves({torch::randn({frames, batch, in}), torch::randn({batch, h}),
+                              torch::randn({3 * h, in}) * 0.4, torch::randn({3 * h, h}) * 0.4, torch::randn({3 * h}),
+                              torch::randn({3 * h})});
+  const auto run = [&](bool whole_layer) {
+    auto copies = leaves(inputs);
+    auto gates = dense_linear(copies[0], copies[2], copies[4]);
+    auto out = whole_layer ? gru_layer_from_gates(gates, copies[1], copies[3], copies[5])
+                           : gru_cell_from_gates(gates[0], copies[1], copies[3], copies[5]);
+    return gradients(out, copies);
+  };
+  const int threads_before = at::get_num_threads();
+  for (const bool whole_layer : {false, true}) {
+    SCOPED_TRACE(whole_layer ? "layer" : "cell");
+    at::set_num_threads(1);
+    const auto one = run(whole_layer);
+    at::set_num_threads(2);
+    const auto two = run(whole_layer);
+    for (size_t i = 0; i < one.size(); ++i) EXPECT_TRUE(torch::equal(one[i], two[i])) << "input " << i;
+  }
+  at::set_num_threads(threads_before);
 }
 
 namespace {

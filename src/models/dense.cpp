@@ -113,11 +113,6 @@ Tensor bias_or_empty(const Tensor& bias, const Tensor& like) {
   return bias.defined() ? bias : torch::empty({0}, like.options());
 }
 
-// A GRU function's bias gradient (the rows' sum of d gh) where one is wanted; the bias is input 3.
-Tensor gru_bias_gradient(AutogradContext* ctx, const Tensor& d_output) {
-  return ctx->needs_input_grad(3) ? d_output.sum(0) : Tensor();
-}
-
 // The node between a weight and its products inside a SharedWeightGradients scope. It runs after
 // every product that took its output has run its backward (they are its only consumers), so by
 // then `gradient` holds their sum; the products hand autograd no weight gradient of their own.
@@ -238,6 +233,30 @@ struct GateBuffers {
   Tensor hidden_gates;  // (B, 3H): h W_hh^T + b_hh
 };
 
+// What the gates' backward writes, into caller-owned buffers.
+struct GateGradients {
+  Tensor d_input_gates;   // (B, 3H) float
+  // (B, 3H) d gh, in the precision of the GEMMs that take it (float32, or bf16: rounded as the
+  // pass writes it, so neither the whole float rows nor a separate rounding pass is needed).
+  Tensor d_hidden_gates;
+  // (ceil(B / kBiasRowBlock), 3H) float: row block k's d gh summed into row k, added to; the
+  // bias gradient is their sum. Undefined where no bias gradient is wanted.
+  Tensor d_bias_blocks;
+  Tensor d_hidden;        // (B, H) float: d h' * z, the direct part of d h
+};
+
+// The bias gradient sums its rows in blocks of this many, whatever the thread count: the blocks
+// are the unit the threads split (so no two threads add into one block) and summing them in
+// order afterwards gives the same result at any thread count.
+constexpr int64_t kBiasRowBlock = 32;
+
+Tensor bias_blocks(int64_t batch, int64_t columns, const torch::TensorOptions& options) {
+  return torch::zeros({(batch + kBiasRowBlock - 1) / kBiasRowBlock, columns}, options);
+}
+
+// The widest hidden state the fused backward takes (it keeps a row's d gh on the stack).
+constexpr int64_t kMaxFusedHidden = 1024;
+
 #ifdef POSEGEN_FUSED_GATES
 // The same arithmetic as the libtorch ops below, one pass per batch row instead of a dozen
 // (B, H)-sized ops per frame: a row's gates (3H floats) stay in L1 between the steps. Every
@@ -278,6 +297,8 @@ __attribute__((target("avx512f"))) void fused_gates_forward(int64_t row_begin, i
 }
 
 // d h' is d_next, plus d_carry where that is not null (the gradient through the later frames).
+// d gh goes to d_hidden_gates (float rows) or, where that is null, rounded to d_hidden_gates_bf16;
+// where d_bias_blocks is not null, row b's d gh is also added into its row b / kBiasRowBlock.
 __attribute__((target("avx512f"))) void fused_gates_backward(int64_t row_begin, int64_t row_end, int64_t h,
                                                              const float* __restrict d_next,
                                                              const float* __restrict d_carry,
@@ -287,12 +308,16 @@ __attribute__((target("avx512f"))) void fused_gates_backward(int64_t row_begin, 
                                                              const float* __restrict hidden,
                                                              float* __restrict d_input_gates,
                                                              float* __restrict d_hidden_gates,
+                                                             uint16_t* __restrict d_hidden_gates_bf16,
+                                                             float* __restrict d_bias_blocks,
                                                              float* __restrict d_hidden) {
+  float row_buffer[3 * kMaxFusedHidden];  // a bf16 row's d gh before rounding, in L1
   for (int64_t b = row_begin; b < row_end; ++b) {
     const float *upstream = d_next + b * h, *carry = d_carry ? d_carry + b * h : nullptr;
     const float *rz = reset_update + b * 2 * h, *n = candidate + b * h, *gh_n = hidden_gates + b * 3 * h + 2 * h;
     const float* previous = hidden + b * h;
-    float *d_gi = d_input_gates + b * 3 * h, *d_gh = d_hidden_gates + b * 3 * h, *d_h = d_hidden + b * h;
+    float *d_gi = d_input_gates + b * 3 * h, *d_h = d_hidden + b * h;
+    float* __restrict d_gh = d_hidden_gates ? d_hidden_gates + b * 3 * h : row_buffer;
     for (int64_t j = 0; j < h; ++j) {
       const float dh = carry ? upstream[j] + carry[j] : upstream[j];
       const float r = rz[j], z = rz[h + j];
@@ -305,6 +330,11 @@ __attribute__((target("avx512f"))) void fused_gates_backward(int64_t row_begin, 
       d_gi[2 * h + j] = d_n;
       d_gh[2 * h + j] = d_n * r;
     }
+    if (d_bias_blocks) {
+      float* sums = d_bias_blocks + (b / kBiasRowBlock) * 3 * h;
+      for (int64_t j = 0; j < 3 * h; ++j) sums[j] += d_gh[j];
+    }
+    if (!d_hidden_gates) round_to_bf16_avx512(d_gh, d_hidden_gates_bf16 + b * 3 * h, 3 * h);
   }
 }
 
@@ -317,10 +347,12 @@ bool fused_gates_serve(std::initializer_list<const Tensor*> tensors) {
 }
 
 // A frame's rows are independent: split them between libtorch's threads (the second of two
-// would otherwise wait through the gates of every frame).
+// would otherwise wait through the gates of every frame), in whole blocks of kBiasRowBlock rows.
 template <typename Body>
 void for_rows(int64_t batch, const Body& body) {
-  at::parallel_for(0, batch, /*grain_size=*/32, body);
+  at::parallel_for(0, (batch + kBiasRowBlock - 1) / kBiasRowBlock, /*grain_size=*/1, [&](int64_t first, int64_t last) {
+    body(first * kBiasRowBlock, std::min(batch, last * kBiasRowBlock));
+  });
 }
 #endif
 
@@ -346,20 +378,27 @@ void gates_forward(const Tensor& input_gates, GateBuffers& gates, const Tensor& 
   next_hidden.mul_(update).add_(gates.candidate);
 }
 
-// From d h' = d_next (+ d_carry, where defined), (B, H): writes d gi and d gh (B, 3H each) and
-// d_hidden = d h' * z, the direct part of d h.
+const Tensor kNoTensor;
+
+// From d h' = d_next (+ d_carry, where defined), (B, H): writes `out` (see GateGradients).
 void gates_backward(const Tensor& d_next, const Tensor& d_carry, const GateBuffers& gates, const Tensor& hidden,
-                    Tensor& d_input_gates, Tensor& d_hidden_gates, Tensor& d_hidden) {
+                    GateGradients& out) {
   const int64_t h = hidden.size(1);
+  const bool bf16_out = out.d_hidden_gates.scalar_type() == torch::kBFloat16;
 #ifdef POSEGEN_FUSED_GATES
-  if (fused_gates_serve({&d_next, &d_carry, &gates.reset_update, &gates.candidate, &gates.hidden_gates, &hidden,
-                         &d_input_gates, &d_hidden_gates, &d_hidden})) {
+  if (h <= kMaxFusedHidden && out.d_hidden_gates.is_contiguous() &&
+      fused_gates_serve({&d_next, &d_carry, &gates.reset_update, &gates.candidate, &gates.hidden_gates, &hidden,
+                         &out.d_input_gates, bf16_out ? &kNoTensor : &out.d_hidden_gates, &out.d_bias_blocks,
+                         &out.d_hidden})) {
     const float* carry = d_carry.defined() ? d_carry.data_ptr<float>() : nullptr;
+    float* d_bias_blocks = out.d_bias_blocks.defined() ? out.d_bias_blocks.data_ptr<float>() : nullptr;
+    float* d_gh = bf16_out ? nullptr : out.d_hidden_gates.data_ptr<float>();
+    auto* d_gh_bf16 = bf16_out ? reinterpret_cast<uint16_t*>(out.d_hidden_gates.data_ptr()) : nullptr;
     for_rows(hidden.size(0), [&](int64_t begin, int64_t end) {
       fused_gates_backward(begin, end, h, d_next.data_ptr<float>(), carry, gates.reset_update.data_ptr<float>(),
                            gates.candidate.data_ptr<float>(), gates.hidden_gates.data_ptr<float>(),
-                           hidden.data_ptr<float>(), d_input_gates.data_ptr<float>(),
-                           d_hidden_gates.data_ptr<float>(), d_hidden.data_ptr<float>());
+                           hidden.data_ptr<float>(), out.d_input_gates.data_ptr<float>(), d_gh, d_gh_bf16,
+                           d_bias_blocks, out.d_hidden.data_ptr<float>());
     });
     return;
   }
@@ -368,8 +407,10 @@ void gates_backward(const Tensor& d_next, const Tensor& d_carry, const GateBuffe
   const auto& rz = gates.reset_update;
   const auto reset = rz.narrow(1, 0, h), update = rz.narrow(1, h, h);
   const auto& n = gates.candidate;
-  at::mul_out(d_hidden, upstream, update);
-  auto d_candidate = upstream - d_hidden;                           // d n = d h' (1 - z)
+  auto& d_input_gates = out.d_input_gates;
+  auto d_hidden_gates = bf16_out ? torch::empty(out.d_hidden_gates.sizes(), d_input_gates.options()) : out.d_hidden_gates;
+  at::mul_out(out.d_hidden, upstream, update);
+  auto d_candidate = upstream - out.d_hidden;                       // d n = d h' (1 - z)
   auto d_n = d_input_gates.narrow(1, 2 * h, h);
   at::sub_out(d_n, d_candidate, d_candidate * n * n);               // d n (1 - n^2)
   auto d_gh_n = d_hidden_gates.narrow(1, 2 * h, h);
@@ -381,6 +422,12 @@ void gates_backward(const Tensor& d_next, const Tensor& d_carry, const GateBuffe
   at::sub_out(d_z, hidden, n);
   d_z.mul_(upstream).mul_(sigmoid_slope.narrow(1, h, h));
   d_hidden_gates.narrow(1, 0, 2 * h).copy_(d_input_gates.narrow(1, 0, 2 * h));
+  if (out.d_bias_blocks.defined())
+    for (int64_t block = 0; block < out.d_bias_blocks.size(0); ++block) {
+      const int64_t first = block * kBiasRowBlock;
+      out.d_bias_blocks[block] += d_hidden_gates.narrow(0, first, std::min(kBiasRowBlock, hidden.size(0) - first)).sum(0);
+    }
+  if (bf16_out) out.d_hidden_gates.copy_(bf16_rounded(d_hidden_gates));
 }
 
 struct GRUCellFunction : torch::autograd::Function<GRUCellFunction> {
@@ -412,12 +459,13 @@ struct GRUCellFunction : torch::autograd::Function<GRUCellFunction> {
     const GateBuffers gates{ctx->saved_data["rz"].toTensor(), ctx->saved_data["n"].toTensor(),
                             ctx->saved_data["gh"].toTensor()};
     const int64_t batch = hidden.size(0), h = hidden.size(1);
-    auto d_input_gates = torch::empty({batch, 3 * h}, hidden.options());
-    auto d_hidden_gates = torch::empty({batch, 3 * h}, hidden.options());
-    auto d_hidden = torch::empty({batch, h}, hidden.options());
-    gates_backward(grads[0].contiguous(), Tensor(), gates, hidden, d_input_gates, d_hidden_gates, d_hidden);
-    const auto dgh_operand = operand(d_hidden_gates, precision_of(w));
-    gemm(dgh_operand, false, w, false, 1.0f, d_hidden);  // += d gh W_hh
+    const auto options = hidden.options();
+    const bool wants_bias = ctx->needs_input_grad(3);
+    GateGradients out{torch::empty({batch, 3 * h}, options), torch::empty({batch, 3 * h}, options.dtype(w.dtype())),
+                      wants_bias ? bias_blocks(batch, 3 * h, options) : Tensor(), torch::empty({batch, h}, options)};
+    gates_backward(grads[0].contiguous(), Tensor(), gates, hidden, out);
+    const auto& dgh_operand = out.d_hidden_gates;  // in the GEMM's precision already
+    gemm(dgh_operand, false, w, false, 1.0f, out.d_hidden);  // += d gh W_hh
     Tensor d_weight;
     if (ctx->needs_input_grad(2)) {
       const auto hidden_operand = ctx->saved_data["hidden_operand"].toTensor();
@@ -426,7 +474,8 @@ struct GRUCellFunction : torch::autograd::Function<GRUCellFunction> {
                                    gemm(dgh_operand, true, hidden_operand, false, beta, out);
                                  });
     }
-    return {d_input_gates, d_hidden, d_weight, gru_bias_gradient(ctx, d_hidden_gates), Tensor(), Tensor()};
+    return {out.d_input_gates, out.d_hidden, d_weight, wants_bias ? out.d_bias_blocks.sum(0) : Tensor(), Tensor(),
+            Tensor()};
   }
 };
 
@@ -470,9 +519,14 @@ struct GRULayerFunction : torch::autograd::Function<GRULayerFunction> {
     const auto hidden_gates = ctx->saved_data["gh"].toTensor();
     const GemmPrecision precision = precision_of(w);
     const int64_t frames = states.size(0), batch = states.size(1), h = states.size(2);
+    const auto options = states.options();
     const auto d_states = grads[0].contiguous();
-    auto d_input_gates = torch::empty({frames, batch, 3 * h}, states.options());
-    auto d_hidden_gates = torch::empty({frames, batch, 3 * h}, states.options());
+    const bool wants_bias = ctx->needs_input_grad(3);
+    auto d_input_gates = torch::empty({frames, batch, 3 * h}, options);
+    // In the GEMMs' precision: each frame's product and the weight's one product take it as it is.
+    auto d_hidden_gates = torch::empty({frames, batch, 3 * h}, options.dtype(w.dtype()));
+    // Every frame's d gh adds into the same blocks: the bias gradient is their sum.
+    auto d_bias_blocks = wants_bias ? bias_blocks(batch, 3 * h, options) : Tensor();
     // d loss / d h_t through the later frames, (B, H). Frame t reads the buffer frame t + 1 wrote
     // and writes the other one.
     Tensor d_carry;
@@ -480,18 +534,17 @@ struct GRULayerFunction : torch::autograd::Function<GRULayerFunction> {
     for (int64_t t = frames - 1; t >= 0; --t) {
       const Tensor previous = t == 0 ? initial : states[t - 1];
       GateBuffers gates{reset_update[t], candidate[t], hidden_gates[t]};
-      auto d_gi = d_input_gates[t], d_gh = d_hidden_gates[t];
-      Tensor& d_previous = carry_buffers[t % 2];
-      gates_backward(d_states[t], d_carry, gates, previous, d_gi, d_gh, d_previous);
-      gemm(operand(d_gh, precision), false, w, false, 1.0f, d_previous);  // += d gh W_hh
-      d_carry = d_previous;
+      GateGradients out{d_input_gates[t], d_hidden_gates[t], d_bias_blocks, carry_buffers[t % 2]};
+      gates_backward(d_states[t], d_carry, gates, previous, out);
+      gemm(out.d_hidden_gates, false, w, false, 1.0f, out.d_hidden);  // += d gh W_hh
+      d_carry = out.d_hidden;
     }
     // The weight's gradient over all frames at once: d gh (T*B, 3H)^T h_{t-1} (T*B, H).
     auto previous_states = torch::cat({initial.unsqueeze(0), states.narrow(0, 0, frames - 1)}, 0).view({-1, h});
     auto d_gh_flat = d_hidden_gates.view({-1, 3 * h});
-    auto d_weight = torch::empty({3 * h, h}, states.options());
-    gemm(operand(d_gh_flat, precision), true, operand(previous_states, precision), false, 0.0f, d_weight);
-    return {d_input_gates, d_carry, d_weight, gru_bias_gradient(ctx, d_gh_flat)};
+    auto d_weight = torch::empty({3 * h, h}, options);
+    gemm(d_gh_flat, true, operand(previous_states, precision), false, 0.0f, d_weight);
+    return {d_input_gates, d_carry, d_weight, wants_bias ? d_bias_blocks.sum(0) : Tensor()};
   }
 };
 
