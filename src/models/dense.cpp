@@ -37,7 +37,7 @@ void gemm(const Tensor& a, bool transpose_a, const Tensor& b, bool transpose_b, 
   const int64_t m = c.size(0), n = c.size(1), k = transpose_a ? a.size(0) : a.size(1);
   if (m == 0 || n == 0) return;
   if (k == 0) {
-    c.mul_(beta);
+    beta == 0.0f ? c.zero_() : c.mul_(beta);  // beta = 0: c may be uninitialised
     return;
   }
   const char ta = transpose_a ? 'T' : 'N', tb = transpose_b ? 'T' : 'N';
@@ -277,17 +277,26 @@ __attribute__((target("avx512f"))) void apply_in_place(float* values, int64_t co
   }
 }
 
+// Where bias is not null, hidden_gates holds h W_hh^T alone: the pass adds b_hh to each gate as it
+// reads it, and stores the n third with it (the backward reads gh_n + b_n).
 __attribute__((target("avx512f"))) void fused_gates_forward(int64_t row_begin, int64_t row_end, int64_t h,
                                                             const float* __restrict input_gates,
-                                                            const float* __restrict hidden_gates,
+                                                            float* __restrict hidden_gates,
+                                                            const float* __restrict bias,
                                                             const float* __restrict hidden,
                                                             float* __restrict reset_update,
                                                             float* __restrict candidate,
                                                             float* __restrict next_hidden) {
   for (int64_t b = row_begin; b < row_end; ++b) {
-    const float *gi = input_gates + b * 3 * h, *gh = hidden_gates + b * 3 * h, *previous = hidden + b * h;
-    float *rz = reset_update + b * 2 * h, *n = candidate + b * h, *next = next_hidden + b * h;
-    for (int64_t j = 0; j < 2 * h; ++j) rz[j] = -(gi[j] + gh[j]);
+    const float *gi = input_gates + b * 3 * h, *previous = hidden + b * h;
+    float *gh = hidden_gates + b * 3 * h, *rz = reset_update + b * 2 * h, *n = candidate + b * h,
+          *next = next_hidden + b * h;
+    if (bias) {
+      for (int64_t j = 0; j < 2 * h; ++j) rz[j] = -(gi[j] + (gh[j] + bias[j]));
+      for (int64_t j = 2 * h; j < 3 * h; ++j) gh[j] += bias[j];
+    } else {
+      for (int64_t j = 0; j < 2 * h; ++j) rz[j] = -(gi[j] + gh[j]);
+    }
     apply_in_place(rz, 2 * h, Transcendental::exp);
     for (int64_t j = 0; j < 2 * h; ++j) rz[j] = 1.0f / (1.0f + rz[j]);  // sigmoid
     for (int64_t j = 0; j < h; ++j) n[j] = gi[2 * h + j] + rz[j] * gh[2 * h + j];
@@ -356,19 +365,34 @@ void for_rows(int64_t batch, const Body& body) {
 }
 #endif
 
-void gates_forward(const Tensor& input_gates, GateBuffers& gates, const Tensor& hidden, Tensor& next_hidden) {
+// Whether gates_forward runs the fused pass for these tensors, so that a GRU's product can leave
+// b_hh out of its GEMM (beta = 0, no pass filling every row with the bias first) and hand it to the pass.
+bool gates_take_bias(const Tensor& input_gates, const Tensor& hidden, const Tensor& bias) {
+#ifdef POSEGEN_FUSED_GATES
+  return bias.numel() > 0 && fused_gates_serve({&input_gates, &hidden, &bias});
+#else
+  (void)input_gates, (void)hidden, (void)bias;
+  return false;
+#endif
+}
+
+// `bias`: undefined where gates.hidden_gates includes b_hh already; else b_hh (3H), added here.
+void gates_forward(const Tensor& input_gates, GateBuffers& gates, const Tensor& hidden, Tensor& next_hidden,
+                   const Tensor& bias) {
   const int64_t h = hidden.size(1);
 #ifdef POSEGEN_FUSED_GATES
   if (fused_gates_serve({&input_gates, &gates.reset_update, &gates.candidate, &gates.hidden_gates, &hidden,
-                         &next_hidden})) {
+                         &next_hidden, &bias})) {
+    const float* bias_values = bias.defined() ? bias.data_ptr<float>() : nullptr;
     for_rows(hidden.size(0), [&](int64_t begin, int64_t end) {
       fused_gates_forward(begin, end, h, input_gates.data_ptr<float>(), gates.hidden_gates.data_ptr<float>(),
-                          hidden.data_ptr<float>(), gates.reset_update.data_ptr<float>(),
+                          bias_values, hidden.data_ptr<float>(), gates.reset_update.data_ptr<float>(),
                           gates.candidate.data_ptr<float>(), next_hidden.data_ptr<float>());
     });
     return;
   }
 #endif
+  if (bias.defined()) gates.hidden_gates.add_(bias);
   at::add_out(gates.reset_update, input_gates.narrow(1, 0, 2 * h), gates.hidden_gates.narrow(1, 0, 2 * h));
   gates.reset_update.sigmoid_();
   const auto reset = gates.reset_update.narrow(1, 0, h), update = gates.reset_update.narrow(1, h, h);
@@ -438,12 +462,13 @@ struct GRUCellFunction : torch::autograd::Function<GRUCellFunction> {
     const int64_t batch = hidden.size(0), h = hidden.size(1);
     const auto options = hidden.options();
     auto w = weight_operand(weight_hh, kept_operand, precision), hidden_operand = operand(hidden, precision);
+    const auto previous = hidden.contiguous(), gates_in = input_gates.contiguous();
+    const bool bias_in_pass = gates_take_bias(gates_in, previous, bias_hh);
     GateBuffers gates{torch::empty({batch, 2 * h}, options), torch::empty({batch, h}, options),
-                      bias_rows(bias_hh, batch, 3 * h, options)};
-    gemm(hidden_operand, false, w, true, 1.0f, gates.hidden_gates);
+                      bias_in_pass ? torch::empty({batch, 3 * h}, options) : bias_rows(bias_hh, batch, 3 * h, options)};
+    gemm(hidden_operand, false, w, true, bias_in_pass ? 0.0f : 1.0f, gates.hidden_gates);
     auto next = torch::empty({batch, h}, options);
-    const auto previous = hidden.contiguous();
-    gates_forward(input_gates.contiguous(), gates, previous, next);
+    gates_forward(gates_in, gates, previous, next, bias_in_pass ? bias_hh : Tensor());
     ctx->saved_data["hidden"] = previous;
     ctx->saved_data["hidden_operand"] = hidden_operand;
     ctx->saved_data["w"] = w;
@@ -491,16 +516,17 @@ struct GRULayerFunction : torch::autograd::Function<GRULayerFunction> {
     auto reset_update = torch::empty({frames, batch, 2 * h}, options);
     auto candidate = torch::empty({frames, batch, h}, options);
     auto hidden_gates = torch::empty({frames, batch, 3 * h}, options);
-    if (bias_hh.numel() > 0) hidden_gates.copy_(bias_hh.expand({frames, batch, 3 * h}));
-    else hidden_gates.zero_();
     const auto gates_in = input_gates.contiguous();
     const auto initial = initial_hidden.contiguous();
+    const bool bias_in_pass = gates_take_bias(gates_in, initial, bias_hh);
+    if (!bias_in_pass && bias_hh.numel() > 0) hidden_gates.copy_(bias_hh.expand({frames, batch, 3 * h}));
+    else if (!bias_in_pass) hidden_gates.zero_();
     for (int64_t t = 0; t < frames; ++t) {
       const Tensor previous = t == 0 ? initial : states[t - 1];
       GateBuffers gates{reset_update[t], candidate[t], hidden_gates[t]};
-      gemm(operand(previous, precision), false, w, true, 1.0f, gates.hidden_gates);
+      gemm(operand(previous, precision), false, w, true, bias_in_pass ? 0.0f : 1.0f, gates.hidden_gates);
       auto next = states[t];
-      gates_forward(gates_in[t], gates, previous, next);
+      gates_forward(gates_in[t], gates, previous, next, bias_in_pass ? bias_hh : Tensor());
     }
     ctx->saved_data["initial"] = initial;
     // detach(): the saved alias must not carry this node as its grad_fn (a reference cycle).
