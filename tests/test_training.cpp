@@ -804,10 +804,10 @@ TEST(DataParallel, AKilledWorkerEndsTheRunClearlyAndItsCheckpointResumes) {
   EXPECT_EQ(result.exit_code, 0) << result.output;
 }
 
-// Training crops the poses of each clip's IK, computed once, instead of running IK on every
-// batch: that is the same because IK is per frame and the crop's re-offset only moves the root
-// row, which the trainer takes from the cropped joints.
-TEST(TrainingData, CropOfTheClipsIKIsTheIKOfTheCrop) {
+// Training crops the poses of each clip's IK and its bone lengths, computed once, instead of
+// computing them on every batch: that is the same because IK and bone lengths are per frame and
+// the crop's re-offset only moves the root row, which the trainer takes from the cropped joints.
+TEST(TrainingData, CropOfTheClipsIKAndBoneLengthsAreThoseOfTheCrop) {
   const MotionDataset dataset = synthetic_dataset(6);
   const Skeleton& skeleton = dataset.skeleton;
   for (const auto& clip : dataset.clips) {
@@ -819,6 +819,10 @@ TEST(TrainingData, CropOfTheClipsIKIsTheIKOfTheCrop) {
         auto from_clip = crop_frames(clip_poses, length, start).clone();
         from_clip.select(1, 0).copy_(crop.select(1, 0));
         EXPECT_LT((from_clip - inverse_kinematics(skeleton, crop)).abs().max().item<double>(), 1e-9)
+            << "start " << start << " length " << length;
+        // The same holds for the bone lengths the reconstruction loss takes (training crops its clip's).
+        const auto lengths_from_clip = crop_frames(bone_lengths(skeleton, clip.joints), length, start);
+        EXPECT_LT((lengths_from_clip - bone_lengths(skeleton, crop)).abs().max().item<double>(), 1e-12)
             << "start " << start << " length " << length;
       }
     }

@@ -132,8 +132,10 @@ GeneratorTrainingTask::GeneratorTrainingTask(const ModelConfig& model_config, co
                                 .betas({train_config.beta1, train_config.beta2})
                                 .weight_decay(train_config.weight_decay));
   mean_bone_lengths_ = dataset.mean_bone_lengths().to(torch::kFloat32);
-  for (const Clip& clip : dataset.clips)
+  for (const Clip& clip : dataset.clips) {
     clip_poses_.push_back(inverse_kinematics(dataset.skeleton, clip.joints).to(torch::kFloat32));
+    clip_bone_lengths_.push_back(bone_lengths(dataset.skeleton, clip.joints).to(torch::kFloat32));
+  }
 }
 
 void GeneratorTrainingTask::join(DataParallel* parallel) {
@@ -155,12 +157,15 @@ GeneratorTrainingTask::PreparedBatch GeneratorTrainingTask::prepare_batch() {
   prepared.noise = noise.rows(first_row, rows);
   prepared.joints = batch.joints.to(device_);  // (B, T, J, 3)
   prepared.labels = batch.labels.to(device_);
-  std::vector<torch::Tensor> pose_crops;
-  for (int b = 0; b < rows; ++b)
-    pose_crops.push_back(crop_frames(clip_poses_[batch.clip_indices[b]], train_config_.frames, batch.starts[b]));
+  std::vector<torch::Tensor> pose_crops, length_crops;
+  for (int b = 0; b < rows; ++b) {
+    const int clip = batch.clip_indices[b];
+    pose_crops.push_back(crop_frames(clip_poses_[clip], train_config_.frames, batch.starts[b]));
+    length_crops.push_back(crop_frames(clip_bone_lengths_[clip], train_config_.frames, batch.starts[b]));
+  }
   prepared.poses = torch::stack(pose_crops).to(device_);          // (B, T, J, 3), the model's representation
   prepared.poses.select(2, 0).copy_(prepared.joints.select(2, 0));  // the root row: the crop's re-offset root
-  prepared.lengths = bone_lengths(dataset_.skeleton, prepared.joints);  // (B, T, J): the target clip's
+  prepared.lengths = torch::stack(length_crops).to(device_);      // (B, T, J): the target clip's
   return prepared;
 }
 

@@ -97,6 +97,9 @@ class GeneratorTrainingTask : public TrainingTask {
   // IK of every clip, computed once: IK is per frame, so a crop's poses are the crop of its
   // clip's (root row aside, which the crop re-offsets). (T_clip, J, 3) float32 each.
   std::vector<torch::Tensor> clip_poses_;
+  // Each clip's bone lengths a frame, (T_clip, J) float32, from its float64 joints, once: a crop's
+  // are the crop of its clip's (they do not move with the crop's re-offset root).
+  std::vector<torch::Tensor> clip_bone_lengths_;
   at::Generator noise_;
   torch::Tensor mean_bone_lengths_;
 
