@@ -305,6 +305,15 @@ __attribute__((target("avx512f"))) void fused_gates_forward(int64_t row_begin, i
   }
 }
 
+// The backward's saved activations were written a whole forward pass earlier and come from
+// memory: asking for a row this many rows ahead keeps more of them in flight than the hardware
+// prefetcher does over six streams.
+constexpr int64_t kPrefetchRows = 2;
+
+__attribute__((target("avx512f"))) inline void prefetch_row(const float* row, int64_t count) {
+  for (int64_t i = 0; i < count; i += 16) _mm_prefetch(reinterpret_cast<const char*>(row + i), _MM_HINT_T0);
+}
+
 // d h' is d_next, plus d_carry where that is not null (the gradient through the later frames).
 // d gh goes to d_hidden_gates (float rows) or, where that is null, rounded to d_hidden_gates_bf16;
 // where d_bias_blocks is not null, row b's d gh is also added into its row b / kBiasRowBlock.
@@ -322,6 +331,15 @@ __attribute__((target("avx512f"))) void fused_gates_backward(int64_t row_begin, 
                                                              float* __restrict d_hidden) {
   float row_buffer[3 * kMaxFusedHidden];  // a bf16 row's d gh before rounding, in L1
   for (int64_t b = row_begin; b < row_end; ++b) {
+    if (b + kPrefetchRows < row_end) {
+      const int64_t ahead = b + kPrefetchRows;
+      prefetch_row(reset_update + ahead * 2 * h, 2 * h);
+      prefetch_row(candidate + ahead * h, h);
+      prefetch_row(hidden_gates + ahead * 3 * h + 2 * h, h);
+      prefetch_row(hidden + ahead * h, h);
+      prefetch_row(d_next + ahead * h, h);
+      if (d_carry) prefetch_row(d_carry + ahead * h, h);
+    }
     const float *upstream = d_next + b * h, *carry = d_carry ? d_carry + b * h : nullptr;
     const float *rz = reset_update + b * 2 * h, *n = candidate + b * h, *gh_n = hidden_gates + b * 3 * h + 2 * h;
     const float* previous = hidden + b * h;
