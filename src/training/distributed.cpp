@@ -83,30 +83,19 @@ void DataParallel::run(const std::function<void()>& collective, const std::strin
   }
 }
 
-void DataParallel::start_average(const std::vector<torch::Tensor>& tensors) {
+void DataParallel::start_average(const torch::Tensor& buffer) {
   if (pending_) fail("worker group", "an average was started before the last one finished");
-  pending_tensors_ = tensors;
-  if (world_size_ == 1 || tensors.empty()) return;
-  std::vector<torch::Tensor> flat_parts;
-  for (const auto& tensor : tensors) flat_parts.push_back(tensor.reshape({-1}));
-  pending_buffer_ = {torch::cat(flat_parts)};
+  if (!buffer.is_contiguous()) fail("worker group", "averaging takes one contiguous buffer");
+  if (world_size_ == 1 || buffer.numel() == 0) return;
+  pending_buffer_ = {buffer};
   run([&] { pending_ = group_->allreduce(pending_buffer_); }, "averaging");
 }
 
 void DataParallel::finish_average() {
-  if (!pending_) {  // nothing to exchange (one worker, or no tensors)
-    pending_tensors_.clear();
-    return;
-  }
+  if (!pending_) return;  // nothing to exchange (one worker, or an empty buffer)
   const auto work = std::move(pending_);
   run([&] { work->wait(); }, "averaging");
-  const torch::Tensor buffer = pending_buffer_.at(0).div_(world_size_);
-  int64_t offset = 0;
-  for (const auto& tensor : pending_tensors_) {
-    tensor.copy_(buffer.narrow(0, offset, tensor.numel()).view_as(tensor));
-    offset += tensor.numel();
-  }
-  pending_tensors_.clear();
+  pending_buffer_.at(0).div_(world_size_);
   pending_buffer_.clear();
 }
 

@@ -40,11 +40,12 @@ class DataParallel {
   ~DataParallel();
   int rank() const { return rank_; }
   int world_size() const { return world_size_; }
-  // In place: the mean over the group of each tensor (as one flattened all-reduce), in two halves
-  // so the caller can work while the group exchanges: start_average hands the collective to the
-  // group's thread and returns; finish_average waits for it and writes the means into `tensors`
-  // (which must not change in between). One at a time.
-  void start_average(const std::vector<torch::Tensor>& tensors);
+  // In place: the mean over the group of `buffer` (one contiguous tensor: a trainer keeps its
+  // gradients in one, so the collective needs no gathering copy), in two halves so the caller can
+  // work while the group exchanges: start_average hands the all-reduce to the group's thread and
+  // returns; finish_average waits for it and divides by the group's size (`buffer` must not change
+  // in between). One at a time.
+  void start_average(const torch::Tensor& buffer);
   void finish_average();
 
  private:
@@ -52,8 +53,8 @@ class DataParallel {
   int rank_, world_size_;
   c10::intrusive_ptr<c10d::Store> store_;
   c10::intrusive_ptr<c10d::ProcessGroupGloo> group_;
-  // The collective start_average left running: its tensors and flattened buffer.
-  std::vector<torch::Tensor> pending_tensors_, pending_buffer_;
+  // The collective start_average left running, and its buffer.
+  std::vector<torch::Tensor> pending_buffer_;
   c10::intrusive_ptr<c10d::Work> pending_;
 };
 

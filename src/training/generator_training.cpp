@@ -143,6 +143,15 @@ void GeneratorTrainingTask::join(DataParallel* parallel) {
     fail("--batch-size " + std::to_string(train_config_.batch_size),
          "does not split evenly over " + std::to_string(parallel->world_size()) + " workers");
   parallel_ = parallel;
+  if (!parallel) return;
+  int64_t size = static_cast<int64_t>(loss_names().size());
+  for (const auto& parameter : model_->parameters()) size += parameter.numel();
+  averaged_ = torch::zeros({size}, torch::TensorOptions().dtype(torch::kFloat32).device(device_));
+  int64_t offset = static_cast<int64_t>(loss_names().size());
+  for (auto& parameter : model_->parameters()) {
+    parameter.mutable_grad() = averaged_.narrow(0, offset, parameter.numel()).view_as(parameter);
+    offset += parameter.numel();
+  }
 }
 
 GeneratorTrainingTask::PreparedBatch GeneratorTrainingTask::prepare_batch() {
@@ -181,19 +190,24 @@ std::map<std::string, torch::Tensor> GeneratorTrainingTask::compute_losses() {
 
 std::map<std::string, double> GeneratorTrainingTask::backward(const std::map<std::string, torch::Tensor>& losses) {
   // No precision scope: each backward node uses the operand precision its forward saved.
-  optimizer_->zero_grad();
+  // With workers the gradients are views into one buffer (join), which libtorch's zero_grad
+  // refuses to detach: zero the buffer, one pass.
+  if (averaged_.defined()) {
+    averaged_.zero_();
+  } else {
+    optimizer_->zero_grad();
+  }
   losses.at("total").backward();
   if (!parallel_) return loss_numbers(losses);
   // Each loss is a mean over this worker's equal share of rows, so the group's mean is the
-  // global batch's loss; it rides in the gradients' collective (float32, as computed).
-  std::vector<torch::Tensor> loss_tensors;
-  for (const auto& [name, value] : losses) loss_tensors.push_back(value.detach().reshape({}));
-  std::vector<torch::Tensor> averaged{torch::stack(loss_tensors)};
-  for (const auto& parameter : model_->parameters())
-    if (parameter.grad().defined()) averaged.push_back(parameter.mutable_grad());
+  // global batch's loss; it rides in the gradients' collective (float32, as computed), in the
+  // slots before them (join): autograd has accumulated the gradients into the buffer already.
+  if (losses.size() != loss_names().size()) fail("training", "a step's losses are not its logged columns");
+  int64_t slot = 0;
+  for (const auto& [name, value] : losses) averaged_[slot++].copy_(value.detach().reshape({}));
   // The collective is mostly waiting on thread wake-ups, so the next batch, which depends on no
   // weight, is drawn meanwhile.
-  parallel_->start_average(averaged);
+  parallel_->start_average(averaged_);
   std::string sampler_state = sampler_.state();
   torch::Tensor noise_state = noise_.get_state();
   next_batch_ = prepare_batch();
@@ -201,8 +215,8 @@ std::map<std::string, double> GeneratorTrainingTask::backward(const std::map<std
   next_batch_->noise_state = std::move(noise_state);
   parallel_->finish_average();
   std::map<std::string, double> values;
-  int64_t index = 0;
-  for (const auto& [name, value] : losses) values[name] = averaged[0][index++].item<double>();
+  slot = 0;
+  for (const auto& [name, value] : losses) values[name] = averaged_[slot++].item<double>();
   return values;
 }
 

@@ -94,6 +94,9 @@ class GeneratorTrainingTask : public TrainingTask {
   ClipSampler sampler_;
   GemmPrecision precision_;
   DataParallel* parallel_ = nullptr;
+  // With workers: the logged losses' slots (loss_names() order), then every parameter's gradient;
+  // each parameter's .grad is a view into it, so the group averages it in place (join).
+  torch::Tensor averaged_;
   // IK of every clip, computed once: IK is per frame, so a crop's poses are the crop of its
   // clip's (root row aside, which the crop re-offsets). (T_clip, J, 3) float32 each.
   std::vector<torch::Tensor> clip_poses_;
