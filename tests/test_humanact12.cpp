@@ -155,4 +155,14 @@ TEST(RealData, SamplerIsSeededAndFollowsTheCropProtocol) {
   EXPECT_TRUE(torch::equal(rows.labels, next_a.labels.narrow(0, 1, 2)));
   EXPECT_EQ(rows.starts, std::vector<int64_t>(next_a.starts.begin() + 1, next_a.starts.begin() + 3));
   EXPECT_EQ(b.state(), a.state());
+  // The sampler's one-loop crop is crop_clip's, rounded to float32, bit for bit: crops of 60
+  // frames and of 400, longer than most clips, so padded with their last frame.
+  for (const int length : {60, 400}) {
+    ClipSampler sampler(dataset, length, 7);
+    const auto batch = sampler.next(32);
+    std::vector<torch::Tensor> crops;
+    for (size_t r = 0; r < batch.clip_indices.size(); ++r)
+      crops.push_back(crop_clip(dataset.clips[batch.clip_indices[r]].joints, length, batch.starts[r]));
+    EXPECT_TRUE(torch::equal(batch.joints, torch::stack(crops).to(torch::kFloat32))) << "length " << length;
+  }
 }

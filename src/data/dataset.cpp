@@ -282,9 +282,31 @@ ClipSampler::ClipSampler(const MotionDataset& dataset, int length, uint64_t seed
 
 Batch ClipSampler::next(int batch_size) { return next_rows(batch_size, 0, batch_size); }
 
+namespace {
+
+// Whether crop_clip_into serves this clip's joints.
+bool plain_float64_clip(const torch::Tensor& joints) {
+  return joints.device().is_cpu() && joints.scalar_type() == torch::kFloat64 && joints.is_contiguous() &&
+         joints.dim() == 3 && joints.size(0) > 0;
+}
+
+// crop_clip(joints, length, start) converted to float32, written into `out` (length * J * 3
+// floats) by one loop: the same float64 subtraction and rounding to float as the libtorch ops,
+// without their half-dozen dispatches and two copies a row (a worker crops 64 rows a step).
+void crop_clip_into(const torch::Tensor& joints, int length, int64_t start, float* out) {
+  const int64_t frames = joints.size(0), values = joints.size(1) * joints.size(2);
+  const double* data = joints.data_ptr<double>();
+  const double* root = data + start * values;  // the crop's first frame's root joint
+  for (int64_t f = 0; f < length; ++f) {
+    const double* frame = data + std::min(start + f, frames - 1) * values;  // padded with the last frame
+    for (int64_t v = 0; v < values; ++v) out[f * values + v] = static_cast<float>(frame[v] - root[v % 3]);
+  }
+}
+
+}  // namespace
+
 Batch ClipSampler::next_rows(int batch_size, int first_row, int rows) {
   Batch batch;
-  std::vector<torch::Tensor> crops;
   std::vector<int64_t> labels;
   std::uniform_int_distribution<size_t> pick_clip(0, dataset_.clips.size() - 1);
   for (int b = 0; b < batch_size; ++b) {
@@ -294,12 +316,30 @@ Batch ClipSampler::next_rows(int batch_size, int first_row, int rows) {
     int64_t start = 0;
     if (frames > length_) start = std::uniform_int_distribution<int64_t>(0, frames - length_)(engine_);
     if (b < first_row || b >= first_row + rows) continue;
-    crops.push_back(crop_clip(clip.joints, length_, start));
     labels.push_back(clip.label);
     batch.clip_indices.push_back(static_cast<int>(index));
     batch.starts.push_back(start);
   }
-  batch.joints = torch::stack(crops).to(torch::kFloat32);
+  bool plain = !batch.clip_indices.empty();
+  for (const int index : batch.clip_indices) {
+    const auto& joints = dataset_.clips[index].joints;
+    plain = plain && plain_float64_clip(joints) &&
+            joints.sizes().slice(1) == dataset_.clips[batch.clip_indices[0]].joints.sizes().slice(1);
+  }
+  if (plain) {
+    const auto& first = dataset_.clips[batch.clip_indices[0]].joints;
+    batch.joints = torch::empty({static_cast<int64_t>(batch.clip_indices.size()), length_, first.size(1), first.size(2)},
+                                torch::kFloat32);
+    const int64_t row_values = batch.joints[0].numel();
+    for (size_t r = 0; r < batch.clip_indices.size(); ++r)
+      crop_clip_into(dataset_.clips[batch.clip_indices[r]].joints, length_, batch.starts[r],
+                     batch.joints.data_ptr<float>() + r * row_values);
+  } else {
+    std::vector<torch::Tensor> crops;
+    for (size_t r = 0; r < batch.clip_indices.size(); ++r)
+      crops.push_back(crop_clip(dataset_.clips[batch.clip_indices[r]].joints, length_, batch.starts[r]));
+    batch.joints = torch::stack(crops).to(torch::kFloat32);
+  }
   batch.labels = torch::tensor(labels, torch::kLong);
   return batch;
 }
