@@ -205,8 +205,9 @@ std::map<std::string, double> GeneratorTrainingTask::backward(const std::map<std
   if (losses.size() != loss_names().size()) fail("training", "a step's losses are not its logged columns");
   int64_t slot = 0;
   for (const auto& [name, value] : losses) averaged_[slot++].copy_(value.detach().reshape({}));
-  // The collective is mostly waiting on thread wake-ups, so the next batch, which depends on no
-  // weight, is drawn meanwhile.
+  // The collective takes 5-6 ms here (Gloo's threads and the kernel's loopback copies), so the
+  // next batch, which depends on no weight, is drawn meanwhile (faster than after it: README,
+  // "Training speed", session 49).
   parallel_->start_average(averaged_);
   std::string sampler_state = sampler_.state();
   torch::Tensor noise_state = noise_.get_state();
