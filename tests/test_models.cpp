@@ -811,6 +811,27 @@ TEST(DenseKernels, SharedScopeRoundsEachWeightToBf16Once) {
 // The fused LayerNorm + LeakyReLU (the MS-GCN's) computes libtorch's layer_norm then leaky_relu,
 // forward and every gradient, for the GCN's 16 channels and for 20, on enough rows that the
 // backward's weight and bias sums run in several chunks.
+// The Lie head's two fused tails compute what libtorch's narrow, tanh, mul and cat compute, with
+// the same gradients, within float rounding (libmvec's tanh against libtorch's).
+TEST(DenseKernels, LieHeadTailsMatchLibtorchOps) {
+  torch::manual_seed(14);
+  auto ours = leaves({torch::randn({53, 72}) * 2, torch::randn({53, 69}) * 2});
+  auto theirs = leaves(ours);
+  const auto fused = keep_then_scaled_tanh(ours[0], 3, ours[1] + tanh_columns(ours[0], 3), M_PI);
+  const auto expected = torch::cat({theirs[0].narrow(1, 0, 3),
+                                    torch::tanh(theirs[1] + torch::tanh(theirs[0].narrow(1, 3, 69))) * M_PI}, 1);
+  ASSERT_EQ(fused.sizes(), expected.sizes());
+  EXPECT_LE((fused - expected).abs().max().item<double>(), 1e-5 * expected.abs().max().item<double>());
+  const auto ours_gradients = gradients(fused, ours), their_gradients = gradients(expected, theirs);
+  for (size_t i = 0; i < ours.size(); ++i) {
+    const double scale = their_gradients[i].abs().max().item<double>();
+    EXPECT_LE((ours_gradients[i] - their_gradients[i]).abs().max().item<double>(), 1e-5 * scale) << "input " << i;
+  }
+  if (fused_gates_available()) EXPECT_FALSE(torch::equal(fused, expected));  // libmvec's tanh ran
+  FusedPassesScope unfused(false);
+  EXPECT_TRUE(torch::equal(keep_then_scaled_tanh(theirs[0], 3, theirs[1] + tanh_columns(theirs[0], 3), M_PI), expected));
+}
+
 TEST(DenseKernels, LayerNormLeakyReLUMatchesLibtorchOps) {
   torch::manual_seed(12);
   for (const int64_t channels : {16, 20}) {

@@ -690,6 +690,64 @@ struct LayerNormLeakyReLU : torch::autograd::Function<LayerNormLeakyReLU> {
   }
 };
 
+// tanh over `count` floats in place: libmvec's 16 lanes where the fused passes run, else std::tanh.
+void tanh_in_place(float* values, int64_t count) {
+#ifdef POSEGEN_FUSED_GATES
+  if (fused_gates_available()) return apply_in_place(values, count, Transcendental::tanh);
+#endif
+  for (int64_t i = 0; i < count; ++i) values[i] = std::tanh(values[i]);
+}
+
+// y (N, C - first) = tanh(x[:, first:]), x (N, C) contiguous.
+struct TanhColumns : torch::autograd::Function<TanhColumns> {
+  static Tensor forward(AutogradContext* ctx, const Tensor& x, int64_t first) {
+    auto y = torch::empty({x.size(0), x.size(1) - first}, x.options());
+    y.copy_(x.narrow(1, first, x.size(1) - first));
+    tanh_in_place(y.data_ptr<float>(), y.numel());
+    // detach(): y is this node's output, and saved as itself it would hold the node (a cycle).
+    ctx->saved_data["y"] = y.detach();
+    ctx->saved_data["first"] = first;
+    return y;
+  }
+
+  static variable_list backward(AutogradContext* ctx, variable_list grads) {
+    const auto y = ctx->saved_data["y"].toTensor();
+    const int64_t first = ctx->saved_data["first"].toInt();
+    auto dx = torch::zeros({y.size(0), y.size(1) + first}, y.options());
+    dx.narrow(1, first, y.size(1)).copy_(grads[0] * (1 - y * y));
+    return {dx, Tensor()};
+  }
+};
+
+// out (N, first + K) = [x[:, :first], scale * tanh(rotations)], x (N, C), rotations (N, K).
+struct KeepThenScaledTanh : torch::autograd::Function<KeepThenScaledTanh> {
+  static Tensor forward(AutogradContext* ctx, const Tensor& x, int64_t first, const Tensor& rotations, double scale) {
+    const int64_t rows = x.size(0), squashed = rotations.size(1);
+    auto out = torch::empty({rows, first + squashed}, x.options());
+    auto tanh_values = torch::empty({rows, squashed}, rotations.options());
+    tanh_values.copy_(rotations);
+    tanh_in_place(tanh_values.data_ptr<float>(), tanh_values.numel());
+    out.narrow(1, 0, first).copy_(x.narrow(1, 0, first));
+    out.narrow(1, first, squashed).copy_(tanh_values).mul_(scale);
+    ctx->saved_data["tanh"] = tanh_values;
+    ctx->saved_data["first"] = first;
+    ctx->saved_data["width"] = x.size(1);
+    ctx->saved_data["scale"] = scale;
+    return out;
+  }
+
+  static variable_list backward(AutogradContext* ctx, variable_list grads) {
+    const auto tanh_values = ctx->saved_data["tanh"].toTensor();
+    const int64_t first = ctx->saved_data["first"].toInt(), width = ctx->saved_data["width"].toInt();
+    const double scale = ctx->saved_data["scale"].toDouble();
+    const auto& d_out = grads[0];
+    auto dx = torch::zeros({d_out.size(0), width}, d_out.options());
+    dx.narrow(1, 0, first).copy_(d_out.narrow(1, 0, first));
+    auto d_rotations = d_out.narrow(1, first, tanh_values.size(1)) * (scale * (1 - tanh_values * tanh_values));
+    return {dx, Tensor(), d_rotations, Tensor()};
+  }
+};
+
 }  // namespace
 
 torch::Tensor layer_norm_leaky_relu(const torch::Tensor& x, const torch::Tensor& weight, const torch::Tensor& bias,
@@ -700,6 +758,19 @@ torch::Tensor layer_norm_leaky_relu(const torch::Tensor& x, const torch::Tensor&
   if (!fused)
     return torch::leaky_relu(torch::layer_norm(x, {channels}, weight, bias, eps), negative_slope);
   return LayerNormLeakyReLU::apply(x.reshape({-1, channels}), weight, bias, eps, negative_slope).view(x.sizes());
+}
+
+torch::Tensor tanh_columns(const torch::Tensor& x, int64_t first) {
+  if (!fused_passes_wanted || !dense_route({&x}) || x.dim() != 2)
+    return torch::tanh(x.narrow(-1, first, x.size(-1) - first));
+  return TanhColumns::apply(x.contiguous(), first);
+}
+
+torch::Tensor keep_then_scaled_tanh(const torch::Tensor& x, int64_t first, const torch::Tensor& rotations,
+                                    double scale) {
+  if (!fused_passes_wanted || !dense_route({&x, &rotations}) || x.dim() != 2)
+    return torch::cat({x.narrow(-1, 0, first), torch::tanh(rotations) * scale}, -1);
+  return KeepThenScaledTanh::apply(x, first, rotations, scale);
 }
 
 GemmPrecision gemm_precision_from_name(const std::string& name, const std::string& source) {

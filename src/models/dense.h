@@ -93,6 +93,14 @@ struct SharedWeightGradients {
 torch::Tensor layer_norm_leaky_relu(const torch::Tensor& x, const torch::Tensor& weight, const torch::Tensor& bias,
                                     double eps, double negative_slope);
 
+// The Lie head's elementwise tail, on (N, C) rows, as one node each instead of a narrow, tanh,
+// mul and cat (and their backward nodes) a frame: tanh(x[:, first:]), contiguous; and
+// [x[:, :first], scale * tanh(rotations)]. tanh is libmvec's where the fused passes run (equal to
+// libtorch's within float rounding); libtorch's ops off the dense route or in FusedPassesScope(false).
+torch::Tensor tanh_columns(const torch::Tensor& x, int64_t first);
+torch::Tensor keep_then_scaled_tanh(const torch::Tensor& x, int64_t first, const torch::Tensor& rotations,
+                                    double scale);
+
 // Whether the oneDNN routes above serve these tensors (CPU float32); otherwise callers use libtorch's ops.
 bool dense_route(std::initializer_list<const torch::Tensor*> tensors);
 

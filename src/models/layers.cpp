@@ -210,10 +210,10 @@ LiePoseHeadImpl::LiePoseHeadImpl(int hidden_size, int joints)
       output_lie(register_module("output_lie", Linear(3 * (joints - 1), 3 * (joints - 1)))) {}
 
 torch::Tensor LiePoseHeadImpl::forward(const torch::Tensor& hidden) {
-  auto raw = output(hidden);                                  // (..., 3J)
-  auto root = raw.narrow(-1, 0, 3);
-  auto rotations = output_lie(torch::tanh(raw.narrow(-1, 3, raw.size(-1) - 3)));
-  auto flat = torch::cat({root, torch::tanh(rotations) * M_PI}, -1);
+  auto raw = output(hidden);                                    // (..., 3J)
+  const auto rows = raw.reshape({-1, raw.size(-1)});            // (N, 3J): the root, then the rotations
+  auto rotations = output_lie(tanh_columns(rows, 3));           // (N, 3J - 3)
+  auto flat = keep_then_scaled_tanh(rows, 3, rotations, M_PI);  // (N, 3J)
   std::vector<int64_t> shape = hidden.sizes().vec();
   shape.back() = flat.size(-1) / 3;
   shape.push_back(3);
