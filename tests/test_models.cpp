@@ -590,6 +590,19 @@ std::vector<torch::Tensor> gradients(const torch::Tensor& output, const std::vec
   return torch::autograd::grad({output}, inputs, {upstream});
 }
 
+// `out` of `ours` and its gradients are `expected`'s of `theirs` within 1e-5 of each tensor's
+// largest entry: float rounding, where an element-wise bound would measure cancellation.
+void expect_same_within_rounding(const torch::Tensor& out, const std::vector<torch::Tensor>& ours,
+                                 const torch::Tensor& expected, const std::vector<torch::Tensor>& theirs) {
+  ASSERT_EQ(out.sizes(), expected.sizes());
+  EXPECT_LE((out - expected).abs().max().item<double>(), 1e-5 * expected.abs().max().item<double>());
+  const auto ours_gradients = gradients(out, ours), their_gradients = gradients(expected, theirs);
+  for (size_t i = 0; i < ours.size(); ++i) {
+    const double scale = their_gradients[i].abs().max().item<double>();
+    EXPECT_LE((ours_gradients[i] - their_gradients[i]).abs().max().item<double>(), 1e-5 * scale) << "input " << i;
+  }
+}
+
 void expect_close(const std::vector<torch::Tensor>& actual, const std::vector<torch::Tensor>& expected, double rtol,
                   double atol) {
   ASSERT_EQ(actual.size(), expected.size());
@@ -820,13 +833,7 @@ TEST(DenseKernels, LieHeadTailsMatchLibtorchOps) {
   const auto fused = keep_then_scaled_tanh(ours[0], 3, ours[1] + tanh_columns(ours[0], 3), M_PI);
   const auto expected = torch::cat({theirs[0].narrow(1, 0, 3),
                                     torch::tanh(theirs[1] + torch::tanh(theirs[0].narrow(1, 3, 69))) * M_PI}, 1);
-  ASSERT_EQ(fused.sizes(), expected.sizes());
-  EXPECT_LE((fused - expected).abs().max().item<double>(), 1e-5 * expected.abs().max().item<double>());
-  const auto ours_gradients = gradients(fused, ours), their_gradients = gradients(expected, theirs);
-  for (size_t i = 0; i < ours.size(); ++i) {
-    const double scale = their_gradients[i].abs().max().item<double>();
-    EXPECT_LE((ours_gradients[i] - their_gradients[i]).abs().max().item<double>(), 1e-5 * scale) << "input " << i;
-  }
+  expect_same_within_rounding(fused, ours, expected, theirs);
   if (fused_gates_available()) EXPECT_FALSE(torch::equal(fused, expected));  // libmvec's tanh ran
   FusedPassesScope unfused(false);
   EXPECT_TRUE(torch::equal(keep_then_scaled_tanh(theirs[0], 3, theirs[1] + tanh_columns(theirs[0], 3), M_PI), expected));
@@ -842,13 +849,7 @@ TEST(DenseKernels, LayerNormLeakyReLUMatchesLibtorchOps) {
     auto theirs = leaves(ours);
     auto out = layer_norm_leaky_relu(ours[0], ours[1], ours[2], 1e-5, 0.2);
     auto expected = torch::leaky_relu(torch::layer_norm(theirs[0], {channels}, theirs[1], theirs[2], 1e-5), 0.2);
-    ASSERT_EQ(out.sizes(), expected.sizes());
-    EXPECT_LE((out - expected).abs().max().item<double>(), 1e-5 * expected.abs().max().item<double>());
-    const auto ours_gradients = gradients(out, ours), their_gradients = gradients(expected, theirs);
-    for (size_t i = 0; i < ours.size(); ++i) {
-      const double scale = their_gradients[i].abs().max().item<double>();
-      EXPECT_LE((ours_gradients[i] - their_gradients[i]).abs().max().item<double>(), 1e-5 * scale) << "input " << i;
-    }
+    expect_same_within_rounding(out, ours, expected, theirs);
     EXPECT_FALSE(torch::equal(out, expected));  // equal bits would mean libtorch's ops ran
     FusedPassesScope unfused(false);
     EXPECT_TRUE(torch::equal(layer_norm_leaky_relu(theirs[0], theirs[1], theirs[2], 1e-5, 0.2), expected));
