@@ -504,11 +504,13 @@ struct GRUCellFunction : torch::autograd::Function<GRUCellFunction> {
     const int64_t batch = hidden.size(0), h = hidden.size(1);
     const auto options = hidden.options();
     const bool wants_bias = ctx->needs_input_grad(3);
-    GateGradients out{torch::empty({batch, 3 * h}, options), torch::empty({batch, 3 * h}, options.dtype(w.dtype())),
-                      wants_bias ? bias_blocks(batch, 3 * h, options) : Tensor(), torch::empty({batch, h}, options)};
-    gates_backward(grads[0].contiguous(), Tensor(), gates, hidden, out);
-    const auto& dgh_operand = out.d_hidden_gates;  // in the GEMM's precision already
-    gemm(dgh_operand, false, w, false, 1.0f, out.d_hidden);  // += d gh W_hh
+    GateGradients gate_gradients{torch::empty({batch, 3 * h}, options),
+                                 torch::empty({batch, 3 * h}, options.dtype(w.dtype())),
+                                 wants_bias ? bias_blocks(batch, 3 * h, options) : Tensor(),
+                                 torch::empty({batch, h}, options)};
+    gates_backward(grads[0].contiguous(), Tensor(), gates, hidden, gate_gradients);
+    const auto& dgh_operand = gate_gradients.d_hidden_gates;  // in the GEMM's precision already
+    gemm(dgh_operand, false, w, false, 1.0f, gate_gradients.d_hidden);  // += d gh W_hh
     Tensor d_weight;
     if (ctx->needs_input_grad(2)) {
       const auto hidden_operand = ctx->saved_data["hidden_operand"].toTensor();
@@ -517,8 +519,8 @@ struct GRUCellFunction : torch::autograd::Function<GRUCellFunction> {
                                    gemm(dgh_operand, true, hidden_operand, false, beta, out);
                                  });
     }
-    return {out.d_input_gates, out.d_hidden, d_weight, wants_bias ? out.d_bias_blocks.sum(0) : Tensor(), Tensor(),
-            Tensor()};
+    return {gate_gradients.d_input_gates, gate_gradients.d_hidden, d_weight,
+            wants_bias ? gate_gradients.d_bias_blocks.sum(0) : Tensor(), Tensor(), Tensor()};
   }
 };
 
@@ -537,8 +539,10 @@ struct GRULayerFunction : torch::autograd::Function<GRULayerFunction> {
     const auto gates_in = input_gates.contiguous();
     const auto initial = initial_hidden.contiguous();
     const bool bias_in_pass = gates_take_bias(gates_in, initial, bias_hh);
-    if (!bias_in_pass && bias_hh.numel() > 0) hidden_gates.copy_(bias_hh.expand({frames, batch, 3 * h}));
-    else if (!bias_in_pass) hidden_gates.zero_();
+    if (!bias_in_pass) {
+      if (bias_hh.numel() > 0) hidden_gates.copy_(bias_hh.expand({frames, batch, 3 * h}));
+      else hidden_gates.zero_();
+    }
     for (int64_t t = 0; t < frames; ++t) {
       const Tensor previous = t == 0 ? initial : states[t - 1];
       GateBuffers gates{reset_update[t], candidate[t], hidden_gates[t]};
@@ -578,10 +582,10 @@ struct GRULayerFunction : torch::autograd::Function<GRULayerFunction> {
     for (int64_t t = frames - 1; t >= 0; --t) {
       const Tensor previous = t == 0 ? initial : states[t - 1];
       GateBuffers gates{reset_update[t], candidate[t], hidden_gates[t]};
-      GateGradients out{d_input_gates[t], d_hidden_gates[t], d_bias_blocks, carry_buffers[t % 2]};
-      gates_backward(d_states[t], d_carry, gates, previous, out);
-      gemm(out.d_hidden_gates, false, w, false, 1.0f, out.d_hidden);  // += d gh W_hh
-      d_carry = out.d_hidden;
+      GateGradients gate_gradients{d_input_gates[t], d_hidden_gates[t], d_bias_blocks, carry_buffers[t % 2]};
+      gates_backward(d_states[t], d_carry, gates, previous, gate_gradients);
+      gemm(gate_gradients.d_hidden_gates, false, w, false, 1.0f, gate_gradients.d_hidden);  // += d gh W_hh
+      d_carry = gate_gradients.d_hidden;
     }
     // The weight's gradient over all frames at once: d gh (T*B, 3H)^T h_{t-1} (T*B, H).
     auto previous_states = torch::cat({initial.unsqueeze(0), states.narrow(0, 0, frames - 1)}, 0).view({-1, h});

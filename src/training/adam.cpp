@@ -2,6 +2,7 @@
 
 #include <cmath>
 
+#include "models/dense.h"
 #include "util/simd.h"
 
 namespace posegen {
@@ -57,9 +58,9 @@ __attribute__((target("avx512f"))) void adam_elements_avx512(int64_t count, floa
 }
 #endif
 
+// A CPU float32 tensor (models/dense's route), defined, strided and contiguous.
 bool dense_float(const torch::Tensor& tensor) {
-  return tensor.device().is_cpu() && tensor.layout() == torch::kStrided && tensor.scalar_type() == torch::kFloat32 &&
-         tensor.is_contiguous();
+  return tensor.defined() && dense_route({&tensor}) && tensor.layout() == torch::kStrided && tensor.is_contiguous();
 }
 
 std::string state_key(const torch::Tensor& parameter) {
