@@ -102,7 +102,7 @@ target_compile_definitions(posegen_core PUBLIC
 
 # tcmalloc (Debian's libgoogle-perftools-dev) serves the programs' heap: a training step allocates
 # and frees thousands of tensors, and glibc's path for the 64-byte aligned blocks libtorch asks for
-# cost about 6% of the `a2m` step (session 46; tcmalloc makes the step 4% faster). Programs only:
+# cost about 6% of the `a2m` step (tcmalloc makes the step 4% faster). Programs only:
 # a library loaded into another process (the Python module) must keep that process's malloc.
 # Under tcmalloc retain_freed_memory's glibc settings (src/util/threads.h) are no-ops: tcmalloc
 # keeps freed pages by its own rules, and an evaluation ran as fast as with glibc's kept pages.

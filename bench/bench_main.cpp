@@ -9,7 +9,7 @@
 //   build/bench/posegen_bench --profile-step=PRESET[:PRECISION][:shapes]   (a step's time by op, at 1 thread)
 // POSEGEN_BENCH_FEED_PROBABILITY overrides the training mix of fed-back batches (0.6) in the train_iteration rows.
 // It first prints the a2m step (fp32 and bf16) against the PyTorch-eager reference, side by
-// side (both keeping freed memory, see retain_freed_memory()), unless --skip-reference. scripts/benchmark-table.sh runs
+// side (both keeping freed memory, see retain_freed_memory()), unless --skip-reference. scripts/dev/benchmark-table.sh runs
 // it at 1 and 2 threads, adds two worker processes, and writes the README's table.
 #include <benchmark/benchmark.h>
 #include <sys/resource.h>

@@ -4,7 +4,7 @@
 // Minimising the mean KL(q(z_f | p_1, c) || p(z_f | c)) over a free Gaussian per class has that
 // moment-matched Gaussian as its optimum, so a close match says training converged there, and
 // that refitting the prior within the Gaussian family would change nothing. Used for
-// results/humanact12/README.md (issue #19).
+// results/humanact12/README.md ("Class prior refit").
 #include <cstdio>
 
 #include <torch/torch.h>

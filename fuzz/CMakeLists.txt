@@ -1,5 +1,5 @@
 # Fuzz targets for the two readers of untrusted files. Needs clang:
-#   scripts/fuzz.sh [SECONDS]
+#   scripts/dev/fuzz.sh [SECONDS]
 cmake_minimum_required(VERSION 3.18)
 project(posegen_fuzz LANGUAGES CXX)
 set(CMAKE_CXX_STANDARD 17)

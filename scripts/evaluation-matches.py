@@ -8,7 +8,7 @@ A file from before protocols were recorded is an a2m-uniform evaluation. Under a
 count is the data set's clip count, so --samples is not compared there.
 
 Exit 0 when every given setting matches; otherwise exit 1 with one line naming the file and the
-first difference. Shared by ablation-results.sh (which evaluations to keep) and
+first difference. Shared by evaluate-protocols.sh (which evaluations to keep) and
 ship-model.sh (which evaluation may ship as metrics.json), so both judge alike.
 """
 import argparse

@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""How often a first frame's nearest real first frame has the class asked for (issue #19, item 1).
+"""How often a first frame's nearest real first frame has the class asked for.
 
 For real clips (leave one out: the nearest *other* clip's first frame) and for the first frames each
 model generates per class, the nearest real first frame is found by the mean per-joint distance of

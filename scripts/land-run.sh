@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
-# Lands a finished ablation run (issue #19): packages it, evaluates it under the fair protocols,
+# Lands a finished ablation run: packages it, evaluates it under the fair protocols,
 # measures how often its first frames' nearest real first frame has the class asked for, and
-# rewrites the ablation tables of its budget, so that every run of the 50,000-iteration ablation
+# rewrites the ablation tables of its budget, so that every run of an ablation
 # lands the same way and under the names `posegen ablation` reads.
 #
 #   scripts/land-run.sh RUN_DIR
@@ -19,8 +19,8 @@
 # budget, every variant but the landed one's, into RESULTS' before the tables are written, so a
 # recipe landed in its own tree (RESULTS=results/humanact12/weight-average) is judged against the
 # paper's variants as trained (and its refit tables too, which link RESULTS' rows).
-# Rerunning it keeps evaluations of the same weights. (The 20,000-iteration results predate this
-# layout: their evaluations are in results/humanact12/evaluations/.)
+# Rerunning it keeps evaluations of the same weights. scripts/reproduce-ablation.sh calls it for
+# every run it trains.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 source scripts/lib/link-rows.sh
@@ -68,7 +68,7 @@ if [ "$config_prior" != class ] && [ -d "$evaluations-refit" ]; then
       --markdown "$results/table-$budget-refit-$protocol.md"
   done
 fi
-# A class prior is refitted after training too, and the refits evaluated beside it (session 32).
+# A class prior is refitted after training too, and the refits evaluated beside it (results README, "Class prior refit").
 if [ "$config_prior" = class ]; then
   POSEGEN_BIN="$bin" POSEGEN_SHARED="$shared" RESULTS="$results" THREADS="${THREADS:-1}" scripts/refit-prior.sh "$model"
 fi

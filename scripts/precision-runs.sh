@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The precision comparison of issue #18: 2000 iterations of a2m and proposed in fp32 and bf16
+# The precision comparison: 2000 iterations of a2m and proposed in fp32 and bf16
 # (seed 0, batch 128), two at a time with one thread each, into RUNS (default runs/precision).
 # Resumes runs that have a checkpoint. Evaluate with scripts/precision-evaluate.sh.
 set -euo pipefail

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Refits a trained model's class prior after training (`posegen fit-prior`; results README,
-# session 32) and evaluates the refits beside the model as trained:
+# "Class prior refit") and evaluates the refits beside the model as trained:
 #
 #   scripts/refit-prior.sh MODEL_DIR
 #     writes MODEL_DIR-mixture (components chosen on held-out clips) and MODEL_DIR-refit1 (one

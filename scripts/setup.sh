@@ -28,10 +28,7 @@ cmake -S . -B build -DCMAKE_BUILD_TYPE=Release > build-configure.log 2>&1 || { c
 rm -f build-configure.log
 cmake --build build -j"$(nproc)"
 
-# `import posegen` for Debian's python3 from any folder: a .pth file naming build/python.
-python_site=$(/usr/bin/python3 -c 'import site; print(site.getsitepackages()[0])')
-if mkdir -p "$python_site" 2>/dev/null && echo "$PWD/build/python" > "$python_site/posegen.pth" 2>/dev/null; then
-  echo "python3: import posegen finds $PWD/build/python (via $python_site/posegen.pth)"
-else
-  echo "python3: cannot write $python_site/posegen.pth; use PYTHONPATH=$PWD/build/python" >&2
-fi
+# The Python module is in build/python; the set-up changes nothing outside the checkout, so a second
+# checkout's build never re-points another's `import posegen`. Installing it is a step of its own
+# (docs/python.md): `cmake --install build --prefix /usr/local`.
+echo "python3: PYTHONPATH=$PWD/build/python python3 imports this build's posegen module"

@@ -69,7 +69,7 @@ if fit:
              f"{fit['components']} Gaussians per action ({chosen}), by\n\n"
              f"    posegen fit-prior --model {fit['from']} --data ../shared/data/HumanAct12 "
              f"--components {0 if fit.get('held_out_kl_bound') else fit['components']} --out {source}\n\n"
-             "(weights unchanged, only the prior replaced; results README, session 32),")
+             "(weights unchanged, only the prior replaced; results README, \"Class prior refit\"),")
 recipe = f"--preset {variant}" if preset else "--config RECIPE.json"
 def resolved_training(*source, stdin=None):  # posegen train's resolved training config
     printed = subprocess.run([os.environ["POSEGEN_BIN"], "train", *source, "--print-config"], input=stdin,
@@ -87,7 +87,7 @@ print(f"Trained {iterations} iterations with the `{variant}` {'preset' if preset
       f"{training['batch_size']}, {training.get('precision', 'fp32')}, {training['frames']}-frame crops of HumanAct12), as\n\n"
       f"    posegen train {recipe} --data ../shared/data/HumanAct12 --out RUN --iters {iterations} "
       f"--seed {training['seed']} --precision {training.get('precision', 'fp32')}\n\n"
-      + ("does (`scripts/train-ablation.sh` runs that line, resuming from checkpoints)," if preset else
+      + ("does (`scripts/reproduce-ablation.sh` runs that line, resuming from checkpoints)," if preset else
          "does, with RECIPE.json the `config` object of `config.json` here,") + refit +
       " and shipped by\n\n"
       f"    scripts/ship-model.sh {source} {out} {row}"

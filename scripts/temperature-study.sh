@@ -30,7 +30,7 @@ for spec in "$@"; do
 done
 /usr/bin/python3 - "$out" > "$out/table.md.tmp" <<'PY'
 import glob, json, os, sys
-rows = []  # files from before --initial-temperature existed (session 31) scaled z_f by --temperature too
+rows = []  # files from before --initial-temperature existed scaled z_f by --temperature too
 for path in sorted(glob.glob(os.path.join(sys.argv[1], "*.json"))):
     result = json.load(open(path))
     settings, metrics = result["settings"], result["metrics"]

@@ -108,7 +108,7 @@ TEST(Ablation, TablesTheRowsAndJudgesEachClaim) {
   EXPECT_NE(markdown.find("| (1)+(2) (`proposed`) | 5000 | 1 | 2.050 ± 0.100 |"), std::string::npos) << markdown;
   EXPECT_NE(markdown.find("| real vs real | - | - | 0.050 ± 0.100 |"), std::string::npos) << markdown;
   EXPECT_NE(markdown.find("one seed: the sampling interval only"), std::string::npos) << markdown;
-  EXPECT_EQ(markdown.find("bar for"), std::string::npos);  // no proposed-plus.json, no bar
+  EXPECT_EQ(markdown.find("Extension criteria"), std::string::npos);  // no proposed-plus.json, no criteria
   EXPECT_NE(markdown.find("14.26"), std::string::npos);   // the paper's row, marked published
   EXPECT_NE(markdown.find("ACTOR | 0.120 | 0.955"), std::string::npos);
   EXPECT_EQ(markdown.find("not trained for the same number"), std::string::npos);
@@ -296,11 +296,15 @@ TEST(Ablation, PartialTablesJudgeWhatTheirRowsAllow) {
   EXPECT_EQ(table.extension_bar[3].verdict, "not judged: no init.json");
   const std::string markdown = ablation_markdown(table);
   EXPECT_NE(markdown.find("Not evaluated yet (no file in this folder): `init` `proposed`."), std::string::npos) << markdown;
+  // The criteria are stated with the thresholds they were judged by.
+  EXPECT_NE(markdown.find("Judged by: the mean of 3 training seeds each of it, `a2m` and `proposed`; accuracy at "
+                          "least 0.92 and at least `a2m`'s; multimodality within 0.3 of real's;"),
+            std::string::npos) << markdown;
   EXPECT_NE(markdown.find("| extension, not the paper's (`proposed-plus`) | 50000 | 1 | 1.500 ± 0.100 |"), std::string::npos)
       << markdown;
   const auto cli = test::run_posegen("ablation --partial --evaluations " + dir);
   EXPECT_EQ(cli.exit_code, 0) << cli.output;
-  EXPECT_NE(cli.output.find("Issue #19's bar for `proposed-plus`"), std::string::npos) << cli.output;
+  EXPECT_NE(cli.output.find("Extension criteria for `proposed-plus`"), std::string::npos) << cli.output;
 }
 
 TEST(Ablation, TheExtensionBarIsMetOnlyByThreeSeedsClearOfA2mAndProposed) {
@@ -354,7 +358,7 @@ TEST(Ablation, RowsOfRefittedPriorsSayItAndDoNotMixWithTheTrainedOnes) {
   const std::string markdown = ablation_markdown(table);
   EXPECT_NE(markdown.find("| extension, not the paper's (`proposed-plus`), class prior refitted | 5000 | 2 |"),
             std::string::npos) << markdown;
-  EXPECT_NE(markdown.find("### Issue #19's bar for `proposed-plus` (this project's extension, its class prior refitted"),
+  EXPECT_NE(markdown.find("### Extension criteria for `proposed-plus` (this project's extension, its class prior refitted"),
             std::string::npos) << markdown;
   EXPECT_EQ(ablation_json(table)["measured"]["proposed-plus"]["initial_prior_refitted"], true);
   EXPECT_FALSE(ablation_json(table)["measured"]["a2m"].contains("initial_prior_refitted"));
@@ -379,7 +383,7 @@ TEST(Ablation, RowsOfAveragedWeightsSayItAndDoNotMixWithLastWeights) {
   const std::string markdown = ablation_markdown(table);
   EXPECT_NE(markdown.find("| extension, not the paper's (`proposed-plus`), weights averaged | 5000 | 2 |"), std::string::npos)
       << markdown;
-  EXPECT_NE(markdown.find("### Issue #19's bar for `proposed-plus` (this project's extension, sampled with its weights' "
+  EXPECT_NE(markdown.find("### Extension criteria for `proposed-plus` (this project's extension, sampled with its weights' "
                           "moving average)"),
             std::string::npos) << markdown;
   EXPECT_EQ(ablation_json(table)["measured"]["proposed-plus"]["weights_averaged"], true);

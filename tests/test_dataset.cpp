@@ -1,4 +1,4 @@
-// Dataset manifests (issue #20): any folder of labelled (T, J, 3) clips, with its own skeleton,
+// Dataset manifests: any folder of labelled (T, J, 3) clips, with its own skeleton,
 // class names, unit and up axis, read and trained on without touching code.
 #include <gtest/gtest.h>
 

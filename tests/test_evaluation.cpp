@@ -108,7 +108,7 @@ TEST(Classifier, HostilePicklesAreRefusedQuickly) {
   EXPECT_THROW(parse_torch_legacy(std::string("\x80\x02X\xff\xff\xff\x7f", 8), "long_string.tar"), Error);
 }
 
-// Inputs the fuzzer (scripts/fuzz.sh) once crashed the reader with, each now a clean error.
+// Inputs the fuzzer (scripts/dev/fuzz.sh) once crashed the reader with, each now a clean error.
 TEST(Classifier, FuzzerFindingsAreRefusedWithAnError) {
   // TUPLE3 took items from below a MARK, leaving the mark above the stack (std::length_error).
   const std::string path = golden("fuzz_regressions/tuple3_across_mark.tar");

@@ -1,5 +1,5 @@
 // Action2Motion Lie parameters -> joints must match an independent Python
-// implementation of Action2Motion's forward kinematics (scripts/make_lie_golden.py).
+// implementation of Action2Motion's forward kinematics (scripts/dev/make_lie_golden.py).
 #include <gtest/gtest.h>
 
 #include "cli/convert.h"

@@ -34,7 +34,7 @@ Inputs random_inputs(int batch, int frames) {
 }
 
 // A preset name, or "sequence-encoder": proposed-plus with E_f over the whole crop, the one
-// combination of issue #19's options no preset has.
+// combination of the extension's options no preset has.
 ModelConfig variant_config(const std::string& name) {
   if (name != "sequence-encoder") return model_preset(name);
   ModelConfig config = model_preset("proposed-plus");
@@ -189,7 +189,7 @@ INSTANTIATE_TEST_SUITE_P(Presets, EveryVariant,
                            return name;
                          });
 
-// Issue #19's class prior: sampling draws z_f from the requested action's own Gaussian, and the
+// The extension's class prior: sampling draws z_f from the requested action's own Gaussian, and the
 // initial-frame KL is taken against that Gaussian rather than N(0, I).
 TEST(InitialFrame, ClassPriorSamplesAndScoresAgainstTheActionsGaussian) {
   torch::manual_seed(0);
@@ -448,7 +448,7 @@ TEST(Config, PresetsAndTrainingConfigRoundTripThroughJson) {
   const TrainConfig back = train_config_from_json(to_json(train), "x");
   EXPECT_EQ(back.learning_rate, 1e-3);
   EXPECT_EQ(back.seed, 42u);
-  // Issue #20's config idiom: a missing key keeps its default, an unknown one is an error naming it.
+  // The config idiom: a missing key keeps its default, an unknown one is an error naming it.
   auto partial = to_json(model_preset("gcn"));
   partial.erase("gcn_scales");
   EXPECT_EQ(model_config_from_json(partial, "partial.json").gcn_scales, ModelConfig{}.gcn_scales);
@@ -466,8 +466,8 @@ TEST(Config, PresetsAndTrainingConfigRoundTripThroughJson) {
 TEST(Config, PresetFilesAreTheFourVariantsOnTheDefaults) {
   // configs/*.json set exactly the flags of the paper's two changes (and the name); every other
   // field is the struct's default, as the presets were before they became files. proposed-plus
-  // is the paper's proposed plus this project's class prior for z_f and, since session 48, the
-  // weights' moving average (issue #19).
+  // is the paper's proposed plus this project's class prior for z_f and the
+  // weights' moving average.
   std::vector<std::string> names = model_preset_names();
   std::sort(names.begin(), names.end());
   EXPECT_EQ(names, (std::vector<std::string>{"a2m", "gcn", "init", "proposed", "proposed-plus"}));

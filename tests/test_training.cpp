@@ -348,7 +348,7 @@ TEST(Precision, Bf16OffTheCpuIsAClearError) {
 }
 
 // "auto" (the default) is bf16 only where the CPU has AVX-512 BF16 instructions; a run records the
-// precision it trained in, and a resumed run keeps it whatever this machine's "auto" would pick.
+// precision it trained in, and a resumed run keeps it whatever the machine's "auto" would pick.
 TEST(Precision, AutoIsRecordedAndAResumedRunKeepsItsOwn) {
   const std::string native = __builtin_cpu_supports("avx512bf16") ? "bf16" : "fp32";
   EXPECT_EQ(TrainConfig().precision, "auto");
@@ -733,7 +733,7 @@ std::string train_command(const std::string& data, const std::string& out, int i
 // The match is timed in fp32. In bf16 each GEMM operand's rounding is a step function: the two runs'
 // last-bit differences (8 rows summed at once, or 4 + 4 through the all-reduce) flip a few
 // roundings, and Adam's first steps amplify those to 1e-5 in some weights (seeds 11 and 13 here,
-// before and after session 47's FK), which is bf16's precision, not the workers'. Resume is bit for
+// with either FK route), which is bf16's precision, not the workers'. Resume is bit for
 // bit in both precisions.
 TEST(DataParallel, TwoLocalWorkersMatchOneProcessAndResumeBitForBit) {
   const std::string data = test::humanact12_dir();
@@ -829,7 +829,7 @@ TEST(TrainingData, CropOfTheClipsIKAndBoneLengthsAreThoseOfTheCrop) {
   }
 }
 
-// Issue #19, session 32: `posegen fit-prior`. EM's one-component fit is the moment match the KL
+// `posegen fit-prior`. EM's one-component fit is the moment match the KL
 // term trains towards, and with several components it finds separated clusters.
 TEST(PriorFit, OneComponentIsTheMomentMatchAndSeveralFindSeparatedClusters) {
   torch::manual_seed(3);

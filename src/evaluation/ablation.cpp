@@ -14,7 +14,7 @@ namespace posegen {
 namespace {
 
 const std::vector<std::string> kVariants = {"a2m", "init", "gcn", "proposed"};
-// This project's preset (issue #19), tabled after the paper's variants when its file is there.
+// This project's preset, tabled after the paper's variants when its file is there.
 const std::string kExtension = "proposed-plus";
 
 std::string display_name(const std::string& row) {
@@ -26,7 +26,7 @@ std::string display_name(const std::string& row) {
   return "extension, not the paper's (`" + row + "`)";
 }
 
-// Published figures, quoted by issue #6; none of them was measured here.
+// Published figures; none of them was measured by posegen.
 struct PublishedRow {
   std::string name;
   std::map<std::string, double> metrics;
@@ -129,7 +129,7 @@ EvaluationFile read_evaluation_file(const std::string& path, bool is_real) {
     const auto& settings = json.at("settings");
     if (!is_real) file.iterations = settings.at("model_iteration").get<int64_t>();
     file.protocol = settings.value("protocol", "a2m-uniform");
-    file.variant = settings.value("model_variant", "");  // files from before session 23 lack both
+    file.variant = settings.value("model_variant", "");  // older evaluation files lack both
     file.seed = settings.value("model_seed", int64_t{-1});
     file.prior_refit_components = settings.value("model_initial_prior_refit", int64_t{0});
     file.weights_averaged = settings.value("model_weights", std::string("last")) == "average";
@@ -285,9 +285,10 @@ ClaimVerdict judge(const AblationTable& table, const std::string& claim, const s
   return verdict;
 }
 
-// Issue #19's "done when" for the extension preset, item by item.
+// The extension criteria for the extension preset, item by item.
 std::vector<ClaimVerdict> judge_extension_bar(const AblationTable& table) {
-  const std::string name = "proposed-plus";
+  const ExtensionCriteria criteria;
+  const std::string name = kExtension;
   const AblationRow* plus = find_row(table, name);
   if (!plus) return {};
   std::vector<ClaimVerdict> bar;
@@ -303,21 +304,23 @@ std::vector<ClaimVerdict> judge_extension_bar(const AblationTable& table) {
     bar.push_back(verdict);
   };
   const auto mean = [&](const std::string& row, const std::string& metric) { return find_row(table, row)->metrics.at(metric).mean; };
-  item("mean of 3 seeds each of proposed-plus, a2m and proposed", {"a2m", "proposed"}, [&](std::string& evidence) {
+  item("mean of " + std::to_string(criteria.seeds) + " seeds each of proposed-plus, a2m and proposed", {"a2m", "proposed"},
+       [&](std::string& evidence) {
     evidence = "seeds: proposed-plus " + std::to_string(seed_count(*plus)) + ", a2m " +
                std::to_string(seed_count(*find_row(table, "a2m"))) + ", proposed " +
                std::to_string(seed_count(*find_row(table, "proposed")));
-    return seed_count(*plus) >= 3 && seed_count(*find_row(table, "a2m")) >= 3 && seed_count(*find_row(table, "proposed")) >= 3;
+    return seed_count(*plus) >= criteria.seeds && seed_count(*find_row(table, "a2m")) >= criteria.seeds &&
+           seed_count(*find_row(table, "proposed")) >= criteria.seeds;
   });
-  item("accuracy at least 0.92 and at least a2m's", {"a2m"}, [&](std::string& evidence) {
+  item("accuracy at least " + fixed(criteria.min_accuracy, 2) + " and at least a2m's", {"a2m"}, [&](std::string& evidence) {
     evidence = "accuracy proposed-plus " + describe(*plus, "accuracy", 3) + ", a2m " + describe(*find_row(table, "a2m"), "accuracy", 3);
-    return mean(name, "accuracy") >= 0.92 && mean(name, "accuracy") >= mean("a2m", "accuracy");
+    return mean(name, "accuracy") >= criteria.min_accuracy && mean(name, "accuracy") >= mean("a2m", "accuracy");
   });
-  item("multimodality within 0.3 of real's", {"real"}, [&](std::string& evidence) {
+  item("multimodality within " + fixed(criteria.max_multimodality_gap, 1) + " of real's", {"real"}, [&](std::string& evidence) {
     const double gap = std::abs(mean(name, "multimodality") - mean("real", "multimodality"));
     evidence = "multimodality proposed-plus " + describe(*plus, "multimodality", 3) + ", real " +
                describe(*find_row(table, "real"), "multimodality", 3) + " (" + fixed(gap, 3) + " apart)";
-    return gap <= 0.3;
+    return gap <= criteria.max_multimodality_gap;
   });
   item("first-frame D at least init's", {"init"}, [&](std::string& evidence) {
     evidence = "first-frame D proposed-plus " + describe(*plus, "first_frame_diversity", 4) + ", init " +
@@ -478,7 +481,7 @@ std::string ablation_markdown(const AblationTable& table) {
     for (const auto& name : table.missing) out << " `" << name << "`";
     out << ".\n";
   }
-  if (!table.same_budget) out << "\n**The variants were not trained for the same number of iterations, so this is not the fair comparison issue #6 asks for.**\n";
+  if (!table.same_budget) out << "\n**The variants were not trained for the same number of iterations, so this is not a fair comparison.**\n";
 
   out << "\n### Published, not measured here\n\nThe paper's Table 2 (its distance on another feature extractor, so only the ordering compares):\n\n"
          "| variant | FID | first-frame D |\n| --- | --- | --- |\n";
@@ -501,7 +504,7 @@ std::string ablation_markdown(const AblationTable& table) {
   const auto bar_seeds_note = [](const ClaimVerdict& item) {
     if (item.fewest_seeds != 1 && item.fewest_seeds != 2) return std::string();
     return std::string(" (its rows' fewest seeds: ") + (item.fewest_seeds == 1 ? "one" : "two") +
-           "; the bar asks for the mean of 3)";
+           "; the criteria ask for the mean of " + std::to_string(ExtensionCriteria{}.seeds) + ")";
   };
   out << "\n### The paper's claims against these measurements\n\n"
          "\"agrees\": the difference has the claimed sign and the two 95% intervals do not overlap; "
@@ -514,17 +517,24 @@ std::string ablation_markdown(const AblationTable& table) {
         << (claim.evidence.empty() ? "" : " " + claim.evidence + ".") << "\n";
   if (!table.extension_bar.empty()) {
     const AblationRow* extension = find_row(table, kExtension);
-    out << "\n### Issue #19's bar for `" << kExtension << "` (this project's extension"
+    out << "\n### Extension criteria for `" << kExtension << "` (this project's extension"
         << (extension && extension->weights_averaged ? ", sampled with its weights' moving average" : "")
         << (extension && extension->initial_prior_refitted ? ", its class prior refitted after training by `posegen fit-prior`"
                                                            : "")
-        << ")\n\n";
+        << ")\n\n" << describe_extension_criteria(ExtensionCriteria{}) << "\n\n";
     for (const auto& item : table.extension_bar)
       out << "- **" << item.claim << "**: " << item.verdict
           << bar_seeds_note(item) << "."
           << (item.evidence.empty() ? "" : " " + item.evidence + ".") << "\n";
   }
   return out.str();
+}
+
+std::string describe_extension_criteria(const ExtensionCriteria& criteria) {
+  return "Judged by: the mean of " + std::to_string(criteria.seeds) +
+         " training seeds each of it, `a2m` and `proposed`; accuracy at least " + fixed(criteria.min_accuracy, 2) +
+         " and at least `a2m`'s; multimodality within " + fixed(criteria.max_multimodality_gap, 1) +
+         " of real's; first-frame D at least `init`'s; FID below `a2m`'s and `proposed`'s, with the seed ranges apart.";
 }
 
 std::string write_ablation(const std::string& evaluations_dir, const std::string& json_path,
@@ -534,7 +544,7 @@ std::string write_ablation(const std::string& evaluations_dir, const std::string
   if (!markdown_path.empty()) write_text_atomically(markdown_path, ablation_markdown(table));
   std::string summary = "ablation of " + std::to_string(table.rows.size() - 1) + " variants:";
   for (const auto& claim : table.claims) summary += " [" + claim.claim + ": " + claim.verdict + "]";
-  for (const auto& item : table.extension_bar) summary += " [bar, " + item.claim + ": " + item.verdict + "]";
+  for (const auto& item : table.extension_bar) summary += " [extension criteria, " + item.claim + ": " + item.verdict + "]";
   return summary;
 }
 

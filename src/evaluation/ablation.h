@@ -1,7 +1,7 @@
-// Owns the ablation table (issue #6): the real row and the four variants'
+// Owns the ablation table: the real row and the four variants'
 // `posegen evaluate --json` files (one per training seed), laid beside the published rows,
 // and a verdict on each of the paper's claims read off the measured 95% intervals and the
-// spread between seeds, plus issue #19's bar for this project's extension preset, so the
+// spread between seeds, plus the extension criteria for this project's own preset, so the
 // README's "agree or not" statements come from the numbers, not from a person.
 #pragma once
 #include <map>
@@ -33,7 +33,7 @@ struct AblationRow {
 };
 
 // One of the paper's claims, as a chain of "row A's metric is lower (or higher) than row B's";
-// also one item of issue #19's bar for the extension preset.
+// also one item of the extension criteria.
 struct ClaimVerdict {
   std::string claim;
   std::string verdict;   // claims: agrees | agrees in direction only | does not agree | disagrees | not judged: ...
@@ -42,10 +42,20 @@ struct ClaimVerdict {
   int fewest_seeds = 0;  // the fewest seeds among the rows compared (0: not judged)
 };
 
+// What this project's extension preset must show against the paper's rows to count as an
+// improvement: each a threshold, so the table states the criteria it judged by.
+struct ExtensionCriteria {
+  int seeds = 3;                     // training seeds each of the extension, a2m and proposed
+  double min_accuracy = 0.92;        // and at least a2m's
+  double max_multimodality_gap = 0.3;  // from real's
+  // Besides: first-frame D at least init's; FID below a2m's and proposed's, seed ranges apart.
+};
+std::string describe_extension_criteria(const ExtensionCriteria& criteria);
+
 struct AblationTable {
   std::vector<AblationRow> rows;  // real first, then the variants in ablation order, then the extension
   std::vector<ClaimVerdict> claims;
-  std::vector<ClaimVerdict> extension_bar;  // issue #19's bar for proposed-plus, when its file is there
+  std::vector<ClaimVerdict> extension_bar;  // the extension criteria for proposed-plus, when its file is there
   std::vector<std::string> missing;         // variants without an evaluation file (partial tables only)
   bool same_budget = true;  // every variant trained for the same iterations
   std::string protocol;     // every row's; rows of different protocols are refused

@@ -22,7 +22,7 @@ struct ModelConfig {
   bool learnable_initial_hidden = false;
   // Change (2): GRU -> 2 Linear -> MS-GCN layers -> per-joint linear decoder.
   bool gcn_decoder = false;
-  // This project's extensions of change (1), not the paper's (issue #19); the paper's presets keep
+  // This project's extensions of change (1), not the paper's; the paper's presets keep
   // the defaults. initial_prior: "standard", z_f ~ N(0, I) as in the paper, or "class", a learned
   // Gaussian per action p(z_f | c), so a sampled first pose belongs to the action asked for.
   std::string initial_prior = "standard";

@@ -22,7 +22,7 @@ namespace posegen {
 enum class GemmPrecision { fp32, bf16 };
 // "fp32" | "bf16" | "auto"; anything else fails naming `source`. bf16 also fails, with the reason,
 // where this CPU has no bf16 GEMM. "auto" is bf16 where the CPU has AVX-512 BF16 instructions (the
-// faster route, session 36: equal quality at 50,000 iterations) and fp32 elsewhere.
+// faster route, with quality equal to fp32's at 50,000 iterations) and fp32 elsewhere.
 GemmPrecision gemm_precision_from_name(const std::string& name, const std::string& source);
 std::string gemm_precision_name(GemmPrecision precision);
 // This thread's precision for the products below (fp32 unless a scope says otherwise).

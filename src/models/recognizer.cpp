@@ -51,7 +51,7 @@ torch::Tensor RecognizerBlockImpl::forward(const torch::Tensor& x) {
   auto y = temporal(spatial->forward(x).permute({0, 3, 1, 2}));                  // (N, C_out, T', J)
   // The shortcut gets a contiguous (NCHW) copy: on a channels-last input, oneDNN's strided 1x1
   // convolution backward writes past its workspace when C_in is under its channel block (16 with
-  // AVX-512), corrupting the heap (oneDNN issue #6035; reproduced with Debian's python3-torch 1.13).
+  // AVX-512), corrupting the heap (upstream oneDNN bug 6035; reproduced with Debian's python3-torch 1.13).
   auto residual = shortcut ? shortcut(channels_first.contiguous()) : channels_first;
   return torch::relu(y + residual).permute({0, 2, 3, 1});                        // (N, T', J, C_out)
 }

@@ -116,7 +116,7 @@ void check_fits_in_memory(int64_t sequences, int frames, int joints, const std::
   std::ostringstream message;
   message << std::fixed;
   message.precision(1);
-  message << "the motions would take " << bytes / 1e9 << " GB, more than half of this machine's " << memory / 1e9
+  message << "the motions would take " << bytes / 1e9 << " GB, more than half of the machine's " << memory / 1e9
           << " GB of memory (ask for fewer sequences or frames, in several runs with different --seed values)";
   fail(request, message.str());
 }

@@ -367,7 +367,7 @@ PYBIND11_MODULE(posegen, m) {
       },
       py::arg("evaluations"), py::arg("partial") = false,
       "The dict `posegen ablation --json` writes for a folder of evaluation files (real, a2m, init, gcn, "
-      "proposed, optional proposed-plus; more seeds as VARIANT-seedN): rows, claim verdicts, issue #19's bar.");
+      "proposed, optional proposed-plus; more seeds as VARIANT-seedN): rows, claim verdicts, the extension criteria.");
   m.def(
       "write_bvh",
       [](const std::string& path, const py::handle& joints, double fps, const std::string& skeleton,

@@ -54,7 +54,7 @@ DataParallel::DataParallel(int rank, int world_size, const std::string& host, ui
     auto group_options = c10d::ProcessGroupGloo::Options::create(
         std::chrono::duration_cast<std::chrono::milliseconds>(kCollectiveTimeout));
     // Loopback for a local group; otherwise the interface GLOO_SOCKET_IFNAME names, or the
-    // address this machine's hostname resolves to (Gloo's default).
+    // address the host's name resolves to (Gloo's default).
     const char* interface = std::getenv("GLOO_SOCKET_IFNAME");
     if (interface && *interface) {
       group_options->devices.push_back(c10d::ProcessGroupGloo::createDeviceForInterface(interface));

@@ -206,8 +206,8 @@ std::map<std::string, double> GeneratorTrainingTask::backward(const std::map<std
   int64_t slot = 0;
   for (const auto& [name, value] : losses) averaged_[slot++].copy_(value.detach().reshape({}));
   // The collective takes 5-6 ms here (Gloo's threads and the kernel's loopback copies), so the
-  // next batch, which depends on no weight, is drawn meanwhile (faster than after it: README,
-  // "Training speed", session 49).
+  // next batch, which depends on no weight, is drawn meanwhile (faster than after it:
+  // docs/performance.md).
   parallel_->start_average(averaged_);
   std::string sampler_state = sampler_.state();
   torch::Tensor noise_state = noise_.get_state();

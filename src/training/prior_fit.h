@@ -2,7 +2,7 @@
 // E_f's posteriors at every training crop, a diagonal Gaussian mixture per action fitted to
 // them by EM, its number of components chosen on held-out clips, and the refitted model. A
 // single Gaussian trained by the KL term already is the moment-matched aggregate posterior
-// (results/humanact12/README.md, session 32); a mixture can follow that posterior's clusters.
+// (results/humanact12/README.md, "Class prior refit"); a mixture can follow that posterior's clusters.
 // This is ex-post density estimation (Ghosh et al., ICLR 2020), and uses no evaluator.
 #pragma once
 #include <string>

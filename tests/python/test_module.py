@@ -1,4 +1,4 @@
-"""Tests of the posegen Python module against the posegen CLI (issue #21).
+"""Tests of the posegen Python module against the posegen CLI.
 
 Run by CTest with Debian's python3 and PYTHONPATH=build/python:
   test_module.py module      generation, kinematics and bad input; needs only the repository
@@ -32,10 +32,13 @@ def shared_dir():
 
 
 def readme_examples():
-    """The ```python blocks of the README's "Python module" section, in order."""
-    with open(os.path.join(REPO, "README.md")) as f:
-        section = f.read().split("## Python module\n", 1)[1].split("\n## ", 1)[0]
-    return [block.split("\n```", 1)[0] for block in section.split("```python\n")[1:]]
+    """The ```python blocks of README.md, then of docs/python.md, in order: the README's generation
+    example and the Python reference page's evaluator example."""
+    blocks = []
+    for page in ("README.md", os.path.join("docs", "python.md")):
+        with open(os.path.join(REPO, page)) as f:
+            blocks += [block.split("\n```", 1)[0] for block in f.read().split("```python\n")[1:]]
+    return blocks
 
 
 def run_example(code):

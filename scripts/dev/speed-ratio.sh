@@ -1,18 +1,18 @@
 #!/usr/bin/env bash
-# Issue #18's ratio target with the two sides drawn alike: ROUNDS rounds, each timing the
+# The training-speed ratio against the PyTorch-eager reference, the two sides drawn alike: ROUNDS rounds, each timing the
 # PyTorch-eager reference (bench/reference_a2m.py, 2 threads, REFERENCE_ITERS steps, the malloc
 # settings posegen_bench gives it) and then posegen's `a2m` step on the whole machine
 # (`train --workers 2`, real HumanAct12 batches, 60 iterations timed over the last 40) in each
-# PRECISIONS, back to back. The machine's speed drifts by 10-20% within an hour here (README,
+# PRECISIONS, back to back. A virtual machine's speed can drift by 10-20% within an hour (docs/performance.md,
 # "Training speed"), so a ratio of one reference run and one posegen run taken minutes apart moves
 # with it; within a round both sides see the same machine, and the rounds show the spread.
 #
-#   scripts/speed-ratio.sh [OUT.md]        (an otherwise idle machine; build/ built; ../shared)
+#   scripts/dev/speed-ratio.sh [OUT.md]        (an otherwise idle machine; build/ built; ../shared)
 # ROUNDS (default 5), REFERENCE_ITERS (default 20), PRECISIONS (default "bf16 fp32").
 set -euo pipefail
-cd "$(dirname "$0")/.."
+cd "$(dirname "$0")/../.."
 # Written to standard output unless OUT.md is given: reopening /dev/stdout would truncate a file
-# the caller appends to (scripts/benchmark-table.sh does).
+# the caller appends to (scripts/dev/benchmark-table.sh does).
 [ -z "${1:-}" ] || exec > "$1"
 data=${POSEGEN_SHARED:-../shared}/data/HumanAct12
 rounds=${ROUNDS:-5}

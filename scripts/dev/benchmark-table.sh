@@ -1,17 +1,17 @@
 #!/usr/bin/env bash
-# The README's speed table in one invocation (issue #18), on an otherwise idle machine:
+# The speed table of docs/performance.md in one invocation, on an otherwise idle machine:
 #   - the a2m step, fp32 and bf16, against bench/reference_a2m.py (PyTorch eager) at 1 and 2 threads;
 #   - train_iteration (batch 128 x 60, the same seeded 20 batches) for all four variants and
 #     proposed-plus, fp32 and bf16, one process at 1 and at 2 threads;
 #   - the same step in real training runs on HumanAct12, one process at 2 threads against two local
 #     worker processes of one thread (train --workers 2): 60 iterations each, timed over the last 40;
 #   - sampling 3000 x 60 for each variant, 2 threads.
-#   scripts/benchmark-table.sh [OUT.md]      (needs ../shared for the real data; build/ built)
+#   scripts/dev/benchmark-table.sh [OUT.md]      (needs ../shared for the real data; build/ built)
 # PRESETS (default: all five) narrows the table, e.g. PRESETS=a2m for the reference ratios alone
-# in a few minutes. With a2m it ends with scripts/speed-ratio.sh's interleaved rounds (ROUNDS, default 3).
+# in a few minutes. With a2m it ends with scripts/dev/speed-ratio.sh's interleaved rounds (ROUNDS, default 3).
 set -euo pipefail
-cd "$(dirname "$0")/.."
-[ -z "${1:-}" ] || exec > "$1"  # else standard output (see scripts/speed-ratio.sh)
+cd "$(dirname "$0")/../.."
+[ -z "${1:-}" ] || exec > "$1"  # else standard output (see scripts/dev/speed-ratio.sh)
 data=${POSEGEN_SHARED:-../shared}/data/HumanAct12
 work=$(mktemp -d)  # kept, with the raw benchmark output, if the table cannot be made
 presets=${PRESETS:-a2m init gcn proposed proposed-plus}
@@ -80,8 +80,8 @@ print("| --- |" + " --- |" * len(presets))
 print("| fp32, oneDNN | " + " | ".join(f"{two['sample_3000x60/' + p]:.2f}" for p in presets) + " |")
 PY
 if [[ " $presets " == *" a2m "* ]]; then
-  # The ratio target again, its two sides timed back to back in rounds (scripts/speed-ratio.sh):
+  # The ratio target again, its two sides timed back to back in rounds (scripts/dev/speed-ratio.sh):
   # the row above takes the reference and the workers minutes apart.
-  { echo; echo "Interleaved rounds (scripts/speed-ratio.sh):"; echo; ROUNDS=${ROUNDS:-3} scripts/speed-ratio.sh; }
+  { echo; echo "Interleaved rounds (scripts/dev/speed-ratio.sh):"; echo; ROUNDS=${ROUNDS:-3} scripts/dev/speed-ratio.sh; }
 fi
 rm -rf "$work"

@@ -7,7 +7,7 @@ its joints' Lie parameters and places each joint at R @ (bone length * raw offse
 from its chain predecessor. Bone lengths come from the first frame of one fixed
 HumanAct12 clip. Only the first 4 sequences are kept.
 
-Run: /usr/bin/python3 scripts/make_lie_golden.py ../shared
+Run: /usr/bin/python3 scripts/dev/make_lie_golden.py ../shared
 """
 import sys
 from pathlib import Path
@@ -60,7 +60,7 @@ def main():
             R = R @ exp_map(lie[:, chain[i]])
             joints[:, chain[i]] = (R @ translation[chain[i]][:, None]).squeeze(-1) + joints[:, chain[i - 1]]
     out = joints.reshape(KEEP, 60, 72).float().numpy()
-    target = Path(__file__).resolve().parent.parent / "tests/data/a2m_lie_fk_golden.npy"
+    target = Path(__file__).resolve().parents[2] / "tests/data/a2m_lie_fk_golden.npy"
     np.save(target, out)
     print(f"wrote {target} {out.shape}")
 

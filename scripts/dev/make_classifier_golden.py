@@ -8,7 +8,7 @@ and logits; and the coarse classifier's predictions on Action2Motion's own 20
 samples exactly as the file holds them (no re-centring), which
 `posegen evaluate --motions ... --h0 zero --predictions` must reproduce.
 
-Run: /usr/bin/python3 scripts/make_classifier_golden.py ../shared
+Run: /usr/bin/python3 scripts/dev/make_classifier_golden.py ../shared
 """
 import sys
 from pathlib import Path
@@ -17,7 +17,7 @@ import numpy as np
 import torch
 
 SHARED = Path(sys.argv[1] if len(sys.argv) > 1 else "../shared")
-OUT = Path(__file__).resolve().parent.parent / "tests/data"
+OUT = Path(__file__).resolve().parents[2] / "tests/data"
 
 
 def run(state, motions):

@@ -4,9 +4,9 @@
 # fuzz/corpus_torch_legacy (fuzz/make_seeds.py wrote them) with fuzz/torch_legacy.dict, and
 # caps inputs at 64 KiB, so a run parses a small file; the npy target from tests/data.
 # Crashes land in build-fuzz/; each target's last status line (runs, exec/s) is printed.
-#   scripts/fuzz.sh [SECONDS] [TARGETS]   (TARGETS: "torch_legacy npy", the default)
+#   scripts/dev/fuzz.sh [SECONDS] [TARGETS]   (TARGETS: "torch_legacy npy", the default)
 set -euo pipefail
-cd "$(dirname "$0")/.."
+cd "$(dirname "$0")/../.."
 seconds=${1:-300}
 targets=${2:-torch_legacy npy}
 CXX=clang++ cmake -S fuzz -B build-fuzz -DCMAKE_BUILD_TYPE=RelWithDebInfo > /dev/null
@@ -21,7 +21,7 @@ for target in $targets; do
   case $target in
     torch_legacy) extra=(-dict=../fuzz/torch_legacy.dict -max_len=65536) ;;
     npy) extra=() ;;
-    *) echo "scripts/fuzz.sh: unknown target '$target' (torch_legacy or npy)" >&2; exit 1 ;;
+    *) echo "scripts/dev/fuzz.sh: unknown target '$target' (torch_legacy or npy)" >&2; exit 1 ;;
   esac
   ./fuzz_"$target" -max_total_time="$seconds" -rss_limit_mb=4096 -print_final_stats=1 "${extra[@]}" \
     corpus_"$target" 2>&1 | tee fuzz_"$target".log | grep -E '^#[0-9]+[[:space:]]+DONE|stat::(number_of_executed_units|average_exec_per_sec)|ERROR' || true
