@@ -126,7 +126,8 @@ posegen_use_tcmalloc(posegen)
 
 # The `posegen` Python module (src/python/module.cpp) from Debian's pybind11-dev, built for
 # Debian's python3 (the one with python3-numpy and python3-torch), not whichever python3 is first
-# on PATH. It lands in build/python; scripts/setup.sh puts that on Debian python3's path.
+# on PATH. It lands in build/python (PYTHONPATH=build/python), and `cmake --install` puts it on
+# Debian python3's path under the prefix.
 option(POSEGEN_PYTHON "Build the posegen Python module" ON)
 if(POSEGEN_PYTHON)
   if(NOT DEFINED PYTHON_EXECUTABLE AND EXISTS /usr/bin/python3)

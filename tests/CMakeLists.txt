@@ -32,3 +32,16 @@ if(TARGET posegen_python)
   set_property(TEST install.consumer PROPERTY ENVIRONMENT
                "POSEGEN_INSTALLED_PYTHON_DIR=${CMAKE_INSTALL_LIBDIR}/python${PYTHON_VERSION_MAJOR}.${PYTHON_VERSION_MINOR}/dist-packages")
 endif()
+
+# The documentation: no build history in tracked text, every documented command still parses
+# (its subcommand, options and files exist), and the README's quick start runs as written.
+set(docs_python ${PYTHON_EXECUTABLE})
+if(NOT docs_python)
+  find_program(docs_python NAMES python3 REQUIRED)
+endif()
+add_test(NAME docs.no_build_history COMMAND ${docs_python} ${CMAKE_CURRENT_SOURCE_DIR}/docs/check_history.py ${CMAKE_SOURCE_DIR})
+add_test(NAME docs.commands COMMAND ${docs_python} ${CMAKE_CURRENT_SOURCE_DIR}/docs/check_commands.py parse
+         ${CMAKE_SOURCE_DIR} $<TARGET_FILE:posegen>)
+add_test(NAME docs.quickstart COMMAND ${docs_python} ${CMAKE_CURRENT_SOURCE_DIR}/docs/check_commands.py quickstart
+         ${CMAKE_SOURCE_DIR} $<TARGET_FILE:posegen> ${CMAKE_CURRENT_BINARY_DIR}/docs-quickstart)
+set_tests_properties(docs.no_build_history docs.commands docs.quickstart PROPERTIES TIMEOUT 300)
