@@ -14,6 +14,7 @@ find_package(CLI11 REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(CAIRO REQUIRED IMPORTED_TARGET cairo)
 find_package(GIF REQUIRED)
+find_package(ZLIB REQUIRED)
 # oneDNN (Debian's libdnnl-dev, the library libtorch itself links): its fp32 sgemm for the
 # models' inference GEMMs (src/models/dense.h).
 find_path(DNNL_INCLUDE_DIR dnnl.h REQUIRED)
@@ -71,7 +72,7 @@ target_include_directories(posegen_core PUBLIC $<BUILD_INTERFACE:${CMAKE_SOURCE_
                            $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/posegen>)
 target_include_directories(posegen_core PRIVATE ${DNNL_INCLUDE_DIR} ${GLOO_INCLUDE_DIR})
 target_link_libraries(posegen_core PUBLIC ${TORCH_LIBRARIES} nlohmann_json::nlohmann_json
-                      PkgConfig::CAIRO GIF::GIF ${DNNL_LIBRARY})
+                      PkgConfig::CAIRO GIF::GIF ZLIB::ZLIB ${DNNL_LIBRARY})
 if(MVEC_LIBRARY AND CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
   target_link_libraries(posegen_core PUBLIC ${MVEC_LIBRARY})
   # PUBLIC although only src/util/simd.h reads it: a precompiled header is only used with

@@ -5,7 +5,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 packages=(build-essential cmake pkg-config libtorch-dev libopenblas0-openmp libcli11-dev
-          nlohmann-json3-dev libdnnl-dev libgloo-dev libgoogle-perftools-dev libgtest-dev libbenchmark-dev libcairo2-dev libgif-dev
+          nlohmann-json3-dev zlib1g-dev libdnnl-dev libgloo-dev libgoogle-perftools-dev libgtest-dev libbenchmark-dev libcairo2-dev libgif-dev
           pybind11-dev python3-torch python3-numpy chromium ffmpeg)
 # Node.js and npm build the report's three.js bundle and run the browser tests.
 command -v node > /dev/null && command -v npm > /dev/null || packages+=(nodejs npm)

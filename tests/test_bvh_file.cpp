@@ -254,6 +254,10 @@ TEST(BvhFile, MalformedFilesAreOneLineNamingTheFileAndLine) {
       {replaced(good, "OFFSET 0 1 0", "OFFSET 0 1"), "expected an OFFSET coordinate (a finite number), found 'CHANNELS'"},
       {good.substr(0, good.find("JOINT foot")), "the file ends where OFFSET, CHANNELS, JOINT, End Site or '}' should be"},
       {replaced(good, "MOTION", "ROOT other\n{\nOFFSET 0 0 0\n}\nMOTION"), "more than one ROOT"},
+      // A count above the names that follow: the line is short, not the next keyword a channel.
+      {replaced(good, "CHANNELS 3 Xrotation", "CHANNELS 4 Xrotation"), "x.bvh: line 9: joint 'knee': CHANNELS 4 names only 3 channels"},
+      // A binary file: its bytes are escaped, never put on the terminal as they are.
+      {std::string("\x7f" "ELF\x02\x01\x01\x00\x00 \x1b[31m \xff\xfe", 16), "expected 'HIERARCHY', found '\\x7fELF\\x02\\x01\\x01"},
   };
   for (const auto& c : cases) {
     try {
@@ -263,6 +267,7 @@ TEST(BvhFile, MalformedFilesAreOneLineNamingTheFileAndLine) {
       const std::string message = error.what();
       EXPECT_NE(message.find(c.expected), std::string::npos) << message;
       EXPECT_EQ(message.find('\n'), std::string::npos) << message;
+      for (const unsigned char byte : message) EXPECT_TRUE(byte >= 0x20 && byte < 0x7f) << "a raw byte in: " << message;
     }
   }
 }

@@ -114,6 +114,13 @@ TEST(DatasetManifest, BadManifestsAndClipsAreOneClearError) {
                           "labels.csv line 3: action 'c' is not one of the manifest's classes");
   EXPECT_ERROR_CONTAINING(load("header", clips, "name,label\nclip_000,a\n"), "header must name the columns clip and action");
   EXPECT_ERROR_CONTAINING(load("twice", clips, good_csv + "clip_000,b\n"), "clip clip_000 is labelled twice");
+  // A labels CSV saved by a spreadsheet starts with a UTF-8 byte-order mark: read as if it had none.
+  const MotionDataset marked = load("byte_order_mark", clips, "\xEF\xBB\xBF" + good_csv);
+  EXPECT_EQ(marked.clips.size(), clips.size());
+  // A number too large for a double names the manifest, not only the parser.
+  const std::string huge = write_dataset("huge_number", clips, good_csv, cmu);
+  write_text_atomically(huge, "{\"name\": \"x\", \"unit_scale\": 1e400}");
+  EXPECT_ERROR_CONTAINING(read_dataset_manifest(huge), huge + ": not usable JSON");
   auto with_nan = clips;
   with_nan[1] = with_nan[1].clone();
   with_nan[1].index_put_({2, 3, 1}, std::nan(""));

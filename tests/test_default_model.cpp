@@ -13,6 +13,7 @@
 #include "skeleton/kinematics.h"
 #include "test_helpers.h"
 #include "util/error.h"
+#include "util/files.h"
 
 using namespace posegen;
 namespace fs = std::filesystem;
@@ -116,4 +117,40 @@ TEST_P(RealDataBundledModel, SamplesClassifyAtTheCommittedAccuracy) {
                            committed.at("metrics").at("accuracy").at("ci95").get<double>();
   std::cout << "bundled model accuracy " << accuracy << " (committed " << committed_accuracy << " +- " << tolerance << ")\n";
   EXPECT_NEAR(accuracy, committed_accuracy, tolerance);
+}
+
+// Every committed checkpoint passes the archive check that loading runs (so old checkpoints still
+// load), and a copy with damaged bytes is refused on load, naming the file, rather than sampled.
+TEST(CheckpointIntegrity, CommittedCheckpointsPassAndDamagedOnesAreRefused) {
+  int checked = 0;
+  for (const char* tree : {"models", "results"})
+    for (const auto& entry : fs::recursive_directory_iterator(std::string(POSEGEN_SOURCE_DIR) + "/" + tree))
+      if (entry.path().filename() == "checkpoint.pt") {
+        EXPECT_NO_THROW(check_archive_integrity(entry.path().string())) << entry.path();
+        ++checked;
+      }
+  EXPECT_GT(checked, 20);
+
+  const std::string dir = test::temp_path("damaged_checkpoint");
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  for (const char* file : {"checkpoint.pt", "config.json"}) fs::copy_file(kModels + "default/" + file, dir + "/" + file);
+  std::string bytes = read_file(dir + "/checkpoint.pt");
+  for (size_t at = bytes.size() / 3; at < bytes.size() / 3 + 100; ++at) bytes[at] = static_cast<char>(bytes[at] ^ 0x5a);
+  write_text_atomically(dir + "/checkpoint.pt", bytes);
+  try {
+    load_generator(dir, torch::kCPU);
+    ADD_FAILURE() << "a damaged checkpoint loaded";
+  } catch (const Error& error) {
+    EXPECT_NE(std::string(error.what()).find(dir + "/checkpoint.pt"), std::string::npos) << error.what();
+    EXPECT_NE(std::string(error.what()).find("corrupt"), std::string::npos) << error.what();
+  }
+  const auto cli = test::run_posegen("generate --model " + dir + " --action walk --out " + dir + "/walk.npy");
+  EXPECT_EQ(cli.exit_code, 1) << cli.output;
+  EXPECT_NE(cli.output.find("is corrupt"), std::string::npos) << cli.output;
+  EXPECT_FALSE(fs::exists(dir + "/walk.npy"));
+
+  // A truncated file is refused too.
+  write_text_atomically(dir + "/checkpoint.pt", read_file(kModels + "default/checkpoint.pt").substr(0, 1000000));
+  EXPECT_THROW(load_generator(dir, torch::kCPU), Error);
 }

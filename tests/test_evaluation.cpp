@@ -182,6 +182,28 @@ TEST(RealData, ClassifierRecognisesTheRealClips) {
   EXPECT_GE(accuracy, 0.99);
 }
 
+// Covariances that do not commute, where (S1 S2)^1/2 is not S1^1/2 S2^1/2 and a formula that
+// multiplies the two in the wrong place gives another number. For 2 x 2 PSD matrices the trace of
+// the square root has a closed form: tr M^1/2 = sqrt(tr M + 2 sqrt(det M)), with M = S1^1/2 S2 S1^1/2,
+// tr M = tr(S1 S2) and det M = det S1 det S2: an answer that needs no matrix square root at all.
+TEST(Metrics, FrechetDistanceOfNonCommutingCovariancesMatchesTheClosedForm) {
+  const double s1[2][2] = {{2.0, 0.9}, {0.9, 1.0}};
+  const double s2[2][2] = {{0.5, -0.3}, {-0.3, 3.0}};
+  const double mu_gap[2] = {0.7, -1.2};
+  const double trace_product = s1[0][0] * s2[0][0] + s1[0][1] * s2[1][0] + s1[1][0] * s2[0][1] + s1[1][1] * s2[1][1];
+  const double det1 = s1[0][0] * s1[1][1] - s1[0][1] * s1[1][0], det2 = s2[0][0] * s2[1][1] - s2[0][1] * s2[1][0];
+  const double expected = mu_gap[0] * mu_gap[0] + mu_gap[1] * mu_gap[1] + (s1[0][0] + s1[1][1]) + (s2[0][0] + s2[1][1]) -
+                          2.0 * std::sqrt(trace_product + 2.0 * std::sqrt(det1 * det2));
+  const auto matrix = [](const double (&m)[2][2]) {
+    return torch::tensor({m[0][0], m[0][1], m[1][0], m[1][1]}, torch::kFloat64).reshape({2, 2});
+  };
+  GaussianFit a{torch::zeros({2}, torch::kFloat64), matrix(s1)};
+  GaussianFit b{torch::tensor({mu_gap[0], mu_gap[1]}, torch::kFloat64), matrix(s2)};
+  ASSERT_FALSE(torch::allclose(torch::matmul(a.covariance, b.covariance), torch::matmul(b.covariance, a.covariance)));
+  EXPECT_NEAR(frechet_distance(a, b), expected, 1e-12);
+  EXPECT_NEAR(frechet_distance(b, a), expected, 1e-12);  // the distance is symmetric
+}
+
 TEST(RealData, RealVersusRealFidIsSmall) {
   POSEGEN_REQUIRE_SHARED(shared);
   EvaluationSources sources;

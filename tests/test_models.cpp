@@ -518,6 +518,15 @@ TEST(Config, SetOverridesApplyInOrder) {
   EXPECT_ERROR_CONTAINING(resolve_generator_configs("a2m", "", {"training.frames=sixty"}),
                     "preset a2m with --set: training config key 'frames' must be like 60, got \"sixty\"");
   EXPECT_ERROR_CONTAINING(resolve_generator_configs("", "", {}), "give exactly one of --preset and --config");
+  // Sizes no model could have, or none could fit, are refused naming the key and the value.
+  EXPECT_ERROR_CONTAINING(resolve_generator_configs("a2m", "", {"model.latent_size=0"}),
+                          "model config key 'latent_size' must be in [1, 1024], got 0");
+  EXPECT_ERROR_CONTAINING(resolve_generator_configs("proposed", "", {"model.hidden_size=0"}),
+                          "model config key 'hidden_size' must be in [1, 4096], got 0");
+  EXPECT_ERROR_CONTAINING(resolve_generator_configs("gcn", "", {"model.hidden_size=100000000"}),
+                          "model config key 'hidden_size' must be in [1, 4096], got 100000000");
+  EXPECT_ERROR_CONTAINING(resolve_generator_configs("gcn", "", {"model.gcn_layers=-2"}),
+                          "model config key 'gcn_layers' must be in [1, 16], got -2");
 }
 
 TEST(Config, ConfigFilesAreReadStrictly) {

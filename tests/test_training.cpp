@@ -1,5 +1,7 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <optional>
 #include <tuple>
@@ -149,6 +151,83 @@ TEST(FusedAdam, IsLibtorchsAdamBitForBit) {
             << (reference[i] - fused[i]).abs().max().item<float>();
     }
   }
+}
+
+// The loss is recon + lambda_kld * kld + lambda_kld_f * kld_f with the configured weights, in the
+// step's own losses and in every logged row (weights away from the presets' 0.001, so a total that
+// ignored either weight, or swapped them, would differ).
+// A crop longer than every clip is refused before the sampler pads the data set to it (which took
+// memory without bound and printed nothing); a crop of the longest clip's length still trains.
+TEST(Losses, CropsLongerThanEveryClipAreRefused) {
+  const MotionDataset dataset = synthetic_dataset(4);  // clips of 30, 37, 44 and 51 frames
+  TrainConfig train = small_training();
+  train.frames = 100000;
+  EXPECT_ERROR_CONTAINING(GeneratorTrainingTask(model_preset("a2m"), train, dataset, torch::kCPU),
+                          "training.frames: 100000 frames is longer than the data set's longest clip (51 frames)");
+  train.frames = 51;
+  EXPECT_NO_THROW(GeneratorTrainingTask(model_preset("a2m"), train, dataset, torch::kCPU));
+}
+
+// Values no run could use are refused before any data is read, in one line naming the option.
+TEST(CommandLine, BadSeedsThreadsAndGroupsAreRefusedBeforeTheDataLoads) {
+  const std::string out = test::temp_path("refused_run");
+  const std::string train = "train --preset a2m --data /nonexistent --out " + out + " ";
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {train + "--seed -1", "training config key 'seed' must be a whole number at least 0, got -1"},
+      {train + "--world-size 0", "--world-size 0: must be at least 1"},
+      {train + "--rank 1", "--rank 1: must lie in [0, 1)"},
+      {train + "--rank 2 --world-size 2 --master 127.0.0.1:1", "--rank 2: must lie in [0, 2)"},
+      {train + "--master 127.0.0.1:29500", "--master: joins a group"},
+      {train + "--workers 0", "--workers 0: must be at least 1"},
+      {"--threads -1 " + train, "--threads"},
+  };
+  for (const auto& [arguments, expected] : cases) {
+    const auto result = test::run_posegen(arguments);
+    EXPECT_EQ(result.exit_code, 1) << arguments << "\n" << result.output;
+    EXPECT_NE(result.output.find(expected), std::string::npos) << arguments << "\n" << result.output;
+    EXPECT_EQ(result.output.find("/nonexistent"), std::string::npos) << arguments << ": read the data first\n" << result.output;
+    EXPECT_EQ(std::count(result.output.begin(), result.output.end(), '\n'), 1) << arguments << "\n" << result.output;
+  }
+  EXPECT_FALSE(fs::exists(out));
+}
+
+TEST(Losses, TotalIsReconPlusTheConfiguredWeightsTimesTheKlTerms) {
+  const MotionDataset dataset = synthetic_dataset(16);
+  TrainConfig train = small_training();
+  train.lambda_kld = 0.37;
+  train.lambda_kld_f = 0.23;
+  const auto expected_total = [&](double recon, double kld, double kld_f) {
+    return recon + train.lambda_kld * kld + train.lambda_kld_f * kld_f;
+  };
+  GeneratorTrainingTask task(model_preset("proposed"), train, dataset, torch::kCPU);
+  const auto losses = task.compute_losses();
+  const double recon = losses.at("recon").item<double>(), kld = losses.at("kld").item<double>(),
+               kld_f = losses.at("kld_f").item<double>();
+  ASSERT_GT(kld, 0.0);
+  ASSERT_GT(kld_f, 0.0);
+  EXPECT_NEAR(losses.at("total").item<double>(), expected_total(recon, kld, kld_f), 1e-5 * expected_total(recon, kld, kld_f));
+
+  LoopConfig loop;
+  loop.iterations = 3;
+  loop.log_every = 1;
+  loop.quiet = true;
+  loop.out_dir = fresh_dir("losses_weighted");
+  GeneratorTrainingTask trained(model_preset("proposed"), train, dataset, torch::kCPU);
+  run_training(trained, loop);
+  std::ifstream log(loop.out_dir + "/log.csv");
+  std::string line;
+  std::getline(log, line);
+  ASSERT_EQ(line.rfind("iteration,total,recon,kld,kld_f", 0), 0u) << line;
+  int rows = 0;
+  while (std::getline(log, line)) {
+    std::vector<double> values;
+    std::stringstream cells(line);
+    for (std::string cell; std::getline(cells, cell, ',');) values.push_back(std::stod(cell));
+    ASSERT_GE(values.size(), 5u) << line;
+    EXPECT_NEAR(values[1], expected_total(values[2], values[3], values[4]), 1e-5 * values[1]) << line;
+    ++rows;
+  }
+  EXPECT_EQ(rows, 3);
 }
 
 TEST(Resume, TwoHalvesEqualOneRunBitForBit) {
@@ -726,6 +805,15 @@ std::string train_command(const std::string& data, const std::string& out, int i
 }
 
 }  // namespace
+
+// A rank that never arrives ends the rendezvous within its timeout, naming the missing rank,
+// instead of waiting without a word.
+TEST(DataParallel, ARankThatNeverArrivesIsNamedWithinTheTimeout) {
+  const auto started = std::chrono::steady_clock::now();
+  EXPECT_ERROR_CONTAINING(DataParallel(0, 3, "127.0.0.1", 0, {}, std::chrono::seconds(2)),
+                          "ranks 1, 2 did not arrive within 2 s (--rendezvous-timeout)");
+  EXPECT_LT(std::chrono::steady_clock::now() - started, std::chrono::seconds(30));
+}
 
 // Two local workers split each batch of 8 and average gradients over c10d Gloo: the same training
 // as one process on the whole batch, to float tolerance; and a two-worker run resumed halfway is

@@ -13,8 +13,29 @@ int main(int argc, char** argv) {
   CLI::App app{"posegen: action-conditioned 3D human motion generation and evaluation"};
   app.require_subcommand(1);
   int threads = 0;
-  app.add_option("--threads", threads, "compute threads (0 = all cores)")->capture_default_str();
+  app.add_option("--threads", threads, "compute threads (0 = all cores)")->check(CLI::Range(0, 4096))->capture_default_str();
   posegen::cli::register_commands(app, argc, argv);
+  // An unknown command, named as such (CLI11 alone says "A subcommand is required").
+  const std::vector<CLI::App*> commands = app.get_subcommands([](CLI::App*) { return true; });
+  for (int i = 1; i < argc; ++i) {
+    const std::string argument = argv[i];
+    if (argument == "--threads") {
+      ++i;
+      continue;
+    }
+    if (argument.empty() || argument[0] == '-') continue;
+    std::string known;
+    bool found = false;
+    for (const CLI::App* command : commands) {
+      found = found || command->get_name() == argument;
+      known += (known.empty() ? "" : ", ") + command->get_name();
+    }
+    if (!found) {
+      std::cerr << "posegen: error: unknown command '" << argument << "' (the commands: " << known << ")\n";
+      return 1;
+    }
+    break;
+  }
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

@@ -3,6 +3,7 @@
 // training/distributed).
 #include <unistd.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <iostream>
 #include <memory>
@@ -65,13 +66,35 @@ void print_resolved_config(const TrainOptions& options) {
   std::cout << nlohmann::json{{"model", to_json(configs.model)}, {"training", to_json(configs.training)}}.dump(2) << "\n";
 }
 
+// The group options, checked before any data is read: a worker count or world size below 1, a rank
+// outside the group, or --rank or --master without a group to join would otherwise train alone.
+void check_group(const DistributedConfig& group) {
+  if (group.workers < 1) fail("--workers " + std::to_string(group.workers), "must be at least 1");
+  if (group.world_size < 1) fail("--world-size " + std::to_string(group.world_size), "must be at least 1");
+  if (group.rank < 0 || group.rank >= group.world_size)
+    fail("--rank " + std::to_string(group.rank), "must lie in [0, " + std::to_string(group.world_size) + ") for --world-size " +
+                                                     std::to_string(group.world_size));
+  if (group.rendezvous_timeout < 1)
+    fail("--rendezvous-timeout " + std::to_string(group.rendezvous_timeout), "must be at least 1 second");
+  if (group.world_size == 1 && group.workers == 1 && !group.master.empty())
+    fail("--master", "joins a group: give --world-size (above 1) and --rank too");
+  if (group.workers > 1 && (group.world_size > 1 || !group.master.empty()))
+    fail("--workers", "starts its own local group; --rank, --world-size and --master join one by hand");
+}
+
 // Builds the config, loads the data set, runs (or resumes) the loop; with --workers or
 // --world-size, as one worker of a data-parallel group.
 void train_generator(const TrainOptions& options) {
   // Config errors first: they are cheaper to find than loading the data.
-  resolved_configs(options, nullptr);
+  const GeneratorConfigs requested = resolved_configs(options, nullptr);
   check_loop_config(options.loop);
   if (options.loop.out_dir.empty()) fail("posegen train", "--out is required (the run directory)");
+  check_group(options.distributed);
+  const int group_size = std::max(options.distributed.workers, options.distributed.world_size);
+  if (requested.training.batch_size % group_size != 0)  // before any worker starts, so it is said once
+    fail("--batch-size " + std::to_string(requested.training.batch_size),
+         "must split evenly between the " + std::to_string(group_size) + " workers");
+  if (options.distributed.world_size > 1) exit_with_parent();
   const MotionDataset dataset = load_dataset_from(options.data_dir, options.dataset_manifest);
   const GeneratorConfigs configs = resolved_configs(options, &dataset);
   const torch::Device device = parse_device(options.device);
@@ -94,10 +117,11 @@ void train_generator(const TrainOptions& options) {
           command.push_back(argument);
         workers.push_back(start_worker(command));
       }
-    });
+    }, std::chrono::seconds(group.rendezvous_timeout));
   } else if (group.world_size > 1) {
     const auto [host, port] = parse_master(group.master, "--master");
-    parallel = std::make_unique<DataParallel>(group.rank, group.world_size, host, port);
+    parallel = std::make_unique<DataParallel>(group.rank, group.world_size, host, port, nullptr,
+                                              std::chrono::seconds(group.rendezvous_timeout));
   } else if (group.workers < 1) {
     fail("--workers " + std::to_string(group.workers), "must be at least 1");
   }
@@ -150,6 +174,9 @@ void add_train_command(CLI::App& app, Action& selected, const std::vector<std::s
   command->add_option("--rank", options->distributed.rank, "join a group by hand: this worker's rank (0 writes)");
   command->add_option("--world-size", options->distributed.world_size, "join a group by hand: number of workers");
   command->add_option("--master", options->distributed.master, "join a group by hand: rank 0's HOST:PORT");
+  command->add_option("--rendezvous-timeout", options->distributed.rendezvous_timeout,
+                      "seconds to wait for every worker of the group to arrive")
+      ->capture_default_str();
   command->callback([=, &selected, &command_line] {
     for (const auto& [flag, key, value] : {std::tuple{"--seed", "seed", seed}, std::tuple{"--batch-size", "batch_size", batch_size},
                                            std::tuple{"--precision", "precision", precision}})

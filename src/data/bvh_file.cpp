@@ -4,10 +4,12 @@
 #include <array>
 #include <cctype>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <deque>
 #include <filesystem>
 #include <map>
+#include <set>
 
 #include "skeleton/axes.h"
 #include "util/error.h"
@@ -145,7 +147,20 @@ class Parser {
   [[noreturn]] void error(const std::string& what) const {
     const size_t at = std::min(position_, tokens_.size());
     const int line = at < tokens_.size() ? tokens_[at].line : tokens_.empty() ? 1 : tokens_.back().line;
-    fail(source_, "line " + std::to_string(line) + ": " + what);
+    // The message quotes the file's own text: a binary file given as BVH must not put its raw
+    // bytes on the terminal, so anything but printable ASCII is written as \xNN, and it is cut short.
+    std::string shown;
+    for (const unsigned char c : what.substr(0, 240)) {
+      if (c >= 0x20 && c < 0x7f) {
+        shown += static_cast<char>(c);
+      } else {
+        char escaped[5];
+        std::snprintf(escaped, sizeof escaped, "\\x%02x", c);
+        shown += escaped;
+      }
+    }
+    if (what.size() > 240) shown += "...";
+    fail(source_, "line " + std::to_string(line) + ": " + shown);
   }
 
   std::string peek() const { return position_ < tokens_.size() ? tokens_[position_].text : std::string(); }
@@ -197,7 +212,14 @@ class Parser {
         const double count = number("the channel count");
         if (count < 0 || count > 6 || count != std::floor(count))
           error("CHANNELS must be followed by a count from 0 to 6, got " + tokens_[position_ - 1].text);
-        for (int c = 0; c < static_cast<int>(count); ++c) joints_[index].channels.push_back(channel());
+        for (int c = 0; c < static_cast<int>(count); ++c) {
+          if (kStructureWords.count(peek())) {  // the line names fewer channels than its count
+            position_ -= c + 1;                  // reported at the count
+            error("joint '" + name + "': CHANNELS " + tokens_[position_].text + " names only " +
+                  std::to_string(c) + " channel" + (c == 1 ? "" : "s"));
+          }
+          joints_[index].channels.push_back(channel());
+        }
         has_channels = true;
       } else if (keyword == "JOINT") {
         parse_joint(index);
@@ -216,6 +238,9 @@ class Parser {
       }
     }
   }
+
+  // Words that end a CHANNELS line: the next part of the hierarchy.
+  inline static const std::set<std::string> kStructureWords = {"JOINT", "End", "OFFSET", "CHANNELS", "}", "MOTION"};
 
   Channel channel() {
     static const std::map<std::string, Channel> names = {

@@ -66,6 +66,7 @@ std::map<std::string, CsvLabel> read_label_csv(const std::string& path, const st
     return cells;
   };
   if (!std::getline(in, line)) fail(path, "empty labels CSV (expected a header: clip,action[,subject])");
+  if (line.rfind("\xEF\xBB\xBF", 0) == 0) line.erase(0, 3);  // a UTF-8 byte-order mark, as spreadsheets write
   const auto header = split(line);
   const auto column = [&](const std::string& name) {
     return static_cast<int>(std::find(header.begin(), header.end(), name) - header.begin());

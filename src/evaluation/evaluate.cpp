@@ -325,6 +325,8 @@ EvaluationResult evaluate(EvaluationInputs& inputs, const EvaluationConfig& requ
     // The classifier's GRU runs over every frame, so given motions and real crops of different
     // lengths would be scored unlike with like: the crops take the motions' length.
     const int motion_frames = static_cast<int>(inputs.motions.size(1));
+    if (motion_frames < 2)
+      fail(inputs.source, "have " + std::to_string(motion_frames) + " frame each; scoring needs motions of at least 2 frames");
     if (config.frames == 0) config.frames = motion_frames;
     if (config.frames != motion_frames)
       fail("--frames " + std::to_string(config.frames), inputs.source + " are " + std::to_string(motion_frames) +

@@ -28,6 +28,10 @@ struct CheckpointHeader {
 };
 // Opens a checkpoint, reads its header; the archive stays open for the rest.
 // A non-empty `expected_kind` must match the checkpoint's.
+// Fails naming `path` unless every entry of the checkpoint's zip archive matches the CRC-32 its
+// central directory records (a flipped byte or a truncation). open_checkpoint calls it.
+void check_archive_integrity(const std::string& path);
+
 CheckpointHeader open_checkpoint(const std::string& path, torch::serialize::InputArchive& archive,
                                  const std::string& expected_kind = "");
 // Writes the header open_checkpoint reads.

@@ -42,6 +42,25 @@ nlohmann::json to_json(const ModelConfig& config) { return nlohmann::json(config
 
 ModelConfig model_config_from_json(const nlohmann::json& json, const std::string& source) {
   ModelConfig config = read_config<ModelConfig>(json, source, "model");
+  // Sizes no model could have (a latent of 0, a layer of 0 units) or that could not fit in memory,
+  // refused before anything is built, naming the key.
+  const auto in_range = [&](const char* key, int value, int low, int high) {
+    if (value < low || value > high)
+      fail(source, std::string("model config key '") + key + "' must be in [" + std::to_string(low) + ", " +
+                       std::to_string(high) + "], got " + std::to_string(value));
+  };
+  in_range("num_joints", config.num_joints, 2, 1024);
+  in_range("num_classes", config.num_classes, 1, 100000);
+  in_range("hidden_size", config.hidden_size, 1, 4096);
+  in_range("latent_size", config.latent_size, 1, 1024);
+  in_range("prior_layers", config.prior_layers, 1, 16);
+  in_range("posterior_layers", config.posterior_layers, 1, 16);
+  in_range("decoder_layers", config.decoder_layers, 1, 16);
+  in_range("initial_frame_hidden", config.initial_frame_hidden, 1, 4096);
+  in_range("gcn_channels", config.gcn_channels, 1, 1024);
+  in_range("gcn_scales", config.gcn_scales, 1, 16);
+  in_range("gcn_layers", config.gcn_layers, 1, 16);
+  in_range("gcn_projection_hidden", config.gcn_projection_hidden, 1, 16384);
   if (config.initial_prior != "standard" && config.initial_prior != "class")
     fail(source, "model config key 'initial_prior' must be \"standard\" or \"class\", got \"" + config.initial_prior + "\"");
   if (config.initial_prior_components < 1 || config.initial_prior_components > 1024)

@@ -2,11 +2,15 @@
 
 #include <signal.h>
 #include <spawn.h>
+#include <sys/prctl.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <chrono>
 #include <cstdlib>
+#include <cstring>
+#include <iostream>
+#include <thread>
 
 #include <torch/csrc/distributed/c10d/ProcessGroupGloo.hpp>
 #include <torch/csrc/distributed/c10d/TCPStore.hpp>
@@ -23,6 +27,29 @@ constexpr std::chrono::seconds kCollectiveTimeout{300};
 
 std::string first_line(const std::string& text) { return text.substr(0, text.find('\n')); }
 
+constexpr const char* kParentVariable = "POSEGEN_WORKER_PARENT";
+
+// Every rank announces itself in the store, then waits until all have, up to `timeout`; Gloo's own
+// rendezvous would wait without a word and then fail without naming who was missing.
+void wait_for_every_rank(c10d::Store& store, int rank, int world_size, std::chrono::seconds timeout,
+                         const std::string& where) {
+  store.set("posegen/arrived/" + std::to_string(rank), std::vector<uint8_t>{1});
+  std::vector<std::string> keys;
+  for (int other = 0; other < world_size; ++other) keys.push_back("posegen/arrived/" + std::to_string(other));
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  while (!store.check(keys)) {
+    if (std::chrono::steady_clock::now() >= deadline) {
+      std::string missing;
+      int count = 0;
+      for (int other = 0; other < world_size; ++other)
+        if (!store.check({keys[other]})) missing += (count++ ? ", " : "") + std::to_string(other);
+      fail("worker group at " + where, (count > 1 ? "ranks " : "rank ") + missing + " did not arrive within " + std::to_string(timeout.count()) +
+                                           " s (--rendezvous-timeout)");
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+}
+
 }  // namespace
 
 std::pair<std::string, uint16_t> parse_master(const std::string& address, const std::string& source) {
@@ -37,7 +64,7 @@ std::pair<std::string, uint16_t> parse_master(const std::string& address, const 
 }
 
 DataParallel::DataParallel(int rank, int world_size, const std::string& host, uint16_t port,
-                           const std::function<void(uint16_t)>& before_rendezvous)
+                           const std::function<void(uint16_t)>& before_rendezvous, std::chrono::seconds rendezvous_timeout)
     : rank_(rank), world_size_(world_size) {
   if (world_size < 1 || rank < 0 || rank >= world_size)
     fail("--rank " + std::to_string(rank), "must be in 0.." + std::to_string(world_size - 1));
@@ -47,9 +74,12 @@ DataParallel::DataParallel(int rank, int world_size, const std::string& host, ui
     options.isServer = rank == 0;
     options.numWorkers = world_size;
     options.waitWorkers = false;  // rank 0 starts the local workers first
-    options.timeout = std::chrono::duration_cast<std::chrono::milliseconds>(kCollectiveTimeout);
+    // A worker's first connection waits for rank 0's store within the same bound.
+    options.timeout = std::chrono::duration_cast<std::chrono::milliseconds>(rendezvous_timeout);
     auto store = c10::make_intrusive<c10d::TCPStore>(host, options);
     if (rank == 0 && before_rendezvous) before_rendezvous(store->getPort());
+    wait_for_every_rank(*store, rank, world_size, rendezvous_timeout, host + ":" + std::to_string(store->getPort()));
+    store->setTimeout(std::chrono::duration_cast<std::chrono::milliseconds>(kCollectiveTimeout));
     store_ = store;
     auto group_options = c10d::ProcessGroupGloo::Options::create(
         std::chrono::duration_cast<std::chrono::milliseconds>(kCollectiveTimeout));
@@ -103,10 +133,35 @@ pid_t start_worker(const std::vector<std::string>& command) {
   std::vector<char*> argv;
   for (const auto& argument : command) argv.push_back(const_cast<char*>(argument.c_str()));
   argv.push_back(nullptr);
+  std::vector<std::string> environment_text = {std::string(kParentVariable) + "=" + std::to_string(getpid())};
+  for (char** variable = environ; *variable; ++variable)
+    if (std::strncmp(*variable, kParentVariable, std::strlen(kParentVariable)) != 0) environment_text.push_back(*variable);
+  std::vector<char*> environment;
+  for (auto& variable : environment_text) environment.push_back(variable.data());
+  environment.push_back(nullptr);
   pid_t pid = 0;
-  const int status = posix_spawn(&pid, command.at(0).c_str(), nullptr, nullptr, argv.data(), environ);
+  const int status = posix_spawn(&pid, command.at(0).c_str(), nullptr, nullptr, argv.data(), environment.data());
   if (status != 0) fail("--workers", "could not start a worker process (error " + std::to_string(status) + ")");
   return pid;
+}
+
+namespace {
+void parent_gone(int) {
+  static const char message[] = "posegen: error: --workers: this worker's launching process has gone; stopping\n";
+  const ssize_t ignored = write(STDERR_FILENO, message, sizeof message - 1);
+  (void)ignored;
+  _exit(1);
+}
+}  // namespace
+
+void exit_with_parent() {
+  const char* parent = std::getenv(kParentVariable);
+  if (!parent || !*parent) return;
+  struct sigaction action {};
+  action.sa_handler = parent_gone;
+  sigaction(SIGUSR2, &action, nullptr);
+  prctl(PR_SET_PDEATHSIG, SIGUSR2);
+  if (std::to_string(getppid()) != parent) parent_gone(0);  // it went before the signal was armed
 }
 
 void wait_for_workers(const std::vector<pid_t>& workers) {

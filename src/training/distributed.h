@@ -8,6 +8,7 @@
 #include <sys/types.h>
 
 #include <cstdint>
+#include <chrono>
 #include <functional>
 #include <memory>
 #include <string>
@@ -28,6 +29,7 @@ struct DistributedConfig {
   int rank = 0;            // --rank: this process's place in a group joined by hand
   int world_size = 1;      // --world-size
   std::string master;      // --master HOST:PORT: rank 0's rendezvous store
+  int rendezvous_timeout = 180;  // --rendezvous-timeout: seconds to wait for every rank to arrive
 };
 
 class DataParallel {
@@ -35,8 +37,11 @@ class DataParallel {
   // Joins a group of `world_size` at `host`:`port`. Rank 0 serves the store there (port 0:
   // any free port) and calls `before_rendezvous(port)` once it listens, before waiting for the
   // others; that is where a local launch starts them.
+  // Every rank must arrive within `rendezvous_timeout`; otherwise each fails naming the ranks that
+  // did not.
   DataParallel(int rank, int world_size, const std::string& host, uint16_t port,
-               const std::function<void(uint16_t)>& before_rendezvous = {});
+               const std::function<void(uint16_t)>& before_rendezvous = {},
+               std::chrono::seconds rendezvous_timeout = std::chrono::seconds(180));
   ~DataParallel();
   int rank() const { return rank_; }
   int world_size() const { return world_size_; }
@@ -62,8 +67,12 @@ class DataParallel {
 std::pair<std::string, uint16_t> parse_master(const std::string& address, const std::string& source);
 
 // Starts `command` (argv; its first entry is the program's path) as a child process sharing this
-// one's stdout and stderr; returns its pid.
+// one's stdout and stderr; returns its pid. The child learns its parent's pid (an environment
+// variable) for exit_with_parent.
 pid_t start_worker(const std::vector<std::string>& command);
+// In a worker that start_worker started: exits with one line (status 1) as soon as its parent has
+// gone, so a worker never lingers after a killed launch. Elsewhere it does nothing.
+void exit_with_parent();
 // Waits for the children; fails naming the first that exited with a non-zero status or a signal.
 void wait_for_workers(const std::vector<pid_t>& workers);
 // Ends the children (SIGTERM) without waiting for a clean exit: used when rank 0 fails.

@@ -1,5 +1,6 @@
 #include "training/generator_training.h"
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 
@@ -21,6 +22,12 @@ NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE(TrainConfig, batch_size, frames, learning_rat
 nlohmann::json to_json(const TrainConfig& config) { return nlohmann::json(config); }
 
 TrainConfig train_config_from_json(const nlohmann::json& json, const std::string& source) {
+  // The seed is unsigned: read as is, -1 would wrap to 2^64 - 1 without a word.
+  if (json.is_object() && json.contains("seed")) {
+    const auto& seed = json.at("seed");
+    if (!(seed.is_number_unsigned() || (seed.is_number_integer() && seed.get<int64_t>() >= 0)))
+      fail(source, "training config key 'seed' must be a whole number at least 0, got " + seed.dump());
+  }
   const TrainConfig config = read_config<TrainConfig>(json, source, "training");
   const nlohmann::json values = to_json(config);
   const auto require = [&](bool holds, const char* key, const char* rule) {
@@ -98,6 +105,19 @@ GemmPrecision training_precision(const std::string& name, const torch::Device& d
   return gemm_precision_from_name(name, "--precision");
 }
 
+// The crop length, refused when no clip is that long: a crop is a clip's frames, padded with its
+// last pose only where a clip is shorter, and crops longer than every clip would be mostly padding
+// (and take the memory of the whole padded data set).
+int checked_crop_length(const MotionDataset& dataset, int frames) {
+  int64_t longest = 0;
+  for (const auto& clip : dataset.clips) longest = std::max(longest, clip.joints.size(0));
+  if (frames > longest)
+    fail("training.frames", std::to_string(frames) + " frames is longer than the data set's longest clip (" +
+                                std::to_string(longest) + " frames); set the manifest's crop_length or --set " +
+                                "training.frames to at most " + std::to_string(longest));
+  return frames;
+}
+
 }  // namespace
 
 GeneratorTrainingTask::GeneratorTrainingTask(const ModelConfig& model_config, const TrainConfig& train_config,
@@ -106,7 +126,7 @@ GeneratorTrainingTask::GeneratorTrainingTask(const ModelConfig& model_config, co
       train_config_(train_config),
       dataset_(dataset),
       device_(device),
-      sampler_(dataset, train_config.frames, train_config.seed),
+      sampler_(dataset, checked_crop_length(dataset, train_config.frames), train_config.seed),
       precision_(training_precision(train_config.precision, device)),
       noise_(at::detail::createCPUGenerator(train_config.seed + 1)) {
   if (model_config_.num_classes != dataset.num_classes())

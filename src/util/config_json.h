@@ -18,6 +18,8 @@ inline nlohmann::json read_json_file(const std::string& path) {
     return nlohmann::json::parse(read_file(path));
   } catch (const nlohmann::json::parse_error& e) {
     fail(path, std::string("not valid JSON: ") + e.what());
+  } catch (const nlohmann::json::exception& e) {  // a number too large for a double (1e400), say
+    fail(path, std::string("not usable JSON: ") + e.what());
   }
 }
 
