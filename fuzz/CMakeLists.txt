@@ -1,16 +1,31 @@
-# Fuzz targets for the two readers of untrusted files. Needs clang:
-#   scripts/dev/fuzz.sh [SECONDS]
+# Fuzz targets for the readers of untrusted files: .npy, legacy torch.save (the classifiers),
+# BVH, and the checkpoint archive check. Needs clang:
+#   scripts/dev/fuzz.sh [SECONDS] [TARGETS]
 cmake_minimum_required(VERSION 3.18)
 project(posegen_fuzz LANGUAGES CXX)
 set(CMAKE_CXX_STANDARD 17)
 find_package(Torch REQUIRED)
-set(SRC ${CMAKE_CURRENT_SOURCE_DIR}/../src)
-set(READERS ${SRC}/data/npy.cpp ${SRC}/data/torch_legacy.cpp ${SRC}/util/files.cpp)
-foreach(target fuzz_torch_legacy fuzz_npy)
-  add_executable(${target} ${target}.cpp ${READERS})
-  target_include_directories(${target} PRIVATE ${SRC})
-  target_compile_definitions(${target} PRIVATE POSEGEN_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}/..")
+find_package(nlohmann_json REQUIRED)
+find_package(ZLIB REQUIRED)
+set(ROOT ${CMAKE_CURRENT_SOURCE_DIR}/..)
+set(SRC ${ROOT}/src)
+# The generated headers the readers include, made as the main build makes them.
+file(READ ${ROOT}/skeletons/humanact12.json HUMANACT12_SKELETON_JSON)
+file(READ ${ROOT}/skeletons/ntu25.json NTU25_SKELETON_JSON)
+configure_file(${SRC}/skeleton/builtin_skeletons.h.in ${CMAKE_BINARY_DIR}/generated/builtin_skeletons.h @ONLY)
+set(POSEGEN_INSTALLED_DATA_DIR /usr/local/share/posegen)
+configure_file(${SRC}/util/installed_paths.h.in ${CMAKE_BINARY_DIR}/generated/installed_paths.h @ONLY)
+set(COMMON ${SRC}/util/files.cpp)
+set(fuzz_npy_SOURCES ${SRC}/data/npy.cpp)
+set(fuzz_torch_legacy_SOURCES ${SRC}/data/torch_legacy.cpp)
+set(fuzz_bvh_SOURCES ${SRC}/data/bvh_file.cpp ${SRC}/skeleton/skeleton.cpp ${SRC}/skeleton/axes.cpp
+                     ${SRC}/skeleton/kinematics.cpp)
+set(fuzz_zip_archive_SOURCES ${SRC}/util/zip_archive.cpp)
+foreach(target fuzz_torch_legacy fuzz_npy fuzz_bvh fuzz_zip_archive)
+  add_executable(${target} ${target}.cpp ${${target}_SOURCES} ${COMMON})
+  target_include_directories(${target} PRIVATE ${SRC} ${CMAKE_BINARY_DIR}/generated)
+  target_compile_definitions(${target} PRIVATE POSEGEN_SOURCE_DIR="${ROOT}")
   target_compile_options(${target} PRIVATE -g -O1 -fsanitize=fuzzer,address,undefined)
   target_link_options(${target} PRIVATE -fsanitize=fuzzer,address,undefined)
-  target_link_libraries(${target} PRIVATE ${TORCH_LIBRARIES})
+  target_link_libraries(${target} PRIVATE ${TORCH_LIBRARIES} nlohmann_json::nlohmann_json ZLIB::ZLIB)
 endforeach()

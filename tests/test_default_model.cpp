@@ -14,6 +14,7 @@
 #include "test_helpers.h"
 #include "util/error.h"
 #include "util/files.h"
+#include "util/zip_archive.h"
 
 using namespace posegen;
 namespace fs = std::filesystem;
@@ -126,7 +127,7 @@ TEST(CheckpointIntegrity, CommittedCheckpointsPassAndDamagedOnesAreRefused) {
   for (const char* tree : {"models", "results"})
     for (const auto& entry : fs::recursive_directory_iterator(std::string(POSEGEN_SOURCE_DIR) + "/" + tree))
       if (entry.path().filename() == "checkpoint.pt") {
-        EXPECT_NO_THROW(check_archive_integrity(entry.path().string())) << entry.path();
+        EXPECT_NO_THROW(check_zip_archive(read_file(entry.path().string()), entry.path().string())) << entry.path();
         ++checked;
       }
   EXPECT_GT(checked, 20);

@@ -28,10 +28,8 @@ struct CheckpointHeader {
 };
 // Opens a checkpoint, reads its header; the archive stays open for the rest.
 // A non-empty `expected_kind` must match the checkpoint's.
-// Fails naming `path` unless every entry of the checkpoint's zip archive matches the CRC-32 its
-// central directory records (a flipped byte or a truncation). open_checkpoint calls it.
-void check_archive_integrity(const std::string& path);
-
+// Fails naming `path` if it is not a posegen checkpoint of `expected_kind`, or if any entry of its
+// archive does not match the CRC-32 the archive records (util/zip_archive.h).
 CheckpointHeader open_checkpoint(const std::string& path, torch::serialize::InputArchive& archive,
                                  const std::string& expected_kind = "");
 // Writes the header open_checkpoint reads.
