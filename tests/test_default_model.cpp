@@ -151,6 +151,11 @@ TEST(CheckpointIntegrity, CommittedCheckpointsPassAndDamagedOnesAreRefused) {
   EXPECT_NE(cli.output.find("is corrupt"), std::string::npos) << cli.output;
   EXPECT_FALSE(fs::exists(dir + "/walk.npy"));
 
+  // An input the fuzzer (scripts/dev/fuzz.sh zip_archive) read past the buffer with: a ZIP64 central
+  // directory offset of 2^64 - 1, whose bounds check wrapped. Now a clean error.
+  const std::string wrapped = std::string(POSEGEN_SOURCE_DIR) + "/tests/data/fuzz_regressions/zip64_directory_offset_wraps.pt";
+  EXPECT_THROW(check_zip_archive(read_file(wrapped), wrapped), Error);
+
   // A truncated file is refused too.
   write_text_atomically(dir + "/checkpoint.pt", read_file(kModels + "default/checkpoint.pt").substr(0, 1000000));
   EXPECT_THROW(load_generator(dir, torch::kCPU), Error);

@@ -503,7 +503,8 @@ TEST(Config, OneIdiomForEveryKey) {
 TEST(Config, SetOverridesApplyInOrder) {
   const GeneratorConfigs configs = resolve_generator_configs(
       "proposed", "", {"training.frames=100", "training.lambda_kld=0.01", "model.hidden_size=64",
-                       "training.precision=bf16", "training.frames=90", "model.gcn_decoder=false"});
+                       "training.precision=bf16", "training.frames=90", "model.gcn_decoder=false",
+                       "model.variant=proposed-without-gcn"});
   EXPECT_EQ(configs.training.frames, 90);
   EXPECT_EQ(configs.training.lambda_kld, 0.01);
   EXPECT_EQ(configs.training.precision, "bf16");
@@ -532,16 +533,27 @@ TEST(Config, SetOverridesApplyInOrder) {
 TEST(Config, ConfigFilesAreReadStrictly) {
   const std::string good = test::temp_path("config_good.json"), bad = test::temp_path("config_bad.json"),
                     broken = test::temp_path("config_broken.json");
-  write_text_atomically(good, R"({"description": "x", "model": {"gcn_decoder": true}, "training": {"frames": 100}})");
+  write_text_atomically(good, R"({"description": "x", "model": {"variant": "gcn", "gcn_decoder": true}, "training": {"frames": 100}})");
   write_text_atomically(bad, R"({"model": {}, "optimiser": {}})");
   write_text_atomically(broken, R"({"model": {)");
   const GeneratorConfigs configs = resolve_generator_configs("", good, {"training.batch_size=16"});
   EXPECT_TRUE(configs.model.gcn_decoder);
-  EXPECT_EQ(configs.model.variant, "a2m");  // the default name: a config file names its variant itself
+  EXPECT_EQ(configs.model.variant, "gcn");
   EXPECT_EQ(configs.training.frames, 100);
   EXPECT_EQ(configs.training.batch_size, 16);
   EXPECT_ERROR_CONTAINING(resolve_generator_configs("", bad, {}), bad + ": unknown config section 'optimiser'");
   EXPECT_ERROR_CONTAINING(resolve_generator_configs("", broken, {}), broken + ": not valid JSON");
+  // A checkpoint says what it is: a preset's name needs the preset's architecture, and any other
+  // name must start with the preset it derives from.
+  EXPECT_ERROR_CONTAINING(resolve_generator_configs("", good, {"model.variant=a2m"}),
+                          "variant \"a2m\" has gcn_decoder false, not true (name a changed architecture a2m-SOMETHING)");
+  EXPECT_ERROR_CONTAINING(resolve_generator_configs("a2m", "", {"model.variant=proposd"}),
+                          "model config key 'variant' is \"proposd\": not a preset");
+  EXPECT_ERROR_CONTAINING(resolve_generator_configs("proposed", "", {"model.initial_prior=class"}),
+                          "variant \"proposed\" has initial_prior \"standard\", not \"class\"");
+  EXPECT_EQ(resolve_generator_configs("proposed", "", {"model.initial_prior=class", "model.variant=proposed-class"})
+                .model.variant,
+            "proposed-class");
   EXPECT_ERROR_CONTAINING(resolve_generator_configs("a2m", good, {}), "give exactly one of --preset and --config");
 }
 

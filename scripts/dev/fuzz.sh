@@ -31,5 +31,8 @@ for target in $targets; do
   esac
   ./fuzz_"$target" -max_total_time="$seconds" -rss_limit_mb=4096 -print_final_stats=1 "${extra[@]}" \
     corpus_"$target" 2>&1 | tee fuzz_"$target".log | grep -E '^#[0-9]+[[:space:]]+DONE|stat::(number_of_executed_units|average_exec_per_sec)|ERROR' || true
-  grep -q 'ERROR: ' fuzz_"$target".log && { echo "fuzz_$target: found a crash, see build-fuzz/fuzz_$target.log" >&2; exit 1; }
+  if grep -q 'ERROR: ' fuzz_"$target".log; then
+    echo "fuzz_$target: found a crash, see build-fuzz/fuzz_$target.log" >&2
+    exit 1
+  fi
 done

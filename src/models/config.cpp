@@ -1,5 +1,7 @@
 #include "models/config.h"
 
+#include <algorithm>
+
 #include "builtin_presets.h"
 #include "data/humanact12.h"
 #include "util/config_json.h"
@@ -40,27 +42,61 @@ NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE(ModelConfig, variant, skeleton, num_joints, n
 
 nlohmann::json to_json(const ModelConfig& config) { return nlohmann::json(config); }
 
+namespace {
+
+// A checkpoint says what it is: `variant` is a preset's name, and then the model has that preset's
+// architecture (its two changes and its initial prior), or a name of one's own that starts with
+// the preset it derives from and a hyphen (proposed-plus-sequence). A typo or a changed preset
+// under the old name is refused rather than trained and saved under a name that misleads.
+void check_variant_name(const ModelConfig& config, const std::string& source) {
+  const auto& names = model_preset_names();
+  if (std::find(names.begin(), names.end(), config.variant) == names.end()) {
+    for (const auto& name : names)
+      if (config.variant.rfind(name + "-", 0) == 0) return;
+    fail(source, "model config key 'variant' is \"" + config.variant + "\": not a preset (" + comma_separated(names) +
+                     ") nor a name of one's own that starts with one and a hyphen (proposed-plus-wide)");
+  }
+  const ModelConfig preset =
+      read_config<ModelConfig>(preset_json(config.variant).value("model", nlohmann::json::object()), "preset", "model");
+  const auto differs = [&](const char* key, bool ours, bool theirs) {
+    if (ours != theirs)
+      fail(source, "variant \"" + config.variant + "\" has " + key + " " + (theirs ? "true" : "false") +
+                       ", not " + (ours ? "true" : "false") + " (name a changed architecture " + config.variant +
+                       "-SOMETHING)");
+  };
+  differs("initial_frame_vae", config.initial_frame_vae, preset.initial_frame_vae);
+  differs("learnable_initial_hidden", config.learnable_initial_hidden, preset.learnable_initial_hidden);
+  differs("gcn_decoder", config.gcn_decoder, preset.gcn_decoder);
+  if (config.initial_prior != preset.initial_prior)
+    fail(source, "variant \"" + config.variant + "\" has initial_prior \"" + preset.initial_prior + "\", not \"" +
+                     config.initial_prior + "\" (name a changed architecture " + config.variant + "-SOMETHING)");
+}
+
+}  // namespace
+
 ModelConfig model_config_from_json(const nlohmann::json& json, const std::string& source) {
   ModelConfig config = read_config<ModelConfig>(json, source, "model");
   // Sizes no model could have (a latent of 0, a layer of 0 units) or that could not fit in memory,
   // refused before anything is built, naming the key.
-  const auto in_range = [&](const char* key, int value, int low, int high) {
-    if (value < low || value > high)
-      fail(source, std::string("model config key '") + key + "' must be in [" + std::to_string(low) + ", " +
-                       std::to_string(high) + "], got " + std::to_string(value));
+  struct SizeRange {
+    const char* key;
+    int value, low, high;
   };
-  in_range("num_joints", config.num_joints, 2, 1024);
-  in_range("num_classes", config.num_classes, 1, 100000);
-  in_range("hidden_size", config.hidden_size, 1, 4096);
-  in_range("latent_size", config.latent_size, 1, 1024);
-  in_range("prior_layers", config.prior_layers, 1, 16);
-  in_range("posterior_layers", config.posterior_layers, 1, 16);
-  in_range("decoder_layers", config.decoder_layers, 1, 16);
-  in_range("initial_frame_hidden", config.initial_frame_hidden, 1, 4096);
-  in_range("gcn_channels", config.gcn_channels, 1, 1024);
-  in_range("gcn_scales", config.gcn_scales, 1, 16);
-  in_range("gcn_layers", config.gcn_layers, 1, 16);
-  in_range("gcn_projection_hidden", config.gcn_projection_hidden, 1, 16384);
+  for (const SizeRange& size : {SizeRange{"num_joints", config.num_joints, 2, 1024},
+                                SizeRange{"num_classes", config.num_classes, 1, 100000},
+                                SizeRange{"hidden_size", config.hidden_size, 1, 4096},
+                                SizeRange{"latent_size", config.latent_size, 1, 1024},
+                                SizeRange{"prior_layers", config.prior_layers, 1, 16},
+                                SizeRange{"posterior_layers", config.posterior_layers, 1, 16},
+                                SizeRange{"decoder_layers", config.decoder_layers, 1, 16},
+                                SizeRange{"initial_frame_hidden", config.initial_frame_hidden, 1, 4096},
+                                SizeRange{"gcn_channels", config.gcn_channels, 1, 1024},
+                                SizeRange{"gcn_scales", config.gcn_scales, 1, 16},
+                                SizeRange{"gcn_layers", config.gcn_layers, 1, 16},
+                                SizeRange{"gcn_projection_hidden", config.gcn_projection_hidden, 1, 16384}})
+    if (size.value < size.low || size.value > size.high)
+      fail(source, std::string("model config key '") + size.key + "' must be in [" + std::to_string(size.low) + ", " +
+                       std::to_string(size.high) + "], got " + std::to_string(size.value));
   if (config.initial_prior != "standard" && config.initial_prior != "class")
     fail(source, "model config key 'initial_prior' must be \"standard\" or \"class\", got \"" + config.initial_prior + "\"");
   if (config.initial_prior_components < 1 || config.initial_prior_components > 1024)
@@ -77,6 +113,7 @@ ModelConfig model_config_from_json(const nlohmann::json& json, const std::string
   const bool extended = config.initial_prior != "standard" || config.initial_encoder_input != "first_frame";
   if (extended && !config.initial_frame_vae)
     fail(source, "initial_prior and initial_encoder_input need the initial-frame VAE (initial_frame_vae: true)");
+  check_variant_name(config, source);
   return config;
 }
 

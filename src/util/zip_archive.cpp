@@ -26,6 +26,9 @@ uint64_t little_endian64(const std::string& bytes, size_t at) {
 
 void check_zip_archive(const std::string& bytes, const std::string& path) {
   const auto unreadable = [&](const std::string& why) { fail(path, "not a posegen checkpoint (unreadable archive: " + why + ")"); };
+  // Whether `length` bytes from `offset` lie inside the file; offsets come from the file itself, so
+  // the test must not overflow (offset + length can wrap for a 64-bit offset).
+  const auto fits = [&](uint64_t offset, uint64_t length) { return offset <= bytes.size() && length <= bytes.size() - offset; };
   constexpr size_t kEndRecord = 22;
   if (bytes.size() < kEndRecord) unreadable("too short");
   size_t end = std::string::npos;
@@ -39,18 +42,18 @@ void check_zip_archive(const std::string& bytes, const std::string& path) {
   if (entries == 0xFFFF || directory == 0xFFFFFFFF) {  // ZIP64: the locator sits just before the record
     if (end < 20 || little_endian(bytes, end - 20, 4) != 0x07064b50) unreadable("no ZIP64 locator");
     const uint64_t record = little_endian64(bytes, end - 12);
-    if (record + 56 > bytes.size() || little_endian(bytes, record, 4) != 0x06064b50) unreadable("bad ZIP64 record");
+    if (!fits(record, 56) || little_endian(bytes, record, 4) != 0x06064b50) unreadable("bad ZIP64 record");
     entries = little_endian64(bytes, record + 32);
     directory = little_endian64(bytes, record + 48);
   }
   size_t at = directory;
   for (uint64_t entry = 0; entry < entries; ++entry) {
-    if (at + 46 > bytes.size() || little_endian(bytes, at, 4) != 0x02014b50) unreadable("bad central directory");
+    if (!fits(at, 46) || little_endian(bytes, at, 4) != 0x02014b50) unreadable("bad central directory");
     const uint32_t method = little_endian(bytes, at + 10, 2), crc = little_endian(bytes, at + 16, 4);
     uint64_t size = little_endian(bytes, at + 20, 4), local = little_endian(bytes, at + 42, 4);
     const size_t name_length = little_endian(bytes, at + 28, 2), extra_length = little_endian(bytes, at + 30, 2),
                  comment_length = little_endian(bytes, at + 32, 2);
-    if (at + 46 + name_length + extra_length > bytes.size()) unreadable("bad central directory");
+    if (!fits(at, 46 + name_length + extra_length)) unreadable("bad central directory");
     const std::string name = bytes.substr(at + 46, name_length);
     // ZIP64 extra field: the 64-bit sizes and offset, in this order, for each field saturated above.
     for (size_t field = at + 46 + name_length; field + 4 <= at + 46 + name_length + extra_length;) {
@@ -59,7 +62,7 @@ void check_zip_archive(const std::string& bytes, const std::string& path) {
         size_t value = field + 4;
         const size_t field_end = std::min<size_t>(field + 4 + length, bytes.size());
         const auto read64 = [&](size_t at64) {
-          if (at64 + 8 > field_end) unreadable("bad ZIP64 field of " + name);
+          if (at64 > field_end || field_end - at64 < 8) unreadable("bad ZIP64 field of " + name);
           return little_endian64(bytes, at64);
         };
         const uint32_t compressed_size = little_endian(bytes, at + 20, 4);
@@ -70,9 +73,9 @@ void check_zip_archive(const std::string& bytes, const std::string& path) {
       field += 4 + length;
     }
     if (method != 0 && method != 8) unreadable("entry " + name + " uses compression method " + std::to_string(method));
-    if (local + 30 > bytes.size() || little_endian(bytes, local, 4) != 0x04034b50) unreadable("bad local header of " + name);
+    if (!fits(local, 30) || little_endian(bytes, local, 4) != 0x04034b50) unreadable("bad local header of " + name);
     const uint64_t data = local + 30 + little_endian(bytes, local + 26, 2) + little_endian(bytes, local + 28, 2);
-    if (data + size > bytes.size()) fail(path, "is corrupt: entry " + name + " runs past the end of the file (truncated)");
+    if (!fits(data, size)) fail(path, "is corrupt: entry " + name + " runs past the end of the file (truncated)");
     const Bytef* stored = reinterpret_cast<const Bytef*>(bytes.data() + data);
     std::string inflated;  // the data a deflated entry's CRC covers (the small code records)
     if (method == 8) {
