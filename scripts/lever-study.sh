@@ -68,7 +68,7 @@ settings = first["settings"]
 print(f"# Levers at {settings['model_iteration']:,} iterations\n")
 print("Each row is one training run (seed "
       f"{settings['model_seed']}) of the shipped recipe with one lever changed, its class prior refitted after "
-      "training, scored by `posegen evaluate` (20 replications, mean ± 95% interval). **The chooser's "
+      f"training, scored by `posegen evaluate` ({settings['replications']} replications, mean ± 95% interval). **The chooser's "
       "criterion is `fid_gcn` under `matched`** (posegen's own GCN recognizer); FID and accuracy are the "
       "Action2Motion classifier's, reported and never used to choose. Made by `scripts/lever-study.sh`.\n")
 print("| lever | what it changes | fid_gcn, `matched` (chooser) | FID `matched` | FID `actor` | accuracy `matched` | "
