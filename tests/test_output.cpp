@@ -144,6 +144,9 @@ TEST(Render, StandingPersonIsRightWayUp) {
   ASSERT_GE(top, 0);
   EXPECT_EQ(top_side, "centre");  // the head
   EXPECT_NE(bottom_side, "centre");  // a foot
+  // The figure fills its panel (the camera fits the projection, at 85% of the panel's larger
+  // span), rather than a corner of it.
+  EXPECT_GT(bottom - top, 0.7 * 240) << "from row " << top << " to " << bottom;
   // The camera agrees: the head projects above the feet.
   const Camera camera = fit_camera(clip[0][0], up, 240);
   const auto points = camera.project(clip[0][0]);

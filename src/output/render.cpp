@@ -198,7 +198,8 @@ std::vector<std::array<double, 2>> Camera::project(const torch::Tensor& joints) 
   for (int64_t j = 0; j < points.size(0); ++j) {
     const Vec q = sub({accessor[j][0], accessor[j][1], accessor[j][2]}, position);
     const double depth = std::max(dot(q, forward), 1e-6);
-    out[j] = {panel_size / 2 + focal * dot(q, right) / depth, panel_size / 2 - focal * dot(q, up) / depth};
+    out[j] = {panel_size / 2 + focal * (dot(q, right) / depth - centre_x),
+              panel_size / 2 - focal * (dot(q, up) / depth - centre_y)};
   }
   return out;
 }
@@ -225,8 +226,24 @@ Camera fit_camera(const torch::Tensor& points, const std::array<double, 3>& up, 
   camera.right = normalise(cross(camera.forward, up));
   camera.up = cross(camera.right, camera.forward);
   camera.panel_size = panel_size;
-  // Fit the bounding sphere into 90% of the panel.
+  // Fit the points' projection, not their bounding sphere (which left a walking figure small in
+  // a corner): centre its box and scale it to 85% of the panel, leaving room for the caption.
   camera.focal = 0.45 * panel_size * (distance - radius) / radius;
+  auto all = flat.contiguous();
+  auto accessor = all.accessor<double, 2>();
+  double low_x = 1e300, high_x = -1e300, low_y = 1e300, high_y = -1e300;
+  for (int64_t i = 0; i < all.size(0); ++i) {
+    const Vec q = sub({accessor[i][0], accessor[i][1], accessor[i][2]}, camera.position);
+    const double depth = std::max(dot(q, camera.forward), 1e-6);
+    const double x = dot(q, camera.right) / depth, y = dot(q, camera.up) / depth;
+    low_x = std::min(low_x, x), high_x = std::max(high_x, x), low_y = std::min(low_y, y), high_y = std::max(high_y, y);
+  }
+  const double span = std::max(high_x - low_x, high_y - low_y);
+  if (span > 1e-9) {
+    camera.centre_x = (low_x + high_x) / 2;
+    camera.centre_y = (low_y + high_y) / 2;
+    camera.focal = 0.85 * panel_size / span;
+  }
   return camera;
 }
 

@@ -16,11 +16,14 @@
 namespace posegen {
 
 // A perspective camera looking at a set of points from the front, slightly
-// above and to the side, that fits them all in a square panel.
+// above and to the side, that fits them all in a square panel: their projection is centred and
+// fills 85% of the panel's width or height, whichever it reaches first.
 struct Camera {
   std::array<double, 3> position, right, up, forward;
   double focal = 1;  // pixels per unit of x/z, for a panel of `panel_size`
   double panel_size = 240;
+  // The projected centre of the fitted points (in units of x/z), drawn at the panel's centre.
+  double centre_x = 0, centre_y = 0;
   // (J, 3) -> (J, 2) pixel coordinates in a panel, y down.
   std::vector<std::array<double, 2>> project(const torch::Tensor& joints) const;
 };
