@@ -69,9 +69,10 @@ TrainConfig small_training() {
 // Trains `preset` with `train` for `iterations` into a fresh run folder; returns the loop's
 // config, so that a test can resume the run or train another task into it.
 LoopConfig trained_run(const std::string& preset, const TrainConfig& train, const MotionDataset& dataset,
-                       const std::string& name, int iterations) {
+                       const std::string& name, int iterations, int log_every = LoopConfig{}.log_every) {
   LoopConfig loop;
   loop.iterations = iterations;
+  loop.log_every = log_every;
   loop.quiet = true;
   loop.out_dir = fresh_dir(name);
   GeneratorTrainingTask task(model_preset(preset), train, dataset, torch::kCPU);
@@ -207,13 +208,7 @@ TEST(Losses, TotalIsReconPlusTheConfiguredWeightsTimesTheKlTerms) {
   ASSERT_GT(kld_f, 0.0);
   EXPECT_NEAR(losses.at("total").item<double>(), expected_total(recon, kld, kld_f), 1e-5 * expected_total(recon, kld, kld_f));
 
-  LoopConfig loop;
-  loop.iterations = 3;
-  loop.log_every = 1;
-  loop.quiet = true;
-  loop.out_dir = fresh_dir("losses_weighted");
-  GeneratorTrainingTask trained(model_preset("proposed"), train, dataset, torch::kCPU);
-  run_training(trained, loop);
+  const LoopConfig loop = trained_run("proposed", train, dataset, "losses_weighted", 3, 1);
   std::ifstream log(loop.out_dir + "/log.csv");
   std::string line;
   std::getline(log, line);

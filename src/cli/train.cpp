@@ -70,10 +70,7 @@ void print_resolved_config(const TrainOptions& options) {
 // outside the group, or --rank or --master without a group to join would otherwise train alone.
 void check_group(const DistributedConfig& group) {
   if (group.workers < 1) fail("--workers " + std::to_string(group.workers), "must be at least 1");
-  if (group.world_size < 1) fail("--world-size " + std::to_string(group.world_size), "must be at least 1");
-  if (group.rank < 0 || group.rank >= group.world_size)
-    fail("--rank " + std::to_string(group.rank), "must lie in [0, " + std::to_string(group.world_size) + ") for --world-size " +
-                                                     std::to_string(group.world_size));
+  check_rank(group.rank, group.world_size);
   if (group.rendezvous_timeout < 1)
     fail("--rendezvous-timeout " + std::to_string(group.rendezvous_timeout), "must be at least 1 second");
   if (group.world_size == 1 && group.workers == 1 && !group.master.empty())
@@ -90,10 +87,8 @@ void train_generator(const TrainOptions& options) {
   check_loop_config(options.loop);
   if (options.loop.out_dir.empty()) fail("posegen train", "--out is required (the run directory)");
   check_group(options.distributed);
-  const int group_size = std::max(options.distributed.workers, options.distributed.world_size);
-  if (requested.training.batch_size % group_size != 0)  // before any worker starts, so it is said once
-    fail("--batch-size " + std::to_string(requested.training.batch_size),
-         "must split evenly between the " + std::to_string(group_size) + " workers");
+  // Before any worker starts, so that it is said once.
+  check_batch_split(requested.training.batch_size, std::max(options.distributed.workers, options.distributed.world_size));
   if (options.distributed.world_size > 1) exit_with_parent();
   const MotionDataset dataset = load_dataset_from(options.data_dir, options.dataset_manifest);
   const GeneratorConfigs configs = resolved_configs(options, &dataset);
@@ -105,8 +100,6 @@ void train_generator(const TrainOptions& options) {
   std::unique_ptr<DataParallel> parallel;
   std::vector<pid_t> workers;
   if (group.workers > 1) {
-    if (group.world_size > 1 || !group.master.empty())
-      fail("--workers", "starts its own local group; --rank, --world-size and --master join one by hand");
     if (options.worker_command.empty()) fail("--workers", "needs the command that starts a worker");
     parallel = std::make_unique<DataParallel>(0, group.workers, "127.0.0.1", 0, [&](uint16_t port) {
       for (int rank = 1; rank < group.workers; ++rank) {
@@ -122,8 +115,6 @@ void train_generator(const TrainOptions& options) {
     const auto [host, port] = parse_master(group.master, "--master");
     parallel = std::make_unique<DataParallel>(group.rank, group.world_size, host, port, nullptr,
                                               std::chrono::seconds(group.rendezvous_timeout));
-  } else if (group.workers < 1) {
-    fail("--workers " + std::to_string(group.workers), "must be at least 1");
   }
   if (parallel) {
     set_thread_count(1);  // a worker per core

@@ -52,6 +52,19 @@ void wait_for_every_rank(c10d::Store& store, int rank, int world_size, std::chro
 
 }  // namespace
 
+void check_rank(int rank, int world_size) {
+  if (world_size < 1) fail("--world-size " + std::to_string(world_size), "must be at least 1");
+  if (rank < 0 || rank >= world_size)
+    fail("--rank " + std::to_string(rank), "must lie in [0, " + std::to_string(world_size) + ") for --world-size " +
+                                               std::to_string(world_size));
+}
+
+void check_batch_split(int batch_size, int world_size) {
+  if (batch_size % world_size != 0)
+    fail("--batch-size " + std::to_string(batch_size),
+         "must split evenly between the " + std::to_string(world_size) + " workers");
+}
+
 std::pair<std::string, uint16_t> parse_master(const std::string& address, const std::string& source) {
   const size_t colon = address.rfind(':');
   if (colon == std::string::npos || colon == 0) fail(source, "expected HOST:PORT, got '" + address + "'");
@@ -66,8 +79,7 @@ std::pair<std::string, uint16_t> parse_master(const std::string& address, const 
 DataParallel::DataParallel(int rank, int world_size, const std::string& host, uint16_t port,
                            const std::function<void(uint16_t)>& before_rendezvous, std::chrono::seconds rendezvous_timeout)
     : rank_(rank), world_size_(world_size) {
-  if (world_size < 1 || rank < 0 || rank >= world_size)
-    fail("--rank " + std::to_string(rank), "must be in 0.." + std::to_string(world_size - 1));
+  check_rank(rank, world_size);
   try {
     c10d::TCPStoreOptions options;
     options.port = port;

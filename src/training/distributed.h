@@ -63,6 +63,11 @@ class DataParallel {
   c10::intrusive_ptr<c10d::Work> pending_;
 };
 
+// Fails, naming the option, unless `world_size` is at least 1 and `rank` lies in [0, world_size).
+void check_rank(int rank, int world_size);
+// Fails, naming --batch-size, unless the global batch splits evenly between `world_size` workers.
+void check_batch_split(int batch_size, int world_size);
+
 // HOST:PORT -> (host, port); fails naming `source` otherwise.
 std::pair<std::string, uint16_t> parse_master(const std::string& address, const std::string& source);
 

@@ -159,9 +159,7 @@ GeneratorTrainingTask::GeneratorTrainingTask(const ModelConfig& model_config, co
 }
 
 void GeneratorTrainingTask::join(DataParallel* parallel) {
-  if (parallel && train_config_.batch_size % parallel->world_size() != 0)
-    fail("--batch-size " + std::to_string(train_config_.batch_size),
-         "does not split evenly over " + std::to_string(parallel->world_size()) + " workers");
+  if (parallel) check_batch_split(train_config_.batch_size, parallel->world_size());
   parallel_ = parallel;
   if (!parallel) return;
   int64_t size = static_cast<int64_t>(loss_names().size());

@@ -65,9 +65,8 @@ void check_zip_archive(const std::string& bytes, const std::string& path) {
           if (at64 > field_end || field_end - at64 < 8) unreadable("bad ZIP64 field of " + name);
           return little_endian64(bytes, at64);
         };
-        const uint32_t compressed_size = little_endian(bytes, at + 20, 4);
         if (little_endian(bytes, at + 24, 4) == 0xFFFFFFFF) value += 8;  // the uncompressed size comes first
-        if (compressed_size == 0xFFFFFFFF) size = read64(value), value += 8;
+        if (size == 0xFFFFFFFF) size = read64(value), value += 8;
         if (local == 0xFFFFFFFF) local = read64(value);
       }
       field += 4 + length;
@@ -106,6 +105,5 @@ void check_zip_archive(const std::string& bytes, const std::string& path) {
     at += 46 + name_length + extra_length + comment_length;
   }
 }
-
 
 }  // namespace posegen

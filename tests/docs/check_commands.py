@@ -139,9 +139,7 @@ class Checker:
             for token in tokens[1:]:
                 self.check_path(where, token)
         else:
-            if program.startswith(("build/bench/", "bench/")) and not program.startswith(MADE_BY_COMMANDS[-1]):
-                self.check_path(where, program)
-            for token in tokens[1:]:
+            for token in tokens:
                 self.check_path(where, token)
 
     def check_posegen(self, where, arguments, synopsis):
