@@ -5,9 +5,11 @@
 #include <memory>
 
 #include "cli/commands.h"
+#include "cli/motion_files.h"
 #include "data/motion_file.h"
 #include "data/npy.h"
 #include "models/checkpoint.h"
+#include "util/error.h"
 #include "util/threads.h"
 
 namespace posegen::cli {
@@ -25,8 +27,39 @@ std::string default_labels_path(const std::string& output) {
 SampledMotions sample_motions(const GenerateOptions& options) {
   TrainedGenerator generator = load_generator_or_default(options.model_dir, parse_device(options.device));
   SamplingRequest request = options.request;
+  if (request.action.empty() == options.actions.empty())
+    fail("posegen generate", "give one of --action ACTION or --actions ACTION:FRAMES,...");
+  if (!options.actions.empty()) request.segments = parse_action_segments(options.actions);
   if (!options.bones_from.empty()) request.bone_lengths = bone_lengths_from_clip(options.bones_from, generator.skeleton, 0);
+  if (!options.start_pose.empty()) {
+    const FrameReference pose = parse_frame_reference(options.start_pose, "--start-pose");
+    request.prefix = read_clip_frames(pose.path, generator.skeleton, options.bvh_units, pose.frame, 1,
+                                      "--start-pose frame " + std::to_string(pose.frame));
+    request.prefix_source = "--start-pose " + options.start_pose;
+  } else if (!options.prefix.empty()) {
+    if (options.prefix_frames < 1) fail("--prefix-frames", "must be at least 1");
+    request.prefix = read_clip_frames(options.prefix, generator.skeleton, options.bvh_units, 0, options.prefix_frames,
+                                      "--prefix-frames " + std::to_string(options.prefix_frames));
+    request.prefix_source = "--prefix " + options.prefix;
+  }
   return sample_action_motions(generator, request);
+}
+
+void add_motion_control_options(CLI::App* command, GenerateOptions& options) {
+  auto* actions = command->add_option("--actions", options.actions,
+                                      "several actions in turn, ACTION:FRAMES,... (walk:40,sit:60); instead of --action and --frames");
+  actions->excludes(command->get_option("--action"))->excludes(command->get_option("--frames"));
+  auto* start_pose = command->add_option("--start-pose", options.start_pose,
+                                         "FILE[:FRAME]: start from this pose (a joints .npy clip or BVH, frame 0 by default)");
+  auto* prefix = command->add_option("--prefix", options.prefix, "continue this clip (.npy or BVH): its first --prefix-frames frames");
+  auto* prefix_frames = command->add_option("--prefix-frames", options.prefix_frames, "frames of --prefix the motion starts with");
+  prefix->needs(prefix_frames)->excludes(start_pose);
+  prefix_frames->needs(prefix);
+  if (auto* bones_from = command->get_option_no_throw("--bones-from"))
+    for (auto* given : {start_pose, prefix}) given->excludes(bones_from);
+  // render has them already, for its motions file; it hands them on (render.cpp).
+  if (!command->get_option_no_throw("--bvh-up-axis"))
+    add_bvh_input_options(command, options.bvh_units, "up axis of a BVH --start-pose or --prefix (y, -y, z, -z)");
 }
 
 void add_temperature_options(CLI::App* command, SamplingTemperature& temperature) {
@@ -43,7 +76,7 @@ void add_generate_command(CLI::App& app, Action& selected) {
   auto options = std::make_shared<GenerateOptions>();
   SamplingRequest& request = options->request;
   command->add_option("--model", options->model_dir, "run directory or checkpoint (default: the bundled model)");
-  command->add_option("--action", request.action, "action name or index")->required();
+  command->add_option("--action", request.action, "action name or index");
   command->add_option("--count", request.count, "sequences")->capture_default_str();
   command->add_option("--frames", request.frames, "frames per sequence (may exceed 60)")->capture_default_str();
   command->add_option("--seed", request.seed, "noise seed")->capture_default_str();
@@ -58,6 +91,7 @@ void add_generate_command(CLI::App& app, Action& selected) {
   command->add_option("--steps", request.steps, "sequences along the interpolation")
       ->capture_default_str()
       ->needs(interpolate);
+  add_motion_control_options(command, *options);
   command->callback([=, &selected] {
     selected = [=] {
       const SampledMotions sampled = sample_motions(*options);

@@ -67,6 +67,7 @@ void add_render_command(CLI::App& app, Action& selected) {
   command->add_option("--model", sampling->model_dir, "model to sample from (default: the bundled model)");
   command->add_option("--count", sampling->request.count, "sequences to sample")->capture_default_str();
   command->add_option("--frames", sampling->request.frames, "frames per sampled sequence")->capture_default_str();
+  add_motion_control_options(command, *sampling);
   command->add_option("--seed", sampling->request.seed, "noise seed")->capture_default_str();
   add_temperature_options(command, sampling->request.temperature);
   command->add_option("--out", options->output, "figure: .png, .svg or .pdf");
@@ -78,8 +79,9 @@ void add_render_command(CLI::App& app, Action& selected) {
   command->add_flag("--overview", options->overview, "one row per sequence");
   command->callback([=, &selected] {
     selected = [=] {
-      if (options->input.empty() == sampling->request.action.empty())
-        throw Error("posegen render: give a motions file or --action (to sample one), not both or neither");
+      const bool sampling_asked = !sampling->request.action.empty() || !sampling->actions.empty();
+      if (options->input.empty() != sampling_asked)
+        throw Error("posegen render: give a motions file or --action/--actions (to sample), not both or neither");
       if (!options->input.empty()) {
         const LoadedMotions motions = load_motions(*options);
         std::cout << render_motions(*options, motions.skeleton, motions.joints, motions.captions,
@@ -87,6 +89,7 @@ void add_render_command(CLI::App& app, Action& selected) {
                   << "\n";
         return;
       }
+      sampling->bvh_units = options->bvh_units;  // one --bvh-up-axis and --unit-scale for every file read
       const SampledMotions sampled = sample_motions(*sampling);
       const std::vector<std::string> captions(sampled.joints.size(0), sampled.action);
       std::cout << render_motions(*options, sampled.skeleton, sampled.joints, captions,

@@ -146,7 +146,7 @@ MotionDataset load_dataset_from(const std::string& data_dir, const std::string& 
   return load_dataset(data_dir.empty() ? read_dataset_manifest(manifest_path) : humanact12_manifest(data_dir, level));
 }
 
-int class_index(const std::string& name_or_index, const std::vector<std::string>& names) {
+int class_index(const std::string& name_or_index, const std::vector<std::string>& names, const std::string& option) {
   if (!name_or_index.empty() && std::all_of(name_or_index.begin(), name_or_index.end(), ::isdigit)) {
     const long index = std::stol(name_or_index);
     if (index >= 0 && index < static_cast<long>(names.size())) return static_cast<int>(index);
@@ -160,7 +160,7 @@ int class_index(const std::string& name_or_index, const std::vector<std::string>
     if (normalise(names[i]) == normalise(name_or_index)) return static_cast<int>(i);
   std::string valid;
   for (size_t i = 0; i < names.size(); ++i) valid += (i ? ", " : "") + names[i];
-  fail("--action " + name_or_index, "unknown action (valid: " + valid + ", or an index 0-" +
+  fail(option + " " + name_or_index, "unknown action (valid: " + valid + ", or an index 0-" +
                                         std::to_string(names.size() - 1) + ")");
 }
 

@@ -83,7 +83,9 @@ MotionDataset load_dataset_from(const std::string& data_dir, const std::string& 
 
 // Accepts a class name ("walk"; spaces for underscores, any case) or a 0-based index; throws
 // posegen::Error listing the valid names otherwise.
-int class_index(const std::string& name_or_index, const std::vector<std::string>& names);
+// `option` names what gave the action in the error.
+int class_index(const std::string& name_or_index, const std::vector<std::string>& names,
+                const std::string& option = "--action");
 
 // Action2Motion's crop: `length` frames from `start`, re-offset so the crop's
 // first root is at the origin; a clip shorter than `length` is padded with its

@@ -1,5 +1,7 @@
 #include "data/motion_file.h"
 
+#include <algorithm>
+#include <filesystem>
 #include <sstream>
 
 #include "data/bvh_file.h"
@@ -86,6 +88,28 @@ void write_motion_array(const std::string& path, const torch::Tensor& values, bo
   if (flat) out = out.flatten(-2);
   if (!batched) out = out.squeeze(0);
   write_npy(path, out);
+}
+
+torch::Tensor read_clip_frames(const std::string& path, const Skeleton& skeleton, const BvhUnits& units,
+                               int64_t first, int64_t count, const std::string& what) {
+  const MotionArray clip = read_motion_array(path, skeleton, units);
+  if (clip.values.size(0) != 1)
+    fail(path, "holds " + std::to_string(clip.values.size(0)) + " sequences; " + what +
+                   " reads a file of one clip ((T, " + std::to_string(3 * skeleton.num_joints()) + "), (T, " +
+                   std::to_string(skeleton.num_joints()) + ", 3) or a BVH file)");
+  const int64_t frames = clip.values.size(1);
+  if (first < 0 || count < 1 || first + count > frames)
+    fail(path, "has " + std::to_string(frames) + " frames, too few for " + what);
+  return clip.values[0].narrow(0, first, count);
+}
+
+FrameReference parse_frame_reference(const std::string& text, const std::string& option) {
+  const auto colon = text.rfind(':');
+  if (std::filesystem::exists(text) || colon == std::string::npos) return {text, 0};
+  const std::string frame = text.substr(colon + 1);
+  if (frame.empty() || frame.size() > 9 || !std::all_of(frame.begin(), frame.end(), ::isdigit))
+    fail(option + " " + text, "expected FILE or FILE:FRAME, with FRAME a frame number from 0");
+  return {text.substr(0, colon), std::stoll(frame)};
 }
 
 torch::Tensor bone_lengths_from_clip(const std::string& path, const Skeleton& skeleton, int frame) {

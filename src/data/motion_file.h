@@ -42,6 +42,19 @@ void check_coordinates_in_range(const torch::Tensor& values, const std::string& 
 // Writes (N, T, J, 3) back in the given layout, as float32.
 void write_motion_array(const std::string& path, const torch::Tensor& values, bool flat, bool batched);
 
+// Frames [first, first + count) of a file holding one clip ((T, 3J), (T, J, 3), (1, T, 3J) or a
+// BVH) as (count, J, 3) float64; fails naming the file when it holds several sequences or too few
+// frames, and `what` (the option that asked) in the latter message.
+torch::Tensor read_clip_frames(const std::string& path, const Skeleton& skeleton, const BvhUnits& units,
+                               int64_t first, int64_t count, const std::string& what);
+// "FILE[:FRAME]": a file and one of its frames (0 if not given). The whole text is the file's
+// name when such a file exists, so a name with a colon still works.
+struct FrameReference {
+  std::string path;
+  int64_t frame = 0;
+};
+FrameReference parse_frame_reference(const std::string& text, const std::string& option);
+
 // Bone lengths (J,) from one frame of a joints clip ((T, J, 3) or (T, 3J)).
 torch::Tensor bone_lengths_from_clip(const std::string& path, const Skeleton& skeleton, int frame = 0);
 

@@ -217,12 +217,15 @@ TrainingForward MotionGeneratorImpl::forward_train(const torch::Tensor& poses, c
 
 MotionGeneratorImpl::Unrolled MotionGeneratorImpl::unroll(const FirstFrame& start, const torch::Tensor& conditions,
                                                           const torch::Tensor& latents,
-                                                          const torch::Tensor& frame_noise) {
+                                                          const torch::Tensor& frame_noise,
+                                                          const torch::Tensor& prefix) {
   const int64_t batch = conditions.size(0), frames = conditions.size(1);
   const int64_t pose_size = config.pose_size(), condition_size = config.condition_size();
   const int64_t latent = config.latent_size, hidden = config.hidden_size;
   const int64_t first_latent_frame = config.initial_frame_vae ? 1 : 0;
-  const bool latents_given = latents.defined();
+  const int64_t given_latents = latents.defined() ? latents.size(1) : 0;
+  const bool latents_given = given_latents == frames;  // training: no frame draws its own z_t
+  const int64_t prefix_frames = prefix.defined() ? prefix.size(1) : 0;
   // Every weight below enters a product once a frame: sum each one's gradient in one buffer.
   SharedWeightGradients shared_weight_gradients;
   // Only the previous pose changes with what the model generates, so the rest of both input
@@ -254,19 +257,21 @@ MotionGeneratorImpl::Unrolled MotionGeneratorImpl::unroll(const FirstFrame& star
   torch::Tensor previous = start.previous_pose;  // (B, P)
   for (int64_t t = 0; t < frames; ++t) {
     const auto from_pose = dense_linear(previous, pose_weight, torch::Tensor());  // (B, 2H)
+    const bool latent_given = t < given_latents;
     torch::Tensor z;
     if (t >= first_latent_frame) {
       Gaussian p = prior->step_embedded(from_pose.narrow(1, 0, hidden) + prior_rest[t], prior_state,
-                                        latents_given ? torch::Tensor() : frame_noise.select(1, t));
+                                        latent_given ? torch::Tensor() : frame_noise.select(1, t));
       mus.push_back(p.mu);
       logvars.push_back(p.logvar);
-      z = p.z;
+      z = latent_given ? latents.select(1, t) : p.z;
     } else {
       z = start.initial.z;
     }
     auto decoder_input = from_pose.narrow(1, hidden, hidden) + decoder_rest[t];  // (B, H)
     if (!latents_given) decoder_input = decoder_input + dense_linear(z, latent_weight, torch::Tensor());
     auto pose = decode(decoder_gru->step(decoder_input, decoder_state), mixing);  // (B, J, 3)
+    if (t < prefix_frames) pose = prefix.select(1, t).reshape_as(pose);
     outputs.push_back(pose);
     previous = pose.reshape({batch, pose_size});
   }
@@ -276,14 +281,39 @@ MotionGeneratorImpl::Unrolled MotionGeneratorImpl::unroll(const FirstFrame& star
   return result;
 }
 
-torch::Tensor MotionGeneratorImpl::sample(const torch::Tensor& labels, const SampleNoise& noise) {
-  const int frames = static_cast<int>(noise.frames.size(1));
-  auto conditions = frame_conditions(labels, config.num_classes, frames);
-  torch::Tensor initial;
-  if (config.initial_frame_vae)
-    initial = noise.initial_latent.defined() ? noise.initial_latent.to(labels.device()) : initial_latent(labels, noise);
-  FirstFrame start = first_frame(torch::Tensor(), conditions, initial);
-  return unroll(start, conditions, torch::Tensor(), noise.frames.to(labels.device())).poses;  // (B, T, J, 3)
+torch::Tensor MotionGeneratorImpl::sample(const torch::Tensor& labels, const SampleNoise& noise,
+                                          const torch::Tensor& given_prefix) {
+  const int64_t batch = labels.size(0), frames = noise.frames.size(1), pose_size = config.pose_size();
+  const auto device = labels.device();
+  auto conditions = frame_conditions(labels, config.num_classes, static_cast<int>(frames));  // (B, T, C)
+  const auto frame_noise = noise.frames.to(device);  // (B, T, Z)
+  if (!given_prefix.defined()) {
+    torch::Tensor initial;
+    if (config.initial_frame_vae)
+      initial = noise.initial_latent.defined() ? noise.initial_latent.to(device) : initial_latent(labels, noise);
+    FirstFrame start = first_frame(torch::Tensor(), conditions, initial);
+    return unroll(start, conditions, torch::Tensor(), frame_noise).poses;  // (B, T, J, 3)
+  }
+  // Read the prefix as training reads a clip, drawing from the posteriors with the sample's own
+  // noise: z_f from E_f (with the initial-frame VAE), then the per-frame posterior's z_t up to the
+  // prefix's end. Their means would be atypical latents (a Gaussian's mean lies far closer to its
+  // centre than its draws do), and the decoder was trained on draws.
+  const int64_t prefix_frames = given_prefix.size(1);
+  if (prefix_frames < 1 || prefix_frames >= frames)
+    fail("prefix", "needs at least 1 frame and fewer than the " + std::to_string(frames) + " frames sampled");
+  auto prefix = given_prefix.to(device, torch::kFloat32).reshape({-1, prefix_frames, pose_size}).expand(
+      {batch, prefix_frames, pose_size});  // (B, K, P)
+  const auto prefix_conditions = conditions.narrow(1, 0, prefix_frames);  // (B, K, C)
+  FirstFrame start = first_frame(prefix, prefix_conditions, noise.initial.to(device));
+  const int64_t first_latent_frame = config.initial_frame_vae ? 1 : 0;
+  std::vector<torch::Tensor> latents;  // (B, K', Z) pieces
+  if (config.initial_frame_vae) latents.push_back(start.initial.z.unsqueeze(1));
+  if (prefix_frames > first_latent_frame) {
+    auto inputs = torch::cat({prefix, prefix_conditions}, -1).narrow(1, first_latent_frame, prefix_frames - first_latent_frame);
+    latents.push_back(
+        posterior->sequence(inputs, frame_noise.narrow(1, first_latent_frame, prefix_frames - first_latent_frame)).z);
+  }
+  return unroll(start, conditions, torch::cat(latents, 1), frame_noise, prefix).poses;  // (B, T, J, 3)
 }
 
 }  // namespace posegen

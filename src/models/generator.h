@@ -65,8 +65,11 @@ struct MotionGeneratorImpl : torch::nn::Module {
   TrainingForward forward_train(const torch::Tensor& poses, const torch::Tensor& labels, bool feed_predictions,
                                 const TrainingNoise& noise);
 
-  // Samples poses (B, T, J, 3) for labels (B,) from the learned prior.
-  torch::Tensor sample(const torch::Tensor& labels, const SampleNoise& noise);
+  // Samples poses (B, T, J, 3) for labels (B,) from the learned prior. Given `prefix` poses
+  // (B | 1, K, J, 3), 1 <= K < T, the motion starts with them: the model reads them as it reads a
+  // training clip (latents drawn from E_f and the posterior with the sample's noise, the GRUs fed
+  // the given poses), returns them as its first K frames and samples frames K.. on from there.
+  torch::Tensor sample(const torch::Tensor& labels, const SampleNoise& noise, const torch::Tensor& prefix = {});
   // z_f (B, Z) drawn from the prior with `noise` (initial, and component for a mixture):
   // N(0, I), or the action's Gaussian, or a component of the action's mixture.
   torch::Tensor initial_latent(const torch::Tensor& labels, const SampleNoise& noise);
@@ -100,23 +103,26 @@ struct MotionGeneratorImpl : torch::nn::Module {
     Gaussian initial;             // undefined without the initial-frame VAE
   };
   // `poses` (B, T, P) are the ground truth in training, where z_f comes from E_f with
-  // reparameterisation noise `initial` (B, Z); when sampling `poses` is undefined and `initial`
-  // is z_f itself. `conditions` (B, T, C).
+  // reparameterisation noise `initial` (B, Z) (also when sampling from a given prefix); when
+  // sampling from the prior `poses` is undefined and `initial` is z_f itself.
+  // `conditions` (B, T, C).
   FirstFrame first_frame(const torch::Tensor& poses, const torch::Tensor& conditions, const torch::Tensor& initial);
   // initial_prior "class" with one component: p(z_f | c) for labels (B,), mu and logvar (B, Z).
   Gaussian class_initial_prior(const torch::Tensor& labels);
   // log p(z_f | c) under a mixture class prior: z (B, Z), labels (B,) -> (B,).
   torch::Tensor class_prior_log_density(const torch::Tensor& z, const torch::Tensor& labels);
   // The frame-by-frame pass shared by sampling and the fed-back training pass: each frame's prior
-  // sees [previous pose, c_t] and the decoder [previous pose, c_t, z_t]. Given `latents` (B, T, Z)
-  // (training: z_f then the posterior's) the decoder uses them and the prior only scores; otherwise
-  // z_t is drawn from the prior with `frame_noise` (B, T, Z), and z_f from `start` at frame 1.
+  // sees [previous pose, c_t] and the decoder [previous pose, c_t, z_t]. For the first K frames
+  // of `latents` (B, K, Z) (training: z_f then the posterior's, K = T) the decoder uses them and the
+  // prior only scores; after them z_t is drawn from the prior with `frame_noise` (B, T, Z), and z_f
+  // from `start` at frame 1. Given `prefix` (B, K, P) poses, those are frames 0..K-1's output and
+  // previous poses, whatever the decoder makes of them.
   struct Unrolled {
     torch::Tensor poses;                   // (B, T, J, 3)
     torch::Tensor prior_mu, prior_logvar;  // (B, T', Z), the frames with a per-frame latent
   };
   Unrolled unroll(const FirstFrame& start, const torch::Tensor& conditions, const torch::Tensor& latents,
-                  const torch::Tensor& frame_noise);
+                  const torch::Tensor& frame_noise, const torch::Tensor& prefix = torch::Tensor());
 };
 TORCH_MODULE(MotionGenerator);
 

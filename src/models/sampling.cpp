@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <sstream>
 
+#include "data/dataset.h"
 #include "data/humanact12.h"
 #include "data/motion_file.h"
 #include "data/npy.h"
@@ -25,15 +26,19 @@ torch::Device model_device(TrainedGenerator& generator) {
 }  // namespace
 
 torch::Tensor sample_joints_with_noise(TrainedGenerator& generator, const torch::Tensor& labels,
-                                       const SampleNoise& noise, const torch::Tensor& bone_lengths, int64_t max_batch) {
-  const int64_t count = labels.size(0);
+                                       const SampleNoise& noise, const torch::Tensor& bone_lengths, int64_t max_batch,
+                                       const torch::Tensor& prefix) {
+  const int64_t count = labels.size(0), frames = noise.frames.size(1);
   if (max_batch < 1) fail("sampling", "max_batch must be at least 1");
-  if (count > max_batch) {
+  const bool prefix_per_row = prefix.defined() && prefix.size(0) > 1;
+  const int64_t slice_rows = std::min(max_batch, std::max<int64_t>(1, kSamplingMaxSequenceFrames / frames));
+  if (count > slice_rows) {
     torch::Tensor joints;  // (N, T, J, 3), filled slice by slice so that no second copy is made
-    for (int64_t start = 0; start < count; start += max_batch) {
-      const int64_t rows = std::min(max_batch, count - start);
+    for (int64_t start = 0; start < count; start += slice_rows) {
+      const int64_t rows = std::min(slice_rows, count - start);
       auto slice = sample_joints_with_noise(generator, labels.narrow(0, start, rows), noise.rows(start, rows),
-                                            bone_lengths, max_batch);
+                                            bone_lengths, slice_rows,
+                                            prefix_per_row ? prefix.narrow(0, start, rows) : prefix);
       if (!joints.defined()) {
         std::vector<int64_t> shape = slice.sizes().vec();
         shape[0] = count;
@@ -44,7 +49,7 @@ torch::Tensor sample_joints_with_noise(TrainedGenerator& generator, const torch:
     return joints;
   }
   torch::NoGradGuard no_grad;
-  auto poses = generator.model->sample(labels.to(model_device(generator)), noise);  // (N, T, J, 3)
+  auto poses = generator.model->sample(labels.to(model_device(generator)), noise, prefix);  // (N, T, J, 3)
   auto lengths = (bone_lengths.defined() ? bone_lengths : generator.mean_bone_lengths).to(poses.options());
   auto joints = forward_kinematics(generator.skeleton, poses, lengths);
   joints = joints - joints.select(1, 0).select(1, 0).unsqueeze(1).unsqueeze(1);  // frame 0's root at the origin
@@ -122,35 +127,160 @@ void check_fits_in_memory(int64_t sequences, int frames, int joints, const std::
 }
 }  // namespace
 
+std::vector<ActionSegment> parse_action_segments(const std::string& text, const std::string& option) {
+  std::vector<ActionSegment> segments;
+  std::stringstream list(text);
+  std::string item;
+  while (std::getline(list, item, ',')) {
+    const auto colon = item.rfind(':');
+    const std::string frames = colon == std::string::npos ? "" : item.substr(colon + 1);
+    if (colon == 0 || frames.empty() || frames.size() > 6 || !std::all_of(frames.begin(), frames.end(), ::isdigit))
+      fail(option + " " + text, "expected ACTION:FRAMES[,ACTION:FRAMES...], e.g. walk:40,sit:60; got '" + item + "'");
+    segments.push_back({item.substr(0, colon), std::stoi(frames)});
+    if (segments.back().frames < 1) fail(option + " " + text, "segment '" + item + "' has no frames");
+  }
+  if (segments.empty() || text.back() == ',') fail(option + " " + text, "expected ACTION:FRAMES[,ACTION:FRAMES...]");
+  return segments;
+}
+
+namespace {
+void check_prefix(const Skeleton& skeleton, const torch::Tensor& prefix, const std::string& source, int frames) {
+  const int64_t joints = skeleton.num_joints();
+  if (prefix.dim() != 3 || prefix.size(1) != joints || prefix.size(2) != 3)
+    fail(source, "shape " + shape_string(prefix.sizes()) + ", expected (K, " + std::to_string(joints) +
+                     ", 3) joints on the model's skeleton");
+  if (prefix.size(0) < 1) fail(source, "has no frames");
+  if (prefix.size(0) >= frames)
+    fail(source, "its " + std::to_string(prefix.size(0)) + " frames leave none of the " + std::to_string(frames) +
+                     " to sample (ask for more frames)");
+  if (!torch::isfinite(prefix).all().item<bool>()) fail(source, "contains NaN or Inf");
+}
+
+// `frames` frames of action `label` for `count` sequences with draws from `rng`. Given `prefix`
+// joints (N | 1, K, J, 3) in metres, the motion starts with them, exactly and at their place: the
+// model reads them by IK with frame 0's root moved to the origin, as training crops are.
+torch::Tensor sample_stretch(TrainedGenerator& generator, int64_t count, int label, int frames, at::Generator& rng,
+                             const torch::Tensor& lengths, const SamplingTemperature& temperature,
+                             const torch::Tensor& prefix) {
+  const auto labels = torch::full({count}, label, torch::kLong);
+  SampleNoise noise = scaled(draw_sample_noise(count, frames, generator.model_config.latent_size, rng,
+                                               generator.model_config.initial_prior_components),
+                             temperature);
+  if (!prefix.defined()) return sample_joints_with_noise(generator, labels, noise, lengths);
+  const auto given = prefix.to(torch::kFloat64);
+  const auto root = given.select(1, 0).narrow(1, 0, 1).unsqueeze(1);  // (N | 1, 1, 1, 3)
+  const auto poses = inverse_kinematics(generator.skeleton, given - root).to(torch::kFloat32);
+  auto joints = sample_joints_with_noise(generator, labels, noise, lengths, kSamplingMaxBatch, poses);
+  joints = joints + root.to(joints.dtype());
+  joints.narrow(1, 0, prefix.size(1)).copy_(prefix.to(joints.dtype()).expand({count, -1, -1, -1}));
+  return joints;  // (N, T, J, 3)
+}
+
+// Smoothstep weights of the new segment over a blend of `frames` frames, rising from above 0 to below 1.
+torch::Tensor blend_weights(int frames) {
+  auto x = (torch::arange(1, frames + 1, torch::kFloat32) / (frames + 1)).view({frames, 1, 1});
+  return x * x * (3 - 2 * x);  // (F, 1, 1)
+}
+}  // namespace
+
 SampledMotions sample_action_motions(TrainedGenerator& generator, const SamplingRequest& request) {
   if (request.count < 1) fail("--count", "must be at least 1");
-  if (request.frames < 2) fail("--frames", "must be at least 2");
-  const bool interpolating = !request.interpolate.empty();
-  check_fits_in_memory(interpolating ? request.steps : request.count, request.frames, generator.skeleton.num_joints(),
+  const bool interpolating = !request.interpolate.empty(), segmented = !request.segments.empty();
+  int frames = request.frames;
+  if (segmented) {
+    int64_t total = 0;
+    for (const auto& segment : request.segments) {
+      if (segment.frames < 1) fail("--actions", "segment '" + segment.action + "' has no frames");
+      total += segment.frames;
+    }
+    if (total > 1000000) fail("--actions", "the segments add up to " + std::to_string(total) + " frames, more than 1000000");
+    frames = static_cast<int>(total);
+  }
+  if (frames < 2)
+    fail(segmented ? "--actions" : "--frames", segmented ? "the segments add up to fewer than 2 frames" : "must be at least 2");
+  if (interpolating && (segmented || request.prefix.defined()))
+    fail("--interpolate", "moves z_f between two seeds' samples of one action; it takes no --actions, --start-pose or --prefix");
+  check_fits_in_memory(interpolating ? request.steps : request.count, frames, generator.skeleton.num_joints(),
                        (interpolating ? "--steps " + std::to_string(request.steps)
                                       : "--count " + std::to_string(request.count)) +
-                           " x --frames " + std::to_string(request.frames));
+                           (segmented ? " x " + std::to_string(frames) + " frames (--actions)"
+                                      : " x --frames " + std::to_string(frames)));
   const std::vector<std::string> actions = generator.model_config.action_names();
-  const int label = class_index(request.action, actions);
-  if (label >= generator.model_config.num_classes)
-    fail("--action " + request.action, "model has only " + std::to_string(generator.model_config.num_classes) + " classes");
-  const torch::Tensor& lengths = request.bone_lengths;
+  const auto label_of = [&](const std::string& action, const std::string& option) {
+    const int label = class_index(action, actions, option);
+    if (label >= generator.model_config.num_classes)
+      fail(option + " " + action, "model has only " + std::to_string(generator.model_config.num_classes) + " classes");
+    return label;
+  };
+  SampledMotions sampled;
+  std::vector<int> labels;  // one per segment
+  for (const auto& segment : segmented ? request.segments : std::vector<ActionSegment>{{request.action, frames}}) {
+    labels.push_back(label_of(segment.action, segmented ? "--actions" : "--action"));
+    sampled.segments.push_back({actions[labels.back()], segment.frames});
+  }
+  torch::Tensor lengths = request.bone_lengths;
   if (lengths.defined() && (lengths.dim() != 1 || lengths.size(0) != generator.skeleton.num_joints()))
     fail("bone lengths", "shape " + shape_string(lengths.sizes()) + ", expected (" +
                              std::to_string(generator.skeleton.num_joints()) + ",) for the model's skeleton");
-  SampledMotions sampled;
+  torch::Tensor prefix;  // (1, K, J, 3)
+  if (request.prefix.defined()) {
+    if (lengths.defined()) fail(request.prefix_source, "gives the bone lengths itself; drop --bones-from");
+    check_prefix(generator.skeleton, request.prefix, request.prefix_source, sampled.segments[0].frames);
+    prefix = request.prefix.to(torch::kFloat64).unsqueeze(0);
+    lengths = bone_lengths(generator.skeleton, prefix[0][0]).to(torch::kFloat32);
+  }
   if (interpolating) {
     if (request.interpolate.size() != 2) fail("--interpolate", "needs two seeds: SEED_A SEED_B");
-    sampled.joints = interpolate_initial_latent(generator, label, request.frames, request.interpolate[0],
+    sampled.joints = interpolate_initial_latent(generator, labels[0], frames, request.interpolate[0],
                                                 request.interpolate[1], request.steps, lengths, request.temperature);
   } else {
-    sampled.joints =
-        sample_joints(generator, torch::full({request.count}, label, torch::kLong), request.frames, request.seed, lengths,
-                      request.temperature);
+    if (!lengths.defined()) lengths = generator.mean_bone_lengths;
+    // Segment by segment (kSegmentBlendFrames): each is sampled with the next one's blend frames
+    // more, its own continuation that the next segment fades in from.
+    auto rng = at::detail::createCPUGenerator(request.seed);
+    const auto blend_into = [&](size_t s) {
+      return s < sampled.segments.size() ? std::min(kSegmentBlendFrames, sampled.segments[s].frames - 1) : 0;
+    };
+    const int64_t count = request.count;
+    std::vector<torch::Tensor> pieces;  // (N, L_s, J, 3)
+    torch::Tensor carried;              // (N, F, J, 3): the last segment's continuation past its end
+    for (size_t s = 0; s < sampled.segments.size(); ++s) {
+      const int length = sampled.segments[s].frames, blend = blend_into(s), next_blend = blend_into(s + 1);
+      torch::Tensor stretch;
+      if (s == 0) {
+        stretch = sample_stretch(generator, count, labels[s], length + next_blend, rng, lengths, request.temperature, prefix);
+      } else {
+        const auto& previous = pieces.back();
+        const auto start = previous.narrow(1, previous.size(1) - 1, 1);  // the last pose so far, (N, 1, J, 3)
+        stretch = sample_stretch(generator, count, labels[s], 1 + length + next_blend, rng, lengths,
+                                 request.temperature, start)
+                      .narrow(1, 1, length + next_blend);
+        if (blend > 0) {
+          const auto weights = blend_weights(blend).to(stretch.dtype());
+          auto faded = (1 - weights) * carried + weights * stretch.narrow(1, 0, blend);  // (N, F, J, 3)
+          const auto& skeleton = generator.skeleton;
+          faded = forward_kinematics(skeleton, inverse_kinematics(skeleton, faded), lengths.to(faded.dtype()));
+          stretch.narrow(1, 0, blend).copy_(faded);
+        }
+      }
+      pieces.push_back(stretch.narrow(1, 0, length));
+      if (next_blend > 0) carried = stretch.narrow(1, length, next_blend);
+    }
+    sampled.joints = pieces.size() == 1 ? pieces[0].contiguous() : torch::cat(pieces, 1);
   }
   sampled.skeleton = generator.skeleton;
-  sampled.labels = torch::full({sampled.joints.size(0)}, label, torch::kLong);
-  sampled.action = actions[label];
+  const int64_t count = sampled.joints.size(0);
+  if (sampled.segments.size() == 1) {
+    sampled.labels = torch::full({count}, labels[0], torch::kLong);
+    sampled.action = sampled.segments[0].action;
+  } else {
+    std::vector<torch::Tensor> per_frame;
+    for (size_t s = 0; s < labels.size(); ++s) {
+      per_frame.push_back(torch::full({sampled.segments[s].frames}, labels[s], torch::kLong));
+      sampled.action += (s ? " > " : "") + sampled.segments[s].action;
+    }
+    sampled.labels = torch::cat(per_frame).unsqueeze(0).expand({count, frames}).contiguous();  // (N, T)
+  }
   return sampled;
 }
 

@@ -29,13 +29,16 @@ void check_temperature(const SamplingTemperature& temperature);
 torch::Tensor sample_joints(TrainedGenerator& generator, const torch::Tensor& labels, int frames, uint64_t seed,
                             const torch::Tensor& bone_lengths = torch::Tensor(),
                             const SamplingTemperature& temperature = {});
-// The same from explicit noise (for interpolation). At most `max_batch` sequences run through the
-// model at once: sampling holds every frame's input projections, about 4 KB a sequence and frame,
-// so a large request runs in slices; each sequence's draws are its own, whatever the slicing.
+// The same from explicit noise (for interpolation), and optionally from given first poses
+// `prefix` (N | 1, K, J, 3) in the model's representation (MotionGenerator::sample). Sampling holds
+// every frame's input projections, about 4 KB a sequence and frame, so a large request runs in
+// slices of at most `max_batch` sequences and kSamplingMaxSequenceFrames sequence-frames (a long
+// motion runs in smaller slices); each sequence's draws are its own, whatever the slicing.
 constexpr int64_t kSamplingMaxBatch = 4096;
+constexpr int64_t kSamplingMaxSequenceFrames = kSamplingMaxBatch * 60;
 torch::Tensor sample_joints_with_noise(TrainedGenerator& generator, const torch::Tensor& labels,
                                        const SampleNoise& noise, const torch::Tensor& bone_lengths,
-                                       int64_t max_batch = kSamplingMaxBatch);
+                                       int64_t max_batch = kSamplingMaxBatch, const torch::Tensor& prefix = {});
 
 // K sequences whose z_f moves linearly from seed A's to seed B's, with seed A's
 // per-frame noise held fixed. Needs the initial-frame VAE (init, proposed).
@@ -43,11 +46,35 @@ torch::Tensor interpolate_initial_latent(TrainedGenerator& generator, int label,
                                          uint64_t seed_b, int steps, const torch::Tensor& bone_lengths = torch::Tensor(),
                                          const SamplingTemperature& temperature = {});
 
+// A sequence of actions is sampled segment by segment. Segment s > 0 starts from the last pose
+// of segment s - 1 as a start pose (fresh GRU states, the new action's condition, its own time
+// counter from 0 to 1), and over its first kSegmentBlendFrames frames it fades in from segment
+// s - 1's own continuation (smoothstep weights, bone lengths restored by IK and FK), so the switch
+// carries no jump in speed. One pass with the condition switched mid-sequence keeps the old action
+// going: the GRU states hold it (docs/model.md).
+constexpr int kSegmentBlendFrames = 10;
+// One action of a sequence of actions, held for `frames` frames.
+struct ActionSegment {
+  std::string action;  // name or index
+  int frames = 0;
+};
+// "walk:40,sit:60" -> {{walk, 40}, {sit, 60}}; fails naming `option` on a malformed list or a
+// segment of fewer than one frame.
+std::vector<ActionSegment> parse_action_segments(const std::string& text, const std::string& option = "--actions");
+
 // What to sample from a generator: one of its actions, how many sequences, how long, from which seed.
 struct SamplingRequest {
   std::string action;  // name or index
   int count = 1;
   int frames = 60;     // may exceed the training crop
+  // Several actions in turn (kSegmentBlendFrames says how they join); when set, `action` and
+  // `frames` are unused and the motion is the segments' total length.
+  std::vector<ActionSegment> segments;
+  // (K, J, 3) joints in metres on the model's skeleton: the motion's first K frames, exactly, which
+  // the model reads before it samples the rest (K = 1: a start pose). The motion keeps the prefix's
+  // position (frame 0's root is the prefix's, not the origin) and its bone lengths.
+  torch::Tensor prefix;
+  std::string prefix_source = "prefix";  // names the prefix in errors: its file
   uint64_t seed = 0;
   torch::Tensor bone_lengths;         // (J,); undefined: the training set's mean
   std::vector<uint64_t> interpolate;  // empty, or {SEED_A, SEED_B}: z_f moves between two seeds
@@ -57,9 +84,10 @@ struct SamplingRequest {
 
 struct SampledMotions {
   Skeleton skeleton;
-  torch::Tensor joints;  // (N, T, J, 3) metres, frame 0's root at the origin
-  torch::Tensor labels;  // (N,) int64
-  std::string action;    // the action's name
+  torch::Tensor joints;  // (N, T, J, 3) metres, frame 0's root at the origin (or the prefix's)
+  torch::Tensor labels;  // (N,) int64; (N, T), each frame's action, for several segments
+  std::string action;    // the action's name; for several segments their names joined by " > "
+  std::vector<ActionSegment> segments;  // the actions by name, with their frames (one for one action)
 };
 // Samples `request` from `generator`: what `posegen generate` writes, `render --action` draws
 // and the Python module returns.

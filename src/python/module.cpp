@@ -104,6 +104,24 @@ std::string action_argument(const py::handle& action) {
   fail("action", "expected a name or a class index, got " + std::string(py::str(py::type::of(action).attr("__name__"))));
 }
 
+// A sequence of actions: "walk:40,sit:60", as the CLI's --actions, or [("walk", 40), ("sit", 60)].
+std::vector<posegen::ActionSegment> segments_argument(const py::handle& actions) {
+  if (py::isinstance<py::str>(actions)) return posegen::parse_action_segments(actions.cast<std::string>(), "actions");
+  std::vector<posegen::ActionSegment> segments;
+  if (!py::isinstance<py::sequence>(actions)) fail("actions", "expected \"ACTION:FRAMES,...\" or a list of (action, frames)");
+  for (const auto& item : actions.cast<py::sequence>()) {
+    if (!py::isinstance<py::sequence>(item) || py::isinstance<py::str>(item) || py::len(item) != 2 ||
+        !py::isinstance<py::int_>(item.cast<py::sequence>()[1]))
+      fail("actions", "each segment is a pair (action, frames), got " + std::string(py::str(item)));
+    const auto pair = item.cast<py::sequence>();
+    const long frames = pair[1].cast<long>();
+    if (frames < 1 || frames > 1000000) fail("actions", "segment " + std::string(py::str(item)) + " needs 1 to 1000000 frames");
+    segments.push_back({action_argument(pair[0]), static_cast<int>(frames)});
+  }
+  if (segments.empty()) fail("actions", "needs at least one segment");
+  return segments;
+}
+
 // A trained generator, loaded once and sampled many times.
 class Model {
  public:
@@ -117,14 +135,54 @@ class Model {
 
   py::array generate(const py::handle& action, int count, int frames, uint64_t seed,
                      const std::optional<std::string>& bones_from, double temperature,
-                     std::optional<double> initial_temperature) {
+                     std::optional<double> initial_temperature, const py::handle& actions, const py::handle& start_pose,
+                     const py::handle& prefix, std::optional<int> prefix_frames) {
     posegen::SamplingRequest request;
-    request.action = action_argument(action);
+    if (action.is_none() == actions.is_none()) fail("generate", "give one of action or actions");
+    if (!action.is_none()) request.action = action_argument(action);
+    if (!actions.is_none()) request.segments = segments_argument(actions);
     request.count = count;
     request.frames = frames;
     request.seed = seed;
     request.temperature = {temperature, initial_temperature};
     if (bones_from) request.bone_lengths = posegen::bone_lengths_from_clip(*bones_from, generator_.skeleton, 0);
+    if (!start_pose.is_none() && !prefix.is_none()) fail("start_pose", "give start_pose or prefix, not both");
+    if (prefix_frames && prefix.is_none()) fail("prefix_frames", "needs a prefix");
+    if (!start_pose.is_none()) {
+      if (py::isinstance<py::str>(start_pose)) {
+        const std::string text = start_pose.cast<std::string>();
+        const posegen::FrameReference pose = posegen::parse_frame_reference(text, "start_pose");
+        request.prefix = posegen::read_clip_frames(pose.path, generator_.skeleton, {}, pose.frame, 1,
+                                                   "start_pose frame " + std::to_string(pose.frame));
+        request.prefix_source = "start_pose " + text;
+      } else {
+        const torch::Tensor pose = float_tensor(start_pose, "start_pose");
+        const int joints = generator_.skeleton.num_joints();
+        if (pose.dim() != 2 || pose.size(0) != joints || pose.size(1) != 3)
+          fail("start_pose", "expected one pose (" + std::to_string(joints) + ", 3), got shape " +
+                                 posegen::shape_string(pose.sizes()));
+        request.prefix = pose.unsqueeze(0);  // (1, J, 3)
+        request.prefix_source = "start_pose";
+      }
+    } else if (!prefix.is_none()) {
+      if (py::isinstance<py::str>(prefix)) {
+        const std::string path = prefix.cast<std::string>();
+        if (!prefix_frames) fail("prefix_frames", "give how many frames of " + path + " the motion starts with");
+        request.prefix = posegen::read_clip_frames(path, generator_.skeleton, {}, 0, *prefix_frames,
+                                                   "prefix_frames " + std::to_string(*prefix_frames));
+        request.prefix_source = "prefix " + path;
+      } else {
+        torch::Tensor clip = float_tensor(prefix, "prefix");  // (K, J, 3)
+        if (prefix_frames) {
+          if (*prefix_frames < 1 || clip.dim() < 1 || *prefix_frames > clip.size(0))
+            fail("prefix_frames", std::to_string(*prefix_frames) + " is not between 1 and the prefix's " +
+                                      (clip.dim() < 1 ? "0" : std::to_string(clip.size(0))) + " frames");
+          clip = clip.narrow(0, 0, *prefix_frames);
+        }
+        request.prefix = clip;
+        request.prefix_source = "prefix";
+      }
+    }
     return sample(request);
   }
 
@@ -331,13 +389,18 @@ PYBIND11_MODULE(posegen, m) {
       .def_property_readonly("iterations", [](const Model& model) { return model.generator().iteration; })
       .def_property_readonly("skeleton", [](const Model& model) { return model.generator().skeleton.name; })
       .def_property_readonly("config", [](const Model& model) { return dict_from_json(posegen::to_json(model.generator().model_config)); })
-      .def("generate", &Model::generate, py::arg("action"), py::arg("count") = 1, py::arg("frames") = 60,
+      .def("generate", &Model::generate, py::arg("action") = py::none(), py::arg("count") = 1, py::arg("frames") = 60,
            py::arg("seed") = 0, py::arg("bones_from") = py::none(), py::arg("temperature") = 1.0,
-           py::arg("initial_temperature") = py::none(),
+           py::arg("initial_temperature") = py::none(), py::arg("actions") = py::none(),
+           py::arg("start_pose") = py::none(), py::arg("prefix") = py::none(), py::arg("prefix_frames") = py::none(),
            "Joints (count, frames, J, 3) float32 in metres, frame 0's root at the origin; the same numbers as "
            "`posegen generate` with the same seed. bones_from: a clip (.npy) whose frame 0 gives the bone lengths. "
            "temperature: the noise's scale, as `posegen generate --temperature` (1: as trained); "
-           "initial_temperature: z_f's own (None: temperature).")
+           "initial_temperature: z_f's own (None: temperature). actions: instead of action and frames, several "
+           "actions in turn, \"walk:40,sit:60\" or [(\"walk\", 40), (\"sit\", 60)], as --actions. start_pose: "
+           "joints (J, 3) in metres or \"FILE[:FRAME]\", the motion's frame 0, as --start-pose. prefix: joints "
+           "(K, J, 3) or a clip file, the motion's first frames (prefix_frames of them), as --prefix. With a start "
+           "pose or prefix the motion keeps its position and bone lengths.")
       .def("interpolate", &Model::interpolate, py::arg("action"), py::arg("seed_a"), py::arg("seed_b"),
            py::arg("steps") = 8, py::arg("frames") = 60,
            "Joints (steps, frames, J, 3): z_f moved linearly from seed_a's to seed_b's (models with an initial-frame VAE: init, proposed, proposed-plus).");

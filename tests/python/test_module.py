@@ -94,6 +94,50 @@ class ModuleTest(unittest.TestCase):
         self.assertTrue(np.array_equal(cooler.reshape(5, 40, 72), np.load(out)))
         self.assertFalse(np.array_equal(cooler, from_python))
 
+    def test_directed_generation_matches_the_cli_bit_for_bit(self):
+        # A smooth clip standing away from the origin, with bones unlike the model's mean ones.
+        time = np.arange(30)[:, None, None]
+        poses = 0.3 * np.sin(0.2 * time + np.arange(72).reshape(1, 24, 3))
+        poses[:, 0] = [0.4, -0.9, 2.5]
+        clip = posegen.fk(poses, 0.08 + 0.004 * np.arange(24))  # (30, 24, 3) float64
+        clip_path = os.path.join(self.scratch.name, "clip.npy")
+        np.save(clip_path, clip)
+        out = os.path.join(self.scratch.name, "directed.npy")
+
+        cli("generate", "--action", "walk", "--count", "3", "--seed", "2", "--start-pose", clip_path + ":7", "--out", out)
+        started = self.model.generate("walk", 3, seed=2, start_pose=clip[7])
+        self.assertTrue(np.array_equal(started.reshape(3, 60, 72), np.load(out)))
+        self.assertTrue(np.array_equal(started, self.model.generate("walk", 3, seed=2, start_pose=clip_path + ":7")))
+        self.assertTrue(np.array_equal(started[:, 0], np.broadcast_to(clip[7].astype(np.float32), (3, 24, 3))))
+
+        cli("generate", "--action", "sit", "--frames", "50", "--prefix", clip_path, "--prefix-frames", "12", "--out", out)
+        continued = self.model.generate("sit", frames=50, prefix=clip, prefix_frames=12)
+        self.assertTrue(np.array_equal(continued.reshape(1, 50, 72), np.load(out)))
+        self.assertTrue(np.array_equal(continued, self.model.generate("sit", frames=50, prefix=clip[:12])))
+        self.assertTrue(np.array_equal(continued[0, :12], clip[:12].astype(np.float32)))
+
+        cli("generate", "--actions", "walk:30,sit:40", "--count", "2", "--out", out)
+        chained = self.model.generate(actions=[("walk", 30), ("sit", 40)], count=2)
+        self.assertTrue(np.array_equal(chained.reshape(2, 70, 72), np.load(out)))
+        self.assertTrue(np.array_equal(chained, self.model.generate(actions="walk:30,sit:40", count=2)))
+        labels = np.load(out.replace(".npy", "_labels.npy"))
+        np.testing.assert_array_equal(labels[1], [1] * 30 + [6] * 40)
+
+        with self.assertRaisesRegex(posegen.Error, "^generate: give one of action or actions"):
+            self.model.generate("walk", actions="sit:40")
+        with self.assertRaisesRegex(posegen.Error, r"^start_pose: expected one pose \(24, 3\), got shape \(20, 3\)"):
+            self.model.generate("walk", start_pose=np.zeros((20, 3)))
+        with self.assertRaisesRegex(posegen.Error, "too few for prefix_frames 40"):
+            self.model.generate("walk", frames=80, prefix=clip_path, prefix_frames=40)
+        with self.assertRaisesRegex(posegen.Error, "^prefix: its 30 frames leave none of the 30 to sample"):
+            self.model.generate("walk", frames=30, prefix=clip)
+        with self.assertRaisesRegex(posegen.Error, "^prefix_frames: needs a prefix"):
+            self.model.generate("walk", prefix_frames=3)
+        with self.assertRaisesRegex(posegen.Error, "^--actions sot: unknown action"):
+            self.model.generate(actions=[("walk", 30), ("sot", 20)])
+        with self.assertRaisesRegex(posegen.Error, "needs 1 to 1000000 frames"):
+            self.model.generate(actions=[("walk", 0)])
+
     def test_action_by_index_and_seeds(self):
         by_name = self.model.generate("run", 2, seed=3)
         by_index = self.model.generate(posegen.actions().index("run"), 2, seed=3)

@@ -1,0 +1,224 @@
+#!/usr/bin/env python3
+"""Measures the motion controls of `posegen generate` on HumanAct12 with the posegen module.
+
+- start pose: frame 0 of every motion against the given pose, over 100 real first poses of each
+  action, and the Action2Motion classifier's accuracy on those motions against the same model's
+  unconstrained samples;
+- continuation: the prefix kept bit for bit, the joint speed across the seam against the real
+  data's, and the classifier on the continued part against unconstrained samples;
+- sequences of actions: the classifier on each segment (by position, two- and three-action
+  sequences) and the speed and acceleration around each switch against the real data's.
+
+Usage (from the repository root, after scripts/setup.sh):
+  PYTHONPATH=build/python /usr/bin/python3 scripts/control-study.py \\
+      --data ../shared/data/HumanAct12 \\
+      --classifier ../shared/models/action2motion/action_recognition_model_humanact12.tar \\
+      --out results/humanact12/control [--model DIR]
+It writes control.json and table.md there. The classifier only scores; nothing here is chosen by it.
+"""
+import argparse
+import json
+import os
+import random
+import re
+import sys
+
+import numpy as np
+import posegen
+
+WINDOW = 60        # the classifier's crop length, HumanAct12's
+PREFIX_FRAMES = 20
+SEAM_STEPS = 3     # frame steps either side of a switch that make up its "transition"
+
+
+def step_speeds(joints):
+    """(..., T, J, 3) -> (..., T-1): each frame step's largest joint displacement, metres per frame."""
+    return np.linalg.norm(np.diff(joints, axis=-3), axis=-1).max(-1)
+
+
+def step_accelerations(joints):
+    """(..., T, J, 3) -> (..., T-2): each frame's largest joint second difference, metres per frame^2."""
+    return np.linalg.norm(np.diff(joints, n=2, axis=-3), axis=-1).max(-1)
+
+
+def load_clips(folder):
+    clips = {}
+    for name in sorted(os.listdir(folder)):
+        match = re.fullmatch(r"P\d+G\d+R\d+F\d+T\d+A(\d\d)\d\d\.npy", name)
+        if match:
+            clips.setdefault(int(match.group(1)) - 1, []).append(np.load(os.path.join(folder, name)))
+    return clips
+
+
+def real_statistics(clips):
+    speeds = np.concatenate([step_speeds(c) for cs in clips.values() for c in cs])
+    accelerations = np.concatenate([step_accelerations(c) for cs in clips.values() for c in cs])
+    # Real windows of the same width as a transition, for a like-with-like rate of exceeding.
+    width = 2 * SEAM_STEPS
+    windows = np.array([step_speeds(c)[s:s + width].max() for cs in clips.values() for c in cs
+                        for s in range(0, len(c) - width, 5)])
+    accel_windows = np.array([step_accelerations(c)[s:s + width - 1].max() for cs in clips.values() for c in cs
+                              for s in range(0, len(c) - width, 5)])
+    speed_p99, accel_p99 = float(np.percentile(speeds, 99)), float(np.percentile(accelerations, 99))
+    return {
+        "speed_p99": speed_p99,
+        "acceleration_p99": accel_p99,
+        "real_windows_over_speed_p99": float((windows > speed_p99).mean()),
+        "real_windows_over_acceleration_p99": float((accel_windows > accel_p99).mean()),
+    }
+
+
+def accuracy(evaluator, motions, labels):
+    result = evaluator.evaluate(np.asarray(motions, dtype=np.float32), np.asarray(labels), replications=1,
+                                recenter=True)
+    return result["metrics"]["accuracy"]["mean"]
+
+
+def first_poses(clip_list, count):
+    """`count` real first poses: every clip's frame 0, then frames 10, 20, ... of the same clips."""
+    poses, offset = [], 0
+    while len(poses) < count:
+        for clip in clip_list:
+            if offset < len(clip) and len(poses) < count:
+                poses.append(clip[offset])
+        offset += 10
+    return poses, min(count, len(clip_list))
+
+
+def transition_peaks(motions, boundary):
+    """Largest speed and acceleration in the steps around a switch at frame `boundary`."""
+    speeds = step_speeds(motions[:, boundary - SEAM_STEPS:boundary + SEAM_STEPS + 1])
+    accelerations = step_accelerations(motions[:, boundary - SEAM_STEPS:boundary + SEAM_STEPS + 1])
+    return speeds.max(-1), accelerations.max(-1)
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--data", required=True)
+    parser.add_argument("--classifier", required=True)
+    parser.add_argument("--model", default=None, help="run or package directory (default: the bundled model)")
+    parser.add_argument("--out", required=True)
+    parser.add_argument("--poses-per-action", type=int, default=100)
+    parser.add_argument("--samples-per-pair", type=int, default=10)
+    parser.add_argument("--triples", type=int, default=600)
+    parser.add_argument("--seed", type=int, default=1)
+    args = parser.parse_args()
+    os.makedirs(args.out, exist_ok=True)
+    model = posegen.Model(args.model)
+    evaluator = posegen.Evaluator(args.data, args.classifier)
+    clips = load_clips(args.data)
+    actions = model.actions
+    classes = len(actions)
+    real = real_statistics(clips)
+    speed_p99, accel_p99 = real["speed_p99"], real["acceleration_p99"]
+    report = {"model": model.path, "variant": model.variant, "real": real}
+
+    # Unconstrained samples: the yardstick each control is compared with.
+    free, free_labels = [], []
+    for label in range(classes):
+        free.append(model.generate(label, count=args.poses_per_action, frames=WINDOW, seed=args.seed + label))
+        free_labels += [label] * args.poses_per_action
+    free_accuracy = accuracy(evaluator, np.concatenate(free), free_labels)
+    report["unconstrained"] = {"accuracy": free_accuracy, "motions": len(free_labels)}
+    print(f"unconstrained: accuracy {free_accuracy:.3f} over {len(free_labels)} motions", flush=True)
+
+    # Start pose.
+    started, started_labels, errors, distinct = [], [], [], {}
+    for label in range(classes):
+        poses, distinct[actions[label]] = first_poses(clips[label], args.poses_per_action)
+        for index, pose in enumerate(poses):
+            motion = model.generate(label, frames=WINDOW, seed=args.seed * 100000 + label * 1000 + index,
+                                    start_pose=pose)[0]
+            errors.append(np.linalg.norm(motion[0] - pose.astype(np.float32), axis=-1).max())
+            started.append(motion)
+            started_labels.append(label)
+    report["start_pose"] = {
+        "motions": len(started),
+        "distinct_clips_per_action": distinct,
+        "frame0_max_joint_error_m": float(np.max(errors)),
+        "accuracy": accuracy(evaluator, np.stack(started), started_labels),
+        "start_speed_over_p99": float((step_speeds(np.stack(started)[:, :2])[:, 0] > speed_p99).mean()),
+    }
+    print("start pose:", report["start_pose"], flush=True)
+
+    # Continuation: the first PREFIX_FRAMES of a real clip, then a whole classifier window sampled.
+    frames = PREFIX_FRAMES + WINDOW
+    continued, continued_labels, exact, seams = [], [], [], []
+    for label in range(classes):
+        usable = [c for c in clips[label] if len(c) >= PREFIX_FRAMES]
+        for index in range(args.poses_per_action):
+            clip = usable[index % len(usable)]
+            start = (index // len(usable)) * 5 % max(1, len(clip) - PREFIX_FRAMES + 1)
+            prefix = clip[start:start + PREFIX_FRAMES]
+            motion = model.generate(label, frames=frames, seed=args.seed * 200000 + label * 1000 + index,
+                                    prefix=prefix)[0]
+            exact.append(bool(np.array_equal(motion[:PREFIX_FRAMES], prefix.astype(np.float32))))
+            seams.append(step_speeds(motion[PREFIX_FRAMES - 1:PREFIX_FRAMES + 1])[0])
+            continued.append(motion[PREFIX_FRAMES:])
+            continued_labels.append(label)
+    seams = np.array(seams)
+    report["continuation"] = {
+        "motions": len(continued),
+        "prefix_frames": PREFIX_FRAMES,
+        "prefix_bit_exact": all(exact),
+        "seam_speed_p50": float(np.percentile(seams, 50)),
+        "seam_speed_p99": float(np.percentile(seams, 99)),
+        "seam_speed_max": float(seams.max()),
+        "seams_over_real_p99": float((seams > speed_p99).mean()),
+        "continued_accuracy": accuracy(evaluator, np.stack(continued), continued_labels),
+    }
+    print("continuation:", report["continuation"], flush=True)
+
+    # Sequences of actions: every ordered pair, and random triples, WINDOW frames a segment.
+    rng = random.Random(args.seed)
+    pairs = [(a, b) for a in range(classes) for b in range(classes) if a != b]
+    triples = []
+    while len(triples) < args.triples:
+        t = (rng.randrange(classes), rng.randrange(classes), rng.randrange(classes))
+        if t[0] != t[1] and t[1] != t[2]:
+            triples.append(t)
+    sequences = {}
+    for name, plans, per_plan in (("two", pairs, args.samples_per_pair), ("three", triples, 1)):
+        hits = np.zeros(len(plans[0]))
+        speed_peaks, accel_peaks, mid_speed_peaks, mid_accel_peaks = [], [], [], []
+        windows, window_labels = [[] for _ in plans[0]], [[] for _ in plans[0]]
+        for index, plan in enumerate(plans):
+            segments = [(actions[label], WINDOW) for label in plan]
+            motions = model.generate(actions=segments, count=per_plan, seed=args.seed * 300000 + index)
+            for position, label in enumerate(plan):
+                windows[position].append(motions[:, position * WINDOW:(position + 1) * WINDOW])
+                window_labels[position] += [label] * per_plan
+                if position > 0:
+                    s, a = transition_peaks(motions, position * WINDOW)
+                    speed_peaks.append(s)
+                    accel_peaks.append(a)
+                # The same width of steps in the middle of the segment: the model's ordinary motion.
+                s, a = transition_peaks(motions, position * WINDOW + WINDOW // 2)
+                mid_speed_peaks.append(s)
+                mid_accel_peaks.append(a)
+        for position in range(len(plans[0])):
+            hits[position] = accuracy(evaluator, np.concatenate(windows[position]), window_labels[position])
+        speed_peaks, accel_peaks = np.concatenate(speed_peaks), np.concatenate(accel_peaks)
+        mid_speed_peaks, mid_accel_peaks = np.concatenate(mid_speed_peaks), np.concatenate(mid_accel_peaks)
+        sequences[name] = {
+            "sequences": len(plans) * per_plan,
+            "segment_frames": WINDOW,
+            "accuracy_by_position": [float(h) for h in hits],
+            "transitions": int(speed_peaks.size),
+            "transition_speed_max": float(speed_peaks.max()),
+            "transition_acceleration_max": float(accel_peaks.max()),
+            "transitions_over_speed_p99": float((speed_peaks > speed_p99).mean()),
+            "transitions_over_acceleration_p99": float((accel_peaks > accel_p99).mean()),
+            "mid_segment_over_speed_p99": float((mid_speed_peaks > speed_p99).mean()),
+            "mid_segment_over_acceleration_p99": float((mid_accel_peaks > accel_p99).mean()),
+        }
+        print(f"{name}-action sequences:", sequences[name], flush=True)
+    report["sequences"] = sequences
+    with open(os.path.join(args.out, "control.json.tmp"), "w") as out:
+        json.dump(report, out, indent=2)
+    os.replace(os.path.join(args.out, "control.json.tmp"), os.path.join(args.out, "control.json"))
+    print("wrote", os.path.join(args.out, "control.json"))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

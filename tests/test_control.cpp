@@ -1,0 +1,189 @@
+// Directing a sampled motion (models/sampling.h): a start pose, a prefix to continue, a sequence
+// of actions; in every variant, and the command line's one-line errors for bad requests.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+
+#include "data/npy.h"
+#include "models/config.h"
+#include "models/sampling.h"
+#include "skeleton/kinematics.h"
+#include "test_helpers.h"
+#include "util/error.h"
+
+using namespace posegen;
+
+namespace {
+
+// An untrained generator of `preset` (its weights from a fixed seed): what these tests check holds
+// for any weights.
+TrainedGenerator untrained(const std::string& preset) {
+  torch::manual_seed(4);
+  TrainedGenerator generator;
+  generator.model_config = model_preset(preset);
+  generator.skeleton = humanact12_skeleton();
+  generator.model = MotionGenerator(generator.model_config, generator.skeleton);
+  generator.model->eval();
+  generator.mean_bone_lengths = torch::full({24}, 0.12f);
+  generator.mean_bone_lengths[0] = 0;
+  return generator;
+}
+
+// A smooth clip (T, 24, 3) float64 in metres, standing away from the origin, with bone lengths
+// unlike the model's mean.
+torch::Tensor clip(int frames, double phase = 0) {
+  auto time = torch::arange(frames, torch::kFloat64).view({frames, 1, 1});
+  auto poses = 0.3 * torch::sin(0.2 * time + phase + torch::arange(72, torch::kFloat64).view({1, 24, 3}));
+  poses.select(1, 0).copy_(torch::tensor({0.4, -0.9, 2.5}, torch::kFloat64) + 0.02 * time.view({frames, 1}));
+  auto lengths = 0.08 + 0.004 * torch::arange(24, torch::kFloat64);
+  return forward_kinematics(humanact12_skeleton(), poses, lengths);
+}
+
+const std::vector<std::string> kVariants{"a2m", "init", "gcn", "proposed", "proposed-plus"};
+
+torch::Tensor lengths_of(const torch::Tensor& joints) {  // (N, T, J, 3) -> (N, T, J - 1)
+  return bone_lengths(humanact12_skeleton(), joints.to(torch::kFloat64)).narrow(-1, 1, 23);
+}
+
+}  // namespace
+
+TEST(Control, AStartPoseIsFrameZeroAndItsBodyInEveryVariant) {
+  const auto pose = clip(1).to(torch::kFloat32);  // (1, J, 3)
+  for (const auto& preset : kVariants) {
+    TrainedGenerator generator = untrained(preset);
+    SamplingRequest request;
+    request.action = "walk";
+    request.count = 3;
+    request.frames = 15;
+    request.prefix = pose;
+    const auto joints = sample_action_motions(generator, request).joints;  // (3, 15, J, 3)
+    for (int n = 0; n < 3; ++n) EXPECT_TRUE(torch::equal(joints[n][0], pose[0])) << preset;
+    // Every frame has the start pose's bones, not the model's mean ones.
+    const auto lengths = lengths_of(joints), expected = lengths_of(pose.unsqueeze(0)).select(1, 0);
+    EXPECT_LT((lengths - expected.unsqueeze(1)).abs().max().item<double>(), 1e-4) << preset;
+    // Three motions from one pose, and the model reads the pose: another pose, moved back to the
+    // same place, gives other motion after frame 0.
+    EXPECT_GT((joints[0] - joints[1]).abs().max().item<float>(), 1e-3) << preset;
+    SamplingRequest other = request;
+    other.prefix = clip(1, 1.0).to(torch::kFloat32);
+    auto moved = sample_action_motions(generator, other).joints;
+    moved = moved - moved.select(1, 0).narrow(1, 0, 1).unsqueeze(1) + pose[0][0];
+    EXPECT_GT((moved.narrow(1, 1, 14) - joints.narrow(1, 1, 14)).abs().max().item<float>(), 1e-3) << preset;
+  }
+}
+
+TEST(Control, APrefixIsKeptBitForBitAndReadByTheModel) {
+  const auto given = clip(6);  // float64, as HumanAct12's clips are
+  for (const auto& preset : kVariants) {
+    TrainedGenerator generator = untrained(preset);
+    SamplingRequest request;
+    request.action = "sit";
+    request.count = 2;
+    request.frames = 14;
+    request.prefix = given;
+    const auto joints = sample_action_motions(generator, request).joints;
+    EXPECT_TRUE(torch::equal(joints.narrow(1, 0, 6), given.to(torch::kFloat32).unsqueeze(0).expand({2, 6, 24, 3})))
+        << preset;
+    EXPECT_TRUE(torch::equal(joints, sample_action_motions(generator, request).joints)) << preset;  // per seed
+    // An earlier prefix frame changes what follows: the model read it, not only the last one.
+    SamplingRequest changed = request;
+    changed.prefix = given.clone();
+    changed.prefix[2] = clip(6, 0.7)[2];
+    const auto after = sample_action_motions(generator, changed).joints;
+    EXPECT_TRUE(torch::equal(after.narrow(1, 5, 1), joints.narrow(1, 5, 1))) << preset;
+    EXPECT_GT((after.narrow(1, 6, 8) - joints.narrow(1, 6, 8)).abs().max().item<float>(), 1e-5) << preset;
+  }
+}
+
+TEST(Control, ASequenceOfActionsLabelsEveryFrameAndKeepsTheBody) {
+  for (const auto& preset : kVariants) {
+    TrainedGenerator generator = untrained(preset);
+    SamplingRequest one;
+    one.action = "walk";
+    one.frames = 20;
+    one.count = 2;
+    one.seed = 3;
+    SamplingRequest as_segments = one;
+    as_segments.segments = parse_action_segments("walk:20");
+    EXPECT_TRUE(torch::equal(sample_action_motions(generator, one).joints,
+                             sample_action_motions(generator, as_segments).joints))
+        << preset;
+
+    SamplingRequest request = one;
+    request.segments = parse_action_segments("walk:20,sit:25,4:15");
+    const SampledMotions sampled = sample_action_motions(generator, request);
+    ASSERT_EQ(sampled.joints.sizes(), (std::vector<int64_t>{2, 60, 24, 3})) << preset;
+    EXPECT_EQ(sampled.action, "walk > sit > drink");
+    ASSERT_EQ(sampled.labels.sizes(), (std::vector<int64_t>{2, 60}));
+    EXPECT_EQ(sampled.labels[1][19].item<int64_t>(), 1);
+    EXPECT_EQ(sampled.labels[1][20].item<int64_t>(), 6);
+    EXPECT_EQ(sampled.labels[0][59].item<int64_t>(), 4);
+    // The blended frames keep the body too.
+    const auto lengths = lengths_of(sampled.joints);
+    EXPECT_LT((lengths - generator.mean_bone_lengths.narrow(0, 1, 23).to(torch::kFloat64)).abs().max().item<double>(), 1e-4)
+        << preset;
+    // A later segment's action leaves the earlier segments as they were, and changes its own.
+    request.segments = parse_action_segments("walk:20,run:25,4:15");
+    const auto other = sample_action_motions(generator, request).joints;
+    EXPECT_TRUE(torch::equal(other.narrow(1, 0, 20), sampled.joints.narrow(1, 0, 20))) << preset;
+    EXPECT_GT((other.narrow(1, 20, 25) - sampled.joints.narrow(1, 20, 25)).abs().max().item<float>(), 1e-4) << preset;
+  }
+}
+
+TEST(Control, ActionListsAreParsedOrRefused) {
+  const auto segments = parse_action_segments("walk:40,Lift Dumbbell:60,3:1");
+  ASSERT_EQ(segments.size(), 3u);
+  EXPECT_EQ(segments[1].action, "Lift Dumbbell");
+  EXPECT_EQ(segments[1].frames, 60);
+  EXPECT_EQ(segments[2].frames, 1);
+  EXPECT_ERROR_CONTAINING(parse_action_segments("walk"), "expected ACTION:FRAMES");
+  EXPECT_ERROR_CONTAINING(parse_action_segments("walk:40,"), "expected ACTION:FRAMES");
+  EXPECT_ERROR_CONTAINING(parse_action_segments("walk:4x"), "got 'walk:4x'");
+  EXPECT_ERROR_CONTAINING(parse_action_segments(":40"), "expected ACTION:FRAMES");
+  EXPECT_ERROR_CONTAINING(parse_action_segments("walk:0"), "segment 'walk:0' has no frames");
+  TrainedGenerator generator = untrained("a2m");
+  SamplingRequest request;
+  request.segments = parse_action_segments("walk:40,sot:60");
+  EXPECT_ERROR_CONTAINING(sample_action_motions(generator, request), "--actions sot: unknown action (valid: warm_up");
+}
+
+// Each bad request fails with one line on stderr naming what is wrong, and a non-zero status.
+TEST(CommandLine, BadControlRequestsAreOneLineErrors) {
+  const std::string clip_path = test::temp_path("control_clip.npy"), wrong = test::temp_path("control_20_joints.npy");
+  write_npy(clip_path, clip(30));
+  write_npy(wrong, torch::zeros({30, 20, 3}, torch::kFloat64));
+  const std::string out = " --out " + test::temp_path("control_out.npy");
+  const std::vector<std::pair<std::string, std::string>> cases{
+      {"--action walk --start-pose " + wrong, wrong + ": expected shape"},
+      {"--action walk --start-pose " + clip_path + ":30", clip_path + ": has 30 frames, too few for --start-pose frame 30"},
+      {"--action walk --start-pose " + clip_path + ":x", "expected FILE or FILE:FRAME"},
+      {"--action walk --prefix " + clip_path + " --prefix-frames 31 --frames 80",
+       clip_path + ": has 30 frames, too few for --prefix-frames 31"},
+      {"--action walk --prefix " + clip_path + " --prefix-frames 20 --frames 20", "leave none of the 20 to sample"},
+      {"--action walk --prefix " + clip_path + " --prefix-frames 0", "--prefix-frames: must be at least 1"},
+      {"--action walk --prefix " + clip_path, "--prefix requires --prefix-frames"},
+      {"--actions walk:40,sot:60", "--actions sot: unknown action"},
+      {"--actions walk:40,sit:0", "segment 'sit:0' has no frames"},
+      {"--actions walk:40 --action walk", "excludes"},
+      {"--action walk --start-pose " + clip_path + " --bones-from " + clip_path, "excludes"},
+      {"--frames 60", "give one of --action ACTION or --actions ACTION:FRAMES"},
+  };
+  for (const auto& [arguments, expected] : cases) {
+    const auto result = test::run_posegen("generate " + arguments + out);
+    EXPECT_NE(result.exit_code, 0) << arguments;
+    EXPECT_NE(result.output.find(expected), std::string::npos) << arguments << "\n" << result.output;
+    EXPECT_EQ(std::count(result.output.begin(), result.output.end(), '\n'), 1) << arguments << "\n" << result.output;
+  }
+}
+
+TEST(CommandLine, GenerateWritesPerFrameLabelsForASequenceOfActions) {
+  const std::string out = test::temp_path("control_sequence.npy"), labels = test::temp_path("control_sequence_labels.npy");
+  const auto result = test::run_posegen("generate --actions walk:20,sit:30 --count 2 --out " + out);
+  ASSERT_EQ(result.exit_code, 0) << result.output;
+  EXPECT_NE(result.output.find("(walk > sit)"), std::string::npos) << result.output;
+  EXPECT_EQ(read_npy(out).sizes(), (std::vector<int64_t>{2, 50, 72}));
+  const auto written = read_npy(labels);
+  ASSERT_EQ(written.sizes(), (std::vector<int64_t>{2, 50}));
+  EXPECT_EQ(written[0][19].item<int64_t>(), 1);
+  EXPECT_EQ(written[0][20].item<int64_t>(), 6);
+}
