@@ -13,8 +13,9 @@ Usage (from the repository root, after scripts/setup.sh):
   PYTHONPATH=build/python /usr/bin/python3 scripts/control-study.py \\
       --data ../shared/data/HumanAct12 \\
       --classifier ../shared/models/action2motion/action_recognition_model_humanact12.tar \\
-      --out results/humanact12/control [--model DIR]
-It writes control.json and table.md there. The classifier only scores; nothing here is chosen by it.
+      --recognizer models/recognizer/humanact12_coarse --out results/humanact12/control [--model DIR]
+It writes control.json there. Each accuracy is the Action2Motion classifier's (the yardstick) and
+the GCN recognizer's (posegen's own, accuracy_gcn): design choices are made on the latter.
 """
 import argparse
 import json
@@ -69,20 +70,28 @@ def real_statistics(clips):
 
 
 def accuracy(evaluator, motions, labels):
+    """{"accuracy": the classifier's, "accuracy_gcn": the recognizer's} on motions moved to the origin."""
     result = evaluator.evaluate(np.asarray(motions, dtype=np.float32), np.asarray(labels), replications=1,
                                 recenter=True)
-    return result["metrics"]["accuracy"]["mean"]
+    return {name: round(result["metrics"][name]["mean"], 4) for name in ("accuracy", "accuracy_gcn")}
+
+
+def real_window(clip, start):
+    """A classifier window of a real clip from `start`, padded with its last pose as training crops are."""
+    window = clip[start:start + WINDOW]
+    return np.concatenate([window, np.repeat(window[-1:], WINDOW - len(window), 0)])
 
 
 def first_poses(clip_list, count):
-    """`count` real first poses: every clip's frame 0, then frames 10, 20, ... of the same clips."""
-    poses, offset = [], 0
-    while len(poses) < count:
+    """`count` real first poses as (clip, frame): every clip's frame 0, then frames 10, 20, ... of the
+    same clips, as training crops start anywhere in a clip."""
+    chosen, offset = [], 0
+    while len(chosen) < count:
         for clip in clip_list:
-            if offset < len(clip) and len(poses) < count:
-                poses.append(clip[offset])
+            if offset < len(clip) and len(chosen) < count:
+                chosen.append((clip, offset))
         offset += 10
-    return poses, min(count, len(clip_list))
+    return chosen, min(count, len(clip_list))
 
 
 def transition_peaks(motions, boundary):
@@ -96,6 +105,7 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--data", required=True)
     parser.add_argument("--classifier", required=True)
+    parser.add_argument("--recognizer", required=True, help="a GCN recognizer directory: accuracy_gcn")
     parser.add_argument("--model", default=None, help="run or package directory (default: the bundled model)")
     parser.add_argument("--out", required=True)
     parser.add_argument("--poses-per-action", type=int, default=100)
@@ -105,7 +115,7 @@ def main():
     args = parser.parse_args()
     os.makedirs(args.out, exist_ok=True)
     model = posegen.Model(args.model)
-    evaluator = posegen.Evaluator(args.data, args.classifier)
+    evaluator = posegen.Evaluator(args.data, args.classifier, args.recognizer)
     clips = load_clips(args.data)
     actions = model.actions
     classes = len(actions)
@@ -120,13 +130,15 @@ def main():
         free_labels += [label] * args.poses_per_action
     free_accuracy = accuracy(evaluator, np.concatenate(free), free_labels)
     report["unconstrained"] = {"accuracy": free_accuracy, "motions": len(free_labels)}
-    print(f"unconstrained: accuracy {free_accuracy:.3f} over {len(free_labels)} motions", flush=True)
+    print("unconstrained:", report["unconstrained"], flush=True)
 
     # Start pose.
-    started, started_labels, errors, distinct = [], [], [], {}
+    started, started_labels, errors, distinct, real_from_there = [], [], [], {}, []
     for label in range(classes):
         poses, distinct[actions[label]] = first_poses(clips[label], args.poses_per_action)
-        for index, pose in enumerate(poses):
+        for index, (clip, frame) in enumerate(poses):
+            pose = clip[frame]
+            real_from_there.append(real_window(clip, frame))
             motion = model.generate(label, frames=WINDOW, seed=args.seed * 100000 + label * 1000 + index,
                                     start_pose=pose)[0]
             errors.append(np.linalg.norm(motion[0] - pose.astype(np.float32), axis=-1).max())
@@ -137,6 +149,7 @@ def main():
         "distinct_clips_per_action": distinct,
         "frame0_max_joint_error_m": float(np.max(errors)),
         "accuracy": accuracy(evaluator, np.stack(started), started_labels),
+        "real_windows_from_these_poses_accuracy": accuracy(evaluator, np.stack(real_from_there), started_labels),
         "start_speed_over_p99": float((step_speeds(np.stack(started)[:, :2])[:, 0] > speed_p99).mean()),
     }
     print("start pose:", report["start_pose"], flush=True)
@@ -179,7 +192,7 @@ def main():
             triples.append(t)
     sequences = {}
     for name, plans, per_plan in (("two", pairs, args.samples_per_pair), ("three", triples, 1)):
-        hits = np.zeros(len(plans[0]))
+        hits = [None] * len(plans[0])
         speed_peaks, accel_peaks, mid_speed_peaks, mid_accel_peaks = [], [], [], []
         windows, window_labels = [[] for _ in plans[0]], [[] for _ in plans[0]]
         for index, plan in enumerate(plans):
@@ -203,12 +216,14 @@ def main():
         sequences[name] = {
             "sequences": len(plans) * per_plan,
             "segment_frames": WINDOW,
-            "accuracy_by_position": [float(h) for h in hits],
+            "accuracy_by_position": hits,
             "transitions": int(speed_peaks.size),
             "transition_speed_max": float(speed_peaks.max()),
             "transition_acceleration_max": float(accel_peaks.max()),
             "transitions_over_speed_p99": float((speed_peaks > speed_p99).mean()),
             "transitions_over_acceleration_p99": float((accel_peaks > accel_p99).mean()),
+            "mid_segment_speed_max": float(mid_speed_peaks.max()),
+            "mid_segment_acceleration_max": float(mid_accel_peaks.max()),
             "mid_segment_over_speed_p99": float((mid_speed_peaks > speed_p99).mean()),
             "mid_segment_over_acceleration_p99": float((mid_accel_peaks > accel_p99).mean()),
         }

@@ -124,6 +124,30 @@ TEST(Render, PanelCaptionsNumberSequencesOnlyWhenThereAreSeveral) {
   EXPECT_EQ(panel_caption(RenderOptions{}, 2, 3, 4), "#2  frame 5");
 }
 
+TEST(Render, PerFrameLabelsCaptionEachPanelWithItsFramesAction) {
+  // Labels (N, T), as `generate --actions` writes them: the caption follows the frame.
+  const auto labels = torch::tensor({1, 1, 1, 6, 6, 6, 4, 4, 4, 4, 6, 6}, torch::kLong).view({2, 6});
+  const ActionLabels named = action_labels(labels, 2, 6, coarse_action_names(), "labels.npy");
+  EXPECT_EQ(named.captions, (std::vector<std::string>{"walk > sit", "drink > sit"}));
+  ASSERT_EQ(named.per_frame.size(), 2u);
+  RenderOptions options;
+  options.captions = named.captions;
+  options.frame_captions = named.per_frame;
+  EXPECT_EQ(panel_caption(options, 0, 2, 2), "walk  #0  frame 3");
+  EXPECT_EQ(panel_caption(options, 0, 2, 3), "sit  #0  frame 4");
+  EXPECT_EQ(panel_caption(options, 1, 2, 5), "sit  #1  frame 6");
+  // One label per motion names the motion, and no frame list.
+  const ActionLabels per_motion = action_labels(torch::tensor({10, 11}, torch::kLong), 2, 6, coarse_action_names(), "l.npy");
+  EXPECT_EQ(per_motion.captions, (std::vector<std::string>{"boxing", "throw"}));
+  EXPECT_TRUE(per_motion.per_frame.empty());
+  EXPECT_ERROR_CONTAINING(action_labels(labels, 2, 7, coarse_action_names(), "labels.npy"),
+                          "labels.npy: labels of shape (2, 6) for 2 motions of 7 frames (expected (2,) or (2, 7))");
+  EXPECT_ERROR_CONTAINING(action_labels(labels, 3, 6, coarse_action_names(), "labels.npy"), "labels.npy: labels of shape");
+  EXPECT_ERROR_CONTAINING(action_labels(torch::tensor({1, 2, 3}), 2, 6, coarse_action_names(), "l.npy"),
+                          "l.npy: 3 labels for 2 motions");
+  EXPECT_ERROR_CONTAINING(action_labels(labels + 10, 2, 6, coarse_action_names(), "l.npy"), "l.npy: label 16 is not an action");
+}
+
 TEST(Render, StandingPersonIsRightWayUp) {
   POSEGEN_REQUIRE_SHARED(shared);
   auto clip = read_npy(humanact12_clip(shared)).narrow(0, 0, 1).unsqueeze(0);  // one standing frame

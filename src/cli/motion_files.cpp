@@ -13,7 +13,7 @@ namespace posegen::cli {
 void add_motion_file_options(CLI::App* command, MotionFileOptions& options) {
   command->add_option("motions", options.input, "motions .npy: (N, T, 72), (T, 72) or (T, 24, 3); or a .bvh file")->required();
   command->add_option("--index", options.index, "which sequence")->capture_default_str();
-  command->add_option("--labels", options.labels, "labels .npy, for captions");
+  command->add_option("--labels", options.labels, "labels .npy, (N,) or per frame (N, T), for captions");
   command->add_option("--skeleton", options.skeleton, "built-in skeleton name or skeleton JSON file")->capture_default_str();
   command->add_option("--dataset", options.dataset, "dataset manifest: its skeleton, and its class names for --labels");
   add_bvh_input_options(command, options.bvh_units, "up axis of BVH files read or written (y, -y, z, -z)");
@@ -53,7 +53,12 @@ LoadedMotions load_motions(const MotionFileOptions& options) {
   if (options.index < 0 || options.index >= loaded.joints.size(0))
     fail("--index " + std::to_string(options.index),
          "out of range: " + options.input + " has " + std::to_string(loaded.joints.size(0)) + " sequences");
-  if (!options.labels.empty()) loaded.captions = read_action_labels(options.labels, loaded.joints.size(0), vocabulary.class_names);
+  if (!options.labels.empty()) {
+    ActionLabels labels =
+        read_action_labels(options.labels, loaded.joints.size(0), loaded.joints.size(1), vocabulary.class_names);
+    loaded.captions = std::move(labels.captions);
+    loaded.frame_captions = std::move(labels.per_frame);
+  }
   return loaded;
 }
 

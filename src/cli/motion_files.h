@@ -47,6 +47,7 @@ struct LoadedMotions {
   Skeleton skeleton;
   torch::Tensor joints;  // (N, T, J, 3)
   std::vector<std::string> captions;  // the labels' action names; empty without --labels
+  std::vector<std::vector<std::string>> frame_captions;  // each frame's, for per-frame labels
   double frame_rate = 0;  // the file's own, or 0 (data/motion_file.h)
 };
 // Reads the file and checks --index against it.

@@ -6,6 +6,7 @@
 #include "cli/commands.h"
 #include "cli/generate.h"
 #include "cli/motion_files.h"
+#include "data/humanact12.h"
 #include "output/render.h"
 #include "skeleton/axes.h"
 #include "util/error.h"
@@ -24,7 +25,7 @@ struct RenderFileOptions : MotionFileOptions {
 
 // Draws (N, T, J, 3) joints as the options ask; returns what was written.
 std::string render_motions(const RenderFileOptions& options, const Skeleton& skeleton, const torch::Tensor& joints,
-                           const std::vector<std::string>& captions, double fps) {
+                           const ActionLabels& captions, double fps) {
   if (options.output.empty() && options.gif.empty() && options.mp4.empty())
     fail("posegen render", "give --out FIGURE, --gif FILE and/or --mp4 FILE");
   if (options.index < 0 || options.index >= joints.size(0))
@@ -32,7 +33,8 @@ std::string render_motions(const RenderFileOptions& options, const Skeleton& ske
   if (options.every < 1) fail("--every " + std::to_string(options.every), "must be at least 1");
   RenderOptions render;
   render.every = options.every;
-  render.captions = captions;
+  render.captions = captions.captions;
+  render.frame_captions = captions.per_frame;
   if (!options.up.empty()) render.up = parse_up_axis(options.up);
   std::string done;
   auto note = [&](const std::string& path) { done += std::string(done.empty() ? "" : "; ") + "wrote " + path; };
@@ -84,14 +86,15 @@ void add_render_command(CLI::App& app, Action& selected) {
         throw Error("posegen render: give a motions file or --action/--actions (to sample), not both or neither");
       if (!options->input.empty()) {
         const LoadedMotions motions = load_motions(*options);
-        std::cout << render_motions(*options, motions.skeleton, motions.joints, motions.captions,
+        std::cout << render_motions(*options, motions.skeleton, motions.joints, {motions.captions, motions.frame_captions},
                                     frame_rate_for_output(options->fps, motions.frame_rate, options->input))
                   << "\n";
         return;
       }
       sampling->bvh_units = options->bvh_units;  // one --bvh-up-axis and --unit-scale for every file read
       const SampledMotions sampled = sample_motions(*sampling);
-      const std::vector<std::string> captions(sampled.joints.size(0), sampled.action);
+      const ActionLabels captions = action_labels(sampled.labels, sampled.joints.size(0), sampled.joints.size(1),
+                                                  sampled.class_names, "sampled labels");
       std::cout << render_motions(*options, sampled.skeleton, sampled.joints, captions,
                                   frame_rate_for_output(options->fps, 0, "")) << "\n";
     };

@@ -53,7 +53,12 @@ std::string write_report(const ReportOptions& options) {
   if (!is_bvh_path(options.motions) && options.bvh_units.up_axis != "y") fail("--bvh-up-axis", "is for BVH input");
   const MotionArray motion = read_motion_array(options.motions, content.skeleton, options.bvh_units);
   content.joints = motion.values;  // (N, T, J, 3)
-  if (!options.labels.empty()) content.names = read_action_labels(options.labels, content.joints.size(0), vocabulary.class_names);
+  if (!options.labels.empty()) {
+    ActionLabels labels =
+        read_action_labels(options.labels, content.joints.size(0), content.joints.size(1), vocabulary.class_names);
+    content.names = std::move(labels.captions);
+    content.frame_names = std::move(labels.per_frame);
+  }
   content.source = options.motions;
   if (!options.metrics.empty()) {
     if (!std::filesystem::is_regular_file(options.metrics)) fail(options.metrics, "metrics file not found");
@@ -83,7 +88,7 @@ void add_report_command(CLI::App& app, Action& selected) {
   auto* command = app.add_subcommand("report", "Write a self-contained HTML report with a 3D viewer");
   auto options = std::make_shared<ReportOptions>();
   command->add_option("--motions", options->motions, "motions .npy: (N, T, 72), (T, 72) or (T, 24, 3); or a .bvh file")->required();
-  command->add_option("--labels", options->labels, "labels .npy, (N,)");
+  command->add_option("--labels", options->labels, "labels .npy, (N,) or per frame (N, T) (generate --actions)");
   command->add_option("--metrics", options->metrics, "metrics JSON from posegen evaluate --json");
   command->add_option("--run", options->run_dir, "training run directory (for its loss curves)");
   command->add_option("--out", options->output, "report .html")->required();

@@ -48,20 +48,39 @@ int action_index(const std::string& name_or_index, LabelLevel level) {
   return class_index(name_or_index, action_names(level));
 }
 
-std::vector<std::string> read_action_labels(const std::string& labels_path, int64_t count,
-                                            const std::vector<std::string>& names) {
-  auto labels = read_npy(labels_path).flatten();
-  if (labels.is_floating_point()) fail(labels_path, "labels must be integers");
-  if (labels.size(0) != count)
-    fail(labels_path, std::to_string(labels.size(0)) + " labels for " + std::to_string(count) + " motions");
-  std::vector<std::string> result;
-  for (int64_t i = 0; i < count; ++i) {
-    const int64_t label = labels[i].item<int64_t>();
-    if (label < 0 || label >= static_cast<int64_t>(names.size()))
-      fail(labels_path, "label " + std::to_string(label) + " is not an action (0-" + std::to_string(names.size() - 1) + ")");
-    result.push_back(names[label]);
+ActionLabels action_labels(const torch::Tensor& labels, int64_t count, int64_t frames,
+                           const std::vector<std::string>& names, const std::string& source) {
+  if (labels.is_floating_point()) fail(source, "labels must be integers");
+  const bool per_frame = labels.dim() == 2;
+  if (labels.dim() == 1 && labels.size(0) != count)
+    fail(source, std::to_string(labels.size(0)) + " labels for " + std::to_string(count) + " motions");
+  if (labels.dim() < 1 || labels.dim() > 2 || labels.size(0) != count || (per_frame && labels.size(1) != frames))
+    fail(source, "labels of shape " + shape_string(labels.sizes()) + " for " + std::to_string(count) +
+                     " motions of " + std::to_string(frames) + " frames (expected (" + std::to_string(count) +
+                     ",) or (" + std::to_string(count) + ", " + std::to_string(frames) + "))");
+  const auto values = labels.to(torch::kInt64).reshape({count, per_frame ? frames : 1}).contiguous();
+  const int64_t* data = values.data_ptr<int64_t>();
+  const int64_t columns = values.size(1);
+  ActionLabels result;
+  for (int64_t n = 0; n < count; ++n) {
+    std::vector<std::string> frame_names;
+    std::string caption;
+    for (int64_t t = 0; t < columns; ++t) {
+      const int64_t label = data[n * columns + t];
+      if (label < 0 || label >= static_cast<int64_t>(names.size()))
+        fail(source, "label " + std::to_string(label) + " is not an action (0-" + std::to_string(names.size() - 1) + ")");
+      if (t == 0 || label != data[n * columns + t - 1]) caption += (t ? " > " : "") + names[label];
+      frame_names.push_back(names[label]);
+    }
+    result.captions.push_back(caption);
+    if (per_frame) result.per_frame.push_back(std::move(frame_names));
   }
   return result;
+}
+
+ActionLabels read_action_labels(const std::string& labels_path, int64_t count, int64_t frames,
+                                const std::vector<std::string>& names) {
+  return action_labels(read_npy(labels_path), count, frames, names, labels_path);
 }
 
 ClipInfo parse_clip_name(const std::string& file_name, const std::string& path) {

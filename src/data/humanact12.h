@@ -19,10 +19,18 @@ const std::vector<std::string>& action_names(LabelLevel level);
 // posegen::Error listing the valid names otherwise.
 int action_index(const std::string& name_or_index, LabelLevel level);
 
-// Reads a labels file ((N,) integers) for `count` motions and returns each
-// label's coarse action name; a wrong length, dtype or label is a clear error.
-std::vector<std::string> read_action_labels(const std::string& labels_path, int64_t count,
-                                            const std::vector<std::string>& names = coarse_action_names());
+// The actions of `count` motions of `frames` frames, by name: labels (N,), one action per motion,
+// or (N, T), each frame's, as `generate --actions` writes them.
+struct ActionLabels {
+  std::vector<std::string> captions;                // per motion: its action, or its actions in turn joined by " > "
+  std::vector<std::vector<std::string>> per_frame;  // per motion and frame; empty for (N,) labels
+};
+// From integer labels in memory; `source` names them in errors (a wrong shape or label).
+ActionLabels action_labels(const torch::Tensor& labels, int64_t count, int64_t frames,
+                           const std::vector<std::string>& names, const std::string& source);
+// From a labels file; a wrong shape, dtype or label is a clear error naming it.
+ActionLabels read_action_labels(const std::string& labels_path, int64_t count, int64_t frames,
+                                const std::vector<std::string>& names = coarse_action_names());
 
 // Parses "P01G01R01F0001T0064A0101.npy" (or .bvh); throws posegen::Error on any other name, naming `path`
 // (the file's full path, for the message) or else the name.

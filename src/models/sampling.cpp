@@ -269,6 +269,7 @@ SampledMotions sample_action_motions(TrainedGenerator& generator, const Sampling
     sampled.joints = pieces.size() == 1 ? pieces[0].contiguous() : torch::cat(pieces, 1);
   }
   sampled.skeleton = generator.skeleton;
+  sampled.class_names = actions;
   const int64_t count = sampled.joints.size(0);
   if (sampled.segments.size() == 1) {
     sampled.labels = torch::full({count}, labels[0], torch::kLong);

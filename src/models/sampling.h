@@ -88,6 +88,7 @@ struct SampledMotions {
   torch::Tensor labels;  // (N,) int64; (N, T), each frame's action, for several segments
   std::string action;    // the action's name; for several segments their names joined by " > "
   std::vector<ActionSegment> segments;  // the actions by name, with their frames (one for one action)
+  std::vector<std::string> class_names;  // the model's actions, in label order
 };
 // Samples `request` from `generator`: what `posegen generate` writes, `render --action` draws
 // and the Python module returns.

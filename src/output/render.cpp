@@ -179,7 +179,11 @@ void check_motions(const torch::Tensor& motions, const Skeleton& skeleton, int i
 
 std::string panel_caption(const RenderOptions& options, int sample, int sequences, int frame) {
   std::ostringstream text;
-  if (sample < static_cast<int>(options.captions.size())) text << options.captions[sample] << "  ";
+  if (sample < static_cast<int>(options.frame_captions.size()) &&
+      frame < static_cast<int>(options.frame_captions[sample].size()))
+    text << options.frame_captions[sample][frame] << "  ";
+  else if (sample < static_cast<int>(options.captions.size()))
+    text << options.captions[sample] << "  ";
   if (sequences > 1) text << "#" << sample << "  ";
   text << "frame " << frame + 1;
   return text.str();
@@ -277,7 +281,7 @@ void render_overview(const std::string& path, const Skeleton& skeleton, const to
                      const RenderOptions& options) {
   check_motions(motions, skeleton, 0);
   const int frames = static_cast<int>(motions.size(1));
-  const auto row = grid_layout(frames, RenderOptions{options.every, 1 << 20, options.panel_size, options.up, {}});
+  const auto row = grid_layout(frames, RenderOptions{options.every, 1 << 20, options.panel_size, options.up, {}, {}});
   std::vector<int64_t> shown;
   for (const auto& box : row) shown.push_back(box.frame);
   const Scene scene = make_scene(skeleton, motions.index_select(1, torch::tensor(shown)), options);
@@ -290,7 +294,8 @@ void render_overview(const std::string& path, const Skeleton& skeleton, const to
     draw_caption(canvas.cr(), "#" + std::to_string(n), 0, y + options.panel_size / 2 + 4);
     for (const auto& box : row)
       draw_panel(canvas.cr(), skeleton, scene, motions[n][box.frame], label_width + box.x, y,
-                 "frame " + std::to_string(box.frame + 1));
+                 (n < static_cast<int64_t>(options.frame_captions.size()) ? options.frame_captions[n][box.frame] + "  " : "") +
+                     "frame " + std::to_string(box.frame + 1));
   }
   canvas.finish();
 }

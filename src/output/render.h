@@ -35,13 +35,16 @@ struct RenderOptions {
   double panel_size = 240;
   std::optional<std::array<double, 3>> up;  // default: inferred
   std::vector<std::string> captions;        // per sample (action name); empty -> none
+  // Per sample and frame, where a motion holds several actions in turn (`generate --actions`):
+  // a panel's caption then names its own frame's action.
+  std::vector<std::vector<std::string>> frame_captions;
 };
 
 struct PanelBox {
   double x, y, size;
   int sample, frame;
 };
-// A panel's caption: the sample's caption (its action), its number in the file only when the file
+// A panel's caption: the sample's caption (its action, or its frame's), its number in the file only when the file
 // holds several sequences (a lone sequence would read "#0"), and the frame, counted from 1.
 std::string panel_caption(const RenderOptions& options, int sample, int sequences, int frame);
 // Panel rectangles of the grid for T frames: frame 0 top left, every k-th frame after it.

@@ -47,15 +47,23 @@ std::string report_html(const ReportContent& content) {
   if (!content.names.empty() && static_cast<int64_t>(content.names.size()) != count)
     fail(content.source, std::to_string(content.names.size()) + " names for " + std::to_string(count) + " motions");
   const std::vector<std::string> names = content.names.empty() ? std::vector<std::string>(count) : content.names;
+  // Each motion's segments as [first frame, action], from the per-frame names.
+  nlohmann::json segments = nlohmann::json::array();
+  if (!content.frame_names.empty()) {
+    if (static_cast<int64_t>(content.frame_names.size()) != count)
+      fail(content.source, std::to_string(content.frame_names.size()) + " label rows for " + std::to_string(count) + " motions");
+    for (const auto& frame_names : content.frame_names) {
+      nlohmann::json motion = nlohmann::json::array();
+      for (size_t t = 0; t < frame_names.size(); ++t)
+        if (t == 0 || frame_names[t] != frame_names[t - 1]) motion.push_back({t, frame_names[t]});
+      segments.push_back(motion);
+    }
+  }
   require_positive(content.fps, "--fps");
   if (joints.abs().max().item<double>() > 32767 * kQuantum) fail(content.source, "joints exceed +-3.2 m; is it in metres?");
   auto quantised = (joints / kQuantum).round().to(torch::kInt16).contiguous();
   const std::string packed(static_cast<const char*>(quantised.data_ptr()), quantised.nbytes());
   const auto up = infer_up_axis(skeleton, joints);
-  auto flat = joints.reshape({-1, 3});
-  auto low = std::get<0>(flat.min(0)), high = std::get<0>(flat.max(0));
-  auto centre = ((low + high) / 2).contiguous();
-  const auto up_tensor = torch::tensor({up[0], up[1], up[2]}, torch::kFloat64);
   nlohmann::json data = {
       {"count", count},
       {"frames", frames},
@@ -63,10 +71,8 @@ std::string report_html(const ReportContent& content) {
       {"scale", kQuantum},
       {"skeleton", skeleton_to_json(skeleton)},
       {"names", names},
+      {"segments", segments},
       {"up", up},
-      {"ground", (flat * up_tensor).sum(1).min().item<double>()},
-      {"centre", {centre[0].item<double>(), centre[1].item<double>(), centre[2].item<double>()}},
-      {"radius", std::max(0.5, ((high - low) / 2).norm().item<double>() / 2)},
       {"joints", base64(packed)},
       {"metrics", content.metrics},
       {"losses", content.losses}};

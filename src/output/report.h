@@ -16,6 +16,9 @@ struct ReportContent {
   Skeleton skeleton;
   torch::Tensor joints;            // (N, T, J, 3) metres
   std::vector<std::string> names;  // a caption per motion, or empty
+  // Per motion and frame, where motions hold several actions in turn; the viewer names the
+  // action of the frame it shows. Empty otherwise.
+  std::vector<std::vector<std::string>> frame_names;
   nlohmann::json metrics;          // `posegen evaluate --json`'s object, or null
   nlohmann::json losses;           // {"iterations": [...], "series": {"NAME": [...]}}, or null
   double fps = 20;

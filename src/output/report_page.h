@@ -48,11 +48,9 @@ inline constexpr const char* kApp = R"js(
   const camera = new THREE.PerspectiveCamera(40, 1, 0.01, 100);
   camera.up.copy(up);
 
-  // Ground: a grid in the plane normal to the data's up axis, at the lowest joint.
-  const grid = new THREE.GridHelper(6, 12, 0xbbbbbb, 0xdddddd);
-  grid.quaternion.setFromUnitVectors(new THREE.Vector3(0, 1, 0), up);
-  grid.position.copy(up.clone().multiplyScalar(D.ground));
-  scene.add(grid);
+  // Ground: a grid of half-metre squares in the plane normal to the data's up axis, at the lowest
+  // joint, under the shown sequence and just larger than its path (placed by frameSequence).
+  let grid = null;
 
   const sideColour = { left: [0.12, 0.38, 0.85], right: [0.86, 0.22, 0.16], centre: [0.22, 0.22, 0.22] };
   const bones = [];
@@ -81,14 +79,59 @@ inline constexpr const char* kApp = R"js(
     for (let j = 0; j < J; ++j) for (let k = 0; k < 3; ++k) dotPositions[j * 3 + k] = joint(n, t, j, k);
     geometry.attributes.position.needsUpdate = true;
     dots.geometry.attributes.position.needsUpdate = true;
-    document.getElementById('frame-counter').textContent = 'frame ' + (t + 1) + ' / ' + T;
+    let action = '';
+    for (const [first, name] of D.segments[n] || []) if (first <= t) action = name;
+    document.getElementById('frame-counter').textContent = 'frame ' + (t + 1) + ' / ' + T + (action ? ' \u00b7 ' + action : '');
     document.getElementById('scrub').value = t;
   }
 
   // Orbit (left drag), pan (right or shift drag) and zoom (wheel) around a target.
-  const target = new THREE.Vector3(D.centre[0], D.centre[1], D.centre[2]);
+  const target = new THREE.Vector3();
   const depth = new THREE.Vector3(0, 0, 0); depth.setComponent(Math.abs(D.up[2]) > 0.5 ? 1 : 2, -1);
-  let azimuth = 0.5, elevation = 0.25, distance = D.radius * 4;
+  let azimuth = 0.5, elevation = 0.25, distance = 1;
+  // The first view of a sequence: aimed at the centre of every joint over all its frames, from
+  // where the sphere around them fits the narrower of the two fields of view, so the whole body
+  // and its path are in sight whatever the window's shape.
+  function frameSequence(n) {
+    const low = [Infinity, Infinity, Infinity], high = [-Infinity, -Infinity, -Infinity];
+    let lowest = Infinity;  // along up
+    for (let t = 0; t < T; ++t) for (let j = 0; j < J; ++j) {
+      const p = [joint(n, t, j, 0), joint(n, t, j, 1), joint(n, t, j, 2)];
+      for (let k = 0; k < 3; ++k) { low[k] = Math.min(low[k], p[k]); high[k] = Math.max(high[k], p[k]); }
+      lowest = Math.min(lowest, up.x * p[0] + up.y * p[1] + up.z * p[2]);
+    }
+    target.set((low[0] + high[0]) / 2, (low[1] + high[1]) / 2, (low[2] + high[2]) / 2);
+    const radius = Math.max(0.2, Math.hypot(high[0] - low[0], high[1] - low[1], high[2] - low[2]) / 2);
+    const vertical = camera.fov * Math.PI / 180;
+    const horizontal = 2 * Math.atan(Math.tan(vertical / 2) * camera.aspect);
+    distance = 1.05 * radius / Math.sin(Math.min(vertical, horizontal) / 2);
+    if (grid) { scene.remove(grid); grid.geometry.dispose(); }
+    const squares = 2 * Math.ceil((radius + 0.5) / 0.5);
+    grid = new THREE.GridHelper(squares * 0.5, squares, 0xbbbbbb, 0xdddddd);
+    grid.quaternion.setFromUnitVectors(new THREE.Vector3(0, 1, 0), up);
+    grid.position.copy(target).add(up.clone().multiplyScalar(lowest - target.dot(up)));
+    scene.add(grid);
+    placeCamera();
+    // The sphere overstates a body's outline: move in until the joints span 90% of the view,
+    // staying outside the sphere so that every joint stays in front of the camera.
+    for (let step = 0; step < 4; ++step) {
+      distance = Math.max(1.2 * radius, distance * framing() / 0.9);
+      placeCamera();
+    }
+  }
+  // The largest |x| or |y| of any joint of the shown sequence, over all its frames, in the
+  // camera's normalised device coordinates (at most 1: all in view). Tests read it too.
+  function framing() {
+    let largest = 0;
+    const point = new THREE.Vector3();
+    camera.updateMatrixWorld();
+    for (let t = 0; t < T; ++t) for (let j = 0; j < J; ++j) {
+      point.set(joint(state.sequence, t, j, 0), joint(state.sequence, t, j, 1), joint(state.sequence, t, j, 2)).project(camera);
+      largest = Math.max(largest, Math.abs(point.x), Math.abs(point.y));
+    }
+    return largest;
+  }
+  window.posegenFraming = framing;
   function placeCamera() {
     const side = new THREE.Vector3().crossVectors(up, depth);
     const horizontal = depth.clone().multiplyScalar(Math.cos(azimuth)).add(side.multiplyScalar(Math.sin(azimuth)));
@@ -130,6 +173,7 @@ inline constexpr const char* kApp = R"js(
     state.sequence = n; state.frame = 0;
     gallery.querySelectorAll('.card').forEach((card, i) => card.classList.toggle('selected', i === n));
     document.getElementById('title').textContent = '#' + n + (D.names[n] ? ' ' + D.names[n] : '');
+    frameSequence(n);
     pose();
   }
   for (let n = 0; n < N; ++n) {
@@ -170,7 +214,7 @@ inline constexpr const char* kApp = R"js(
     renderer.render(scene, camera);
     requestAnimationFrame(tick);
   }
-  resize(); placeCamera(); select(0);
+  resize(); select(0);
   requestAnimationFrame(tick);
 })();
 )js";

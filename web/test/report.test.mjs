@@ -114,6 +114,36 @@ test('the report opens from disk, draws, plays and lists every sequence', async 
   }
 });
 
+test('the first view frames the whole body and its path, and names each segment of a sequence of actions', async () => {
+  const sampled = join(work, 'sequence.npy'), labels = join(work, 'sequence_labels.npy'), report = join(work, 'sequence.html');
+  const made = posegen(['generate', '--actions', 'boxing:40,walk:40', '--count', '2', '--seed', '3', '--out', sampled]);
+  assert.equal(made.code, 0, made.output);
+  const reported = posegen(['report', '--motions', sampled, '--labels', labels, '--out', report]);
+  assert.equal(reported.code, 0, reported.output);
+  for (const viewport of [{ width: 1400, height: 900 }, { width: 700, height: 1000 }]) {
+    const browser = await chromium.launchPersistentContext(mkdtempSync(join(work, 'profile-')), {
+      executablePath: '/usr/bin/chromium', headless: true, viewport,
+      args: ['--headless', '--no-sandbox', '--disable-gpu', '--enable-unsafe-swiftshader', '--no-first-run'],
+    });
+    try {
+      const page = await browser.newPage();
+      await page.goto('file://' + report);
+      await page.waitForFunction(() => window.posegenState !== undefined);
+      for (const sequence of [0, 1]) {
+        await page.locator('.card').nth(sequence).click();
+        const framing = await page.evaluate(() => window.posegenFraming());
+        assert.ok(framing <= 1 && framing > 0.6, `sequence ${sequence} at ${viewport.width}x${viewport.height}: extent ${framing}`);
+      }
+      assert.ok((await page.locator('.card').first().textContent()).includes('boxing > walk'));
+      assert.ok((await page.locator('#frame-counter').textContent()).includes('boxing'));
+      await page.locator('#scrub').fill('60');
+      assert.ok((await page.locator('#frame-counter').textContent()).includes('frame 61 / 80 \u00b7 walk'));
+    } finally {
+      await browser.close();
+    }
+  }
+});
+
 test('bad inputs give one clear line and a non-zero exit', () => {
   const wrongLabels = join(work, 'wrong_labels.npy');
   writeNpy(wrongLabels, [3], [0, 1, 2], '<i8');
