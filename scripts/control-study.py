@@ -121,7 +121,7 @@ def main():
     classes = len(actions)
     real = real_statistics(clips)
     speed_p99, accel_p99 = real["speed_p99"], real["acceleration_p99"]
-    report = {"model": model.path, "variant": model.variant, "real": real}
+    report = {"model": os.path.relpath(model.path), "variant": model.variant, "real": real}
 
     # Unconstrained samples: the yardstick each control is compared with.
     free, free_labels = [], []

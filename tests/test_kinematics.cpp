@@ -202,3 +202,25 @@ TEST(Kinematics, RootRowIsTheRootPosition) {
   EXPECT_LT(max_abs(joints[1] - joints[0] - torch::tensor({1.0, 0.0, 0.0}, torch::kFloat64)), 1e-12);
   EXPECT_LT(max_abs(joints[15] - joints[12] - torch::tensor({0.0, 0.0, 1.0}, torch::kFloat64)), 1e-12);
 }
+
+// IK near a reference pose gives the joints back under FK, and gives the reference itself back
+// when the joints are the reference's, axis-angles beyond pi and twists about each bone included
+// (plain IK gives neither: angles in [0, pi], no twist).
+TEST(InverseKinematicsNear, ReachesTheJointsInTheReferencesOwnParameters) {
+  const Skeleton skeleton = humanact12_skeleton();
+  torch::manual_seed(12);
+  auto reference = 1.6 * torch::randn({5, 24, 3}, torch::kFloat64);  // many angles beyond pi
+  reference.select(1, 0).copy_(0.3 * torch::randn({5, 3}, torch::kFloat64));
+  const auto lengths = 0.05 + 0.2 * torch::rand({24}, torch::kFloat64);
+  const auto joints = forward_kinematics(skeleton, reference, lengths);
+  const auto back = inverse_kinematics_near(skeleton, joints, reference);
+  EXPECT_LT((back - reference).abs().max().item<double>(), 1e-9);
+  EXPECT_GT((inverse_kinematics(skeleton, joints) - reference).abs().max().item<double>(), 0.5);
+  // Other joints: FK of the result reproduces them, and the result stays near the reference.
+  auto moved_pose = reference + 0.2 * torch::randn({5, 24, 3}, torch::kFloat64);
+  const auto moved = forward_kinematics(skeleton, moved_pose, lengths);
+  const auto near = inverse_kinematics_near(skeleton, moved, reference);
+  EXPECT_LT((forward_kinematics(skeleton, near, lengths) - moved).abs().max().item<double>(), 1e-9);
+  EXPECT_LT((near - reference).norm(2, -1).mean().item<double>(),
+            (inverse_kinematics(skeleton, moved) - reference).norm(2, -1).mean().item<double>());
+}

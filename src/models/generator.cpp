@@ -2,6 +2,7 @@
 
 #include <cmath>
 
+#include "skeleton/kinematics.h"
 #include "util/error.h"
 
 namespace posegen {
@@ -218,7 +219,7 @@ TrainingForward MotionGeneratorImpl::forward_train(const torch::Tensor& poses, c
 MotionGeneratorImpl::Unrolled MotionGeneratorImpl::unroll(const FirstFrame& start, const torch::Tensor& conditions,
                                                           const torch::Tensor& latents,
                                                           const torch::Tensor& frame_noise,
-                                                          const torch::Tensor& prefix) {
+                                                          const torch::Tensor& prefix, PrefixReading reading) {
   const int64_t batch = conditions.size(0), frames = conditions.size(1);
   const int64_t pose_size = config.pose_size(), condition_size = config.condition_size();
   const int64_t latent = config.latent_size, hidden = config.hidden_size;
@@ -271,7 +272,17 @@ MotionGeneratorImpl::Unrolled MotionGeneratorImpl::unroll(const FirstFrame& star
     auto decoder_input = from_pose.narrow(1, hidden, hidden) + decoder_rest[t];  // (B, H)
     if (!latents_given) decoder_input = decoder_input + dense_linear(z, latent_weight, torch::Tensor());
     auto pose = decode(decoder_gru->step(decoder_input, decoder_state), mixing);  // (B, J, 3)
-    if (t < prefix_frames) pose = prefix.select(1, t).reshape_as(pose);
+    if (t < prefix_frames) {
+      const auto given = prefix.select(1, t).reshape_as(pose);  // (B, J, 3)
+      if (reading == PrefixReading::own_poses) {
+        // Unit bones: only the given pose's bone directions matter to IK.
+        const auto unit = torch::ones({config.num_joints}, given.options());
+        pose = inverse_kinematics_near(skeleton, forward_kinematics(skeleton, given, unit), pose);
+        pose.select(1, 0).copy_(given.select(1, 0));  // the root's position as given
+      } else {
+        pose = given;
+      }
+    }
     outputs.push_back(pose);
     previous = pose.reshape({batch, pose_size});
   }
@@ -282,7 +293,7 @@ MotionGeneratorImpl::Unrolled MotionGeneratorImpl::unroll(const FirstFrame& star
 }
 
 torch::Tensor MotionGeneratorImpl::sample(const torch::Tensor& labels, const SampleNoise& noise,
-                                          const torch::Tensor& given_prefix) {
+                                          const torch::Tensor& given_prefix, PrefixReading reading) {
   const int64_t batch = labels.size(0), frames = noise.frames.size(1), pose_size = config.pose_size();
   const auto device = labels.device();
   auto conditions = frame_conditions(labels, config.num_classes, static_cast<int>(frames));  // (B, T, C)
@@ -313,7 +324,7 @@ torch::Tensor MotionGeneratorImpl::sample(const torch::Tensor& labels, const Sam
     latents.push_back(
         posterior->sequence(inputs, frame_noise.narrow(1, first_latent_frame, prefix_frames - first_latent_frame)).z);
   }
-  return unroll(start, conditions, torch::cat(latents, 1), frame_noise, prefix).poses;  // (B, T, J, 3)
+  return unroll(start, conditions, torch::cat(latents, 1), frame_noise, prefix, reading).poses;  // (B, T, J, 3)
 }
 
 }  // namespace posegen

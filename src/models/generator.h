@@ -23,6 +23,18 @@ torch::Tensor standard_normal_kl(const torch::Tensor& mu, const torch::Tensor& l
 // log N(z; mu, diag(exp(logvar))), summed over the latent dims: (..., Z) -> (...).
 torch::Tensor gaussian_log_density(const torch::Tensor& z, const torch::Tensor& mu, const torch::Tensor& logvar);
 
+// How a sample's given first poses are fed to its prior and decoder as previous poses (the
+// posterior and E_f read them by IK, as they read every training clip).
+enum class PrefixReading {
+  // Each in the parameters nearest the model's own output for that frame (inverse_kinematics_near):
+  // what sampling feeds it, so it carries on as from motion of its own. IK's parameters (angles in
+  // [0, pi], no twist) instead left it less often doing the action asked for (results README,
+  // "Directing the motion").
+  own_poses,
+  // By IK, as teacher forcing feeds a training clip.
+  ground_truth,
+};
+
 struct TrainingForward {
   torch::Tensor poses;  // (B, T, J, 3) predicted poses
   torch::Tensor kld;    // scalar: sum over frames of the batch-mean KL(q_t || p_t)
@@ -68,8 +80,10 @@ struct MotionGeneratorImpl : torch::nn::Module {
   // Samples poses (B, T, J, 3) for labels (B,) from the learned prior. Given `prefix` poses
   // (B | 1, K, J, 3), 1 <= K < T, the motion starts with them: the model reads them as it reads a
   // training clip (latents drawn from E_f and the posterior with the sample's noise, the GRUs fed
-  // the given poses), returns them as its first K frames and samples frames K.. on from there.
-  torch::Tensor sample(const torch::Tensor& labels, const SampleNoise& noise, const torch::Tensor& prefix = {});
+  // the given poses as `reading` says), returns them as its first K frames and samples frames K..
+  // on from there.
+  torch::Tensor sample(const torch::Tensor& labels, const SampleNoise& noise, const torch::Tensor& prefix = {},
+                       PrefixReading reading = PrefixReading::own_poses);
   // z_f (B, Z) drawn from the prior with `noise` (initial, and component for a mixture):
   // N(0, I), or the action's Gaussian, or a component of the action's mixture.
   torch::Tensor initial_latent(const torch::Tensor& labels, const SampleNoise& noise);
@@ -116,13 +130,14 @@ struct MotionGeneratorImpl : torch::nn::Module {
   // of `latents` (B, K, Z) (training: z_f then the posterior's, K = T) the decoder uses them and the
   // prior only scores; after them z_t is drawn from the prior with `frame_noise` (B, T, Z), and z_f
   // from `start` at frame 1. Given `prefix` (B, K, P) poses, those are frames 0..K-1's output and
-  // previous poses, whatever the decoder makes of them.
+  // previous poses, whatever the decoder makes of them, in the parameters `reading` says.
   struct Unrolled {
     torch::Tensor poses;                   // (B, T, J, 3)
     torch::Tensor prior_mu, prior_logvar;  // (B, T', Z), the frames with a per-frame latent
   };
   Unrolled unroll(const FirstFrame& start, const torch::Tensor& conditions, const torch::Tensor& latents,
-                  const torch::Tensor& frame_noise, const torch::Tensor& prefix = torch::Tensor());
+                  const torch::Tensor& frame_noise, const torch::Tensor& prefix = torch::Tensor(),
+                  PrefixReading reading = PrefixReading::ground_truth);
 };
 TORCH_MODULE(MotionGenerator);
 

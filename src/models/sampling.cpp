@@ -27,7 +27,7 @@ torch::Device model_device(TrainedGenerator& generator) {
 
 torch::Tensor sample_joints_with_noise(TrainedGenerator& generator, const torch::Tensor& labels,
                                        const SampleNoise& noise, const torch::Tensor& bone_lengths, int64_t max_batch,
-                                       const torch::Tensor& prefix) {
+                                       const torch::Tensor& prefix, PrefixReading reading) {
   const int64_t count = labels.size(0), frames = noise.frames.size(1);
   if (max_batch < 1) fail("sampling", "max_batch must be at least 1");
   const bool prefix_per_row = prefix.defined() && prefix.size(0) > 1;
@@ -38,7 +38,7 @@ torch::Tensor sample_joints_with_noise(TrainedGenerator& generator, const torch:
       const int64_t rows = std::min(slice_rows, count - start);
       auto slice = sample_joints_with_noise(generator, labels.narrow(0, start, rows), noise.rows(start, rows),
                                             bone_lengths, slice_rows,
-                                            prefix_per_row ? prefix.narrow(0, start, rows) : prefix);
+                                            prefix_per_row ? prefix.narrow(0, start, rows) : prefix, reading);
       if (!joints.defined()) {
         std::vector<int64_t> shape = slice.sizes().vec();
         shape[0] = count;
@@ -49,7 +49,7 @@ torch::Tensor sample_joints_with_noise(TrainedGenerator& generator, const torch:
     return joints;
   }
   torch::NoGradGuard no_grad;
-  auto poses = generator.model->sample(labels.to(model_device(generator)), noise, prefix);  // (N, T, J, 3)
+  auto poses = generator.model->sample(labels.to(model_device(generator)), noise, prefix, reading);  // (N, T, J, 3)
   auto lengths = (bone_lengths.defined() ? bone_lengths : generator.mean_bone_lengths).to(poses.options());
   auto joints = forward_kinematics(generator.skeleton, poses, lengths);
   joints = joints - joints.select(1, 0).select(1, 0).unsqueeze(1).unsqueeze(1);  // frame 0's root at the origin
@@ -156,9 +156,24 @@ void check_prefix(const Skeleton& skeleton, const torch::Tensor& prefix, const s
   if (!torch::isfinite(prefix).all().item<bool>()) fail(source, "contains NaN or Inf");
 }
 
+// Smoothstep weights of the new motion over a fade of `frames` frames, rising from above 0 to below 1.
+torch::Tensor blend_weights(int frames) {
+  auto x = (torch::arange(1, frames + 1, torch::kFloat32) / (frames + 1)).view({frames, 1, 1});
+  return x * x * (3 - 2 * x);  // (F, 1, 1)
+}
+
+// `to` (N, F, J, 3) faded in from `from` over its F frames, in place; bone lengths `lengths` (J,)
+// restored by IK and FK.
+void fade_in(const Skeleton& skeleton, torch::Tensor to, const torch::Tensor& from, const torch::Tensor& lengths) {
+  const auto weights = blend_weights(static_cast<int>(to.size(1))).to(to.dtype());
+  const auto faded = (1 - weights) * from + weights * to;
+  to.copy_(forward_kinematics(skeleton, inverse_kinematics(skeleton, faded), lengths.to(faded.dtype())));
+}
+
 // `frames` frames of action `label` for `count` sequences with draws from `rng`. Given `prefix`
 // joints (N | 1, K, J, 3) in metres, the motion starts with them, exactly and at their place: the
-// model reads them by IK with frame 0's root moved to the origin, as training crops are.
+// model reads them by IK with frame 0's root moved to the origin, as training crops are, and
+// carries on as kSegmentBlendFrames says.
 torch::Tensor sample_stretch(TrainedGenerator& generator, int64_t count, int label, int frames, at::Generator& rng,
                              const torch::Tensor& lengths, const SamplingTemperature& temperature,
                              const torch::Tensor& prefix) {
@@ -170,17 +185,19 @@ torch::Tensor sample_stretch(TrainedGenerator& generator, int64_t count, int lab
   const auto given = prefix.to(torch::kFloat64);
   const auto root = given.select(1, 0).narrow(1, 0, 1).unsqueeze(1);  // (N | 1, 1, 1, 3)
   const auto poses = inverse_kinematics(generator.skeleton, given - root).to(torch::kFloat32);
-  auto joints = sample_joints_with_noise(generator, labels, noise, lengths, kSamplingMaxBatch, poses);
+  auto joints = sample_joints_with_noise(generator, labels, noise, lengths, kSamplingMaxBatch, poses,
+                                         PrefixReading::own_poses);
+  const int64_t given_frames = prefix.size(1);
+  const int64_t fade = std::min<int64_t>(kSegmentBlendFrames, frames - given_frames);
+  const auto as_ground_truth = sample_joints_with_noise(generator, labels, noise, lengths, kSamplingMaxBatch, poses,
+                                                        PrefixReading::ground_truth);
+  fade_in(generator.skeleton, joints.narrow(1, given_frames, fade), as_ground_truth.narrow(1, given_frames, fade),
+          lengths);
   joints = joints + root.to(joints.dtype());
-  joints.narrow(1, 0, prefix.size(1)).copy_(prefix.to(joints.dtype()).expand({count, -1, -1, -1}));
+  joints.narrow(1, 0, given_frames).copy_(prefix.to(joints.dtype()).expand({count, -1, -1, -1}));
   return joints;  // (N, T, J, 3)
 }
 
-// Smoothstep weights of the new segment over a blend of `frames` frames, rising from above 0 to below 1.
-torch::Tensor blend_weights(int frames) {
-  auto x = (torch::arange(1, frames + 1, torch::kFloat32) / (frames + 1)).view({frames, 1, 1});
-  return x * x * (3 - 2 * x);  // (F, 1, 1)
-}
 }  // namespace
 
 SampledMotions sample_action_motions(TrainedGenerator& generator, const SamplingRequest& request) {
@@ -255,13 +272,7 @@ SampledMotions sample_action_motions(TrainedGenerator& generator, const Sampling
         stretch = sample_stretch(generator, count, labels[s], 1 + length + next_blend, rng, lengths,
                                  request.temperature, start)
                       .narrow(1, 1, length + next_blend);
-        if (blend > 0) {
-          const auto weights = blend_weights(blend).to(stretch.dtype());
-          auto faded = (1 - weights) * carried + weights * stretch.narrow(1, 0, blend);  // (N, F, J, 3)
-          const auto& skeleton = generator.skeleton;
-          faded = forward_kinematics(skeleton, inverse_kinematics(skeleton, faded), lengths.to(faded.dtype()));
-          stretch.narrow(1, 0, blend).copy_(faded);
-        }
+        if (blend > 0) fade_in(generator.skeleton, stretch.narrow(1, 0, blend), carried, lengths);
       }
       pieces.push_back(stretch.narrow(1, 0, length));
       if (next_blend > 0) carried = stretch.narrow(1, length, next_blend);

@@ -38,7 +38,8 @@ constexpr int64_t kSamplingMaxBatch = 4096;
 constexpr int64_t kSamplingMaxSequenceFrames = kSamplingMaxBatch * 60;
 torch::Tensor sample_joints_with_noise(TrainedGenerator& generator, const torch::Tensor& labels,
                                        const SampleNoise& noise, const torch::Tensor& bone_lengths,
-                                       int64_t max_batch = kSamplingMaxBatch, const torch::Tensor& prefix = {});
+                                       int64_t max_batch = kSamplingMaxBatch, const torch::Tensor& prefix = {},
+                                       PrefixReading reading = PrefixReading::own_poses);
 
 // K sequences whose z_f moves linearly from seed A's to seed B's, with seed A's
 // per-frame noise held fixed. Needs the initial-frame VAE (init, proposed).
@@ -46,6 +47,11 @@ torch::Tensor interpolate_initial_latent(TrainedGenerator& generator, int label,
                                          uint64_t seed_b, int steps, const torch::Tensor& bone_lengths = torch::Tensor(),
                                          const SamplingTemperature& temperature = {});
 
+// A motion from given first frames (a start pose, a prefix) is the model's continuation of them
+// read as its own poses (PrefixReading::own_poses), fading in over kSegmentBlendFrames frames after
+// them from the continuation of them read as ground truth: read as its own, the model keeps to the
+// action, but its first step leaves the given pose faster than real motion does.
+//
 // A sequence of actions is sampled segment by segment. Segment s > 0 starts from the last pose
 // of segment s - 1 as a start pose (fresh GRU states, the new action's condition, its own time
 // counter from 0 to 1), and over its first kSegmentBlendFrames frames it fades in from segment

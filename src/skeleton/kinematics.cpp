@@ -549,6 +549,48 @@ torch::Tensor inverse_kinematics(const Skeleton& skeleton, const torch::Tensor& 
   return torch::cat({root, axis_angles.index({Ellipsis, Slice(1, torch::indexing::None), Slice()})}, -2);
 }
 
+torch::Tensor inverse_kinematics_near(const Skeleton& skeleton, const torch::Tensor& joints,
+                                      const torch::Tensor& reference) {
+  const int joint_count = skeleton.num_joints();
+  TORCH_CHECK(joints.size(-2) == joint_count && joints.size(-1) == 3 && reference.sizes() == joints.sizes(),
+              "inverse_kinematics_near expects joints and a reference pose, both (..., J, 3)");
+  const auto rest = rest_direction_tensor(skeleton, joints.options());  // (J, 3)
+  const auto bones = joints - joints.index_select(-2, parent_index(skeleton, joints.device()));
+  const auto directions = bones / bones.norm(2, -1, true).clamp_min(1e-12);  // (..., J, 3)
+  const auto reference_local = quaternion_from_matrix(exp_map(reference));   // (..., J, 4)
+  const auto rotate = [](const torch::Tensor& q, const torch::Tensor& v) {  // q v q*, (..., 4), (..., 3)
+    const auto pure = torch::cat({torch::zeros_like(v.narrow(-1, 0, 1)), v}, -1);
+    return quaternion_multiply(quaternion_multiply(q, pure), quaternion_conjugate(q)).narrow(-1, 1, 3);
+  };
+  std::vector<torch::Tensor> axis_angles(joint_count), world(joint_count), reference_world(joint_count);
+  for (const auto& chain : skeleton.chains)
+    for (size_t i = 1; i < chain.size(); ++i) {
+      const int j = chain[i];
+      const auto local = reference_local.select(-2, j);
+      reference_world[j] = i >= 2 ? quaternion_multiply(reference_world[chain[i - 1]], local) : local;
+      const auto reference_direction = rotate(reference_world[j], rest[j].expand_as(directions.select(-2, j)));
+      world[j] = quaternion_multiply(swing_quaternion(reference_direction, directions.select(-2, j)), reference_world[j]);
+      const auto local_rotation =
+          i >= 2 ? quaternion_multiply(quaternion_conjugate(world[chain[i - 1]]), world[j]) : world[j];
+      // log's angle lies in [0, pi]; the same rotation is also that angle -+ 2 pi about the axis.
+      const auto principal = quaternion_log(local_rotation), near = reference.select(-2, j);
+      const auto angle = principal.norm(2, -1, true);
+      const auto axis = principal / angle.clamp_min(1e-12);
+      torch::Tensor best = principal, best_distance = (principal - near).norm(2, -1, true);
+      for (const double turn : {-2 * M_PI, 2 * M_PI}) {
+        const auto candidate = principal + turn * axis;
+        const auto distance = (candidate - near).norm(2, -1, true);
+        best = torch::where(distance < best_distance, candidate, best);
+        best_distance = torch::minimum(distance, best_distance);
+      }
+      axis_angles[j] = best;
+    }
+  axis_angles[0] = joints.select(-2, 0);  // row 0: the root's position
+  for (int j = 1; j < joint_count; ++j)
+    TORCH_CHECK(axis_angles[j].defined(), "inverse_kinematics_near: joint ", j, " is on no chain");
+  return torch::stack(axis_angles, -2);
+}
+
 namespace {
 
 // FK with the chain part chosen by the caller: `by_ops` forces libtorch's ops (what non-CPU devices run).

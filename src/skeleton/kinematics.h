@@ -32,6 +32,14 @@ torch::Tensor bone_lengths(const Skeleton& skeleton, const torch::Tensor& joints
 // Joints (..., J, 3) -> pose (..., J, 3) by Action2Motion's swing rotations.
 torch::Tensor inverse_kinematics(const Skeleton& skeleton, const torch::Tensor& joints);
 
+// Joints (..., J, 3) -> the pose nearest `reference` (..., J, 3) that has their bone directions:
+// each bone's world rotation is the reference's, turned by the least rotation onto the joints'
+// direction, and each axis-angle the equivalent one (by multiples of 2 pi) nearest the
+// reference's. A model fed poses it produced itself (unbounded axis-angles, its own twist about
+// each bone) reads a given pose this way in the parameters it is used to; FK gives the joints.
+torch::Tensor inverse_kinematics_near(const Skeleton& skeleton, const torch::Tensor& joints,
+                                      const torch::Tensor& reference);
+
 // Pose (..., J, 3) and bone lengths broadcastable to (..., J) -> joints (..., J, 3).
 // On the CPU, exp_map and the chain of 3x3 products run as one pass with a written-out backward.
 torch::Tensor forward_kinematics(const Skeleton& skeleton, const torch::Tensor& pose,
