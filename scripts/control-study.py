@@ -156,13 +156,14 @@ def main():
 
     # Continuation: the first PREFIX_FRAMES of a real clip, then a whole classifier window sampled.
     frames = PREFIX_FRAMES + WINDOW
-    continued, continued_labels, exact, seams = [], [], [], []
+    continued, continued_labels, exact, seams, real_after = [], [], [], [], []
     for label in range(classes):
         usable = [c for c in clips[label] if len(c) >= PREFIX_FRAMES]
         for index in range(args.poses_per_action):
             clip = usable[index % len(usable)]
             start = (index // len(usable)) * 5 % max(1, len(clip) - PREFIX_FRAMES + 1)
             prefix = clip[start:start + PREFIX_FRAMES]
+            real_after.append(real_window(clip, min(start + PREFIX_FRAMES, len(clip) - 1)))
             motion = model.generate(label, frames=frames, seed=args.seed * 200000 + label * 1000 + index,
                                     prefix=prefix)[0]
             exact.append(bool(np.array_equal(motion[:PREFIX_FRAMES], prefix.astype(np.float32))))
@@ -179,6 +180,7 @@ def main():
         "seam_speed_max": float(seams.max()),
         "seams_over_real_p99": float((seams > speed_p99).mean()),
         "continued_accuracy": accuracy(evaluator, np.stack(continued), continued_labels),
+        "real_windows_after_these_prefixes_accuracy": accuracy(evaluator, np.stack(real_after), continued_labels),
     }
     print("continuation:", report["continuation"], flush=True)
 
