@@ -39,6 +39,15 @@ torch::Tensor clip(int frames, double phase = 0) {
   return forward_kinematics(humanact12_skeleton(), poses, lengths);
 }
 
+// A request for `count` motions of `frames` frames of `action`.
+SamplingRequest request_for(const std::string& action, int count, int frames) {
+  SamplingRequest request;
+  request.action = action;
+  request.count = count;
+  request.frames = frames;
+  return request;
+}
+
 const std::vector<std::string> kVariants{"a2m", "init", "gcn", "proposed", "proposed-plus"};
 
 torch::Tensor lengths_of(const torch::Tensor& joints) {  // (N, T, J, 3) -> (N, T, J - 1)
@@ -51,10 +60,7 @@ TEST(Control, AStartPoseIsFrameZeroAndItsBodyInEveryVariant) {
   const auto pose = clip(1).to(torch::kFloat32);  // (1, J, 3)
   for (const auto& preset : kVariants) {
     TrainedGenerator generator = untrained(preset);
-    SamplingRequest request;
-    request.action = "walk";
-    request.count = 3;
-    request.frames = 15;
+    SamplingRequest request = request_for("walk", 3, 15);
     request.prefix = pose;
     const auto joints = sample_action_motions(generator, request).joints;  // (3, 15, J, 3)
     for (int n = 0; n < 3; ++n) EXPECT_TRUE(torch::equal(joints[n][0], pose[0])) << preset;
@@ -76,10 +82,7 @@ TEST(Control, APrefixIsKeptBitForBitAndReadByTheModel) {
   const auto given = clip(6);  // float64, as HumanAct12's clips are
   for (const auto& preset : kVariants) {
     TrainedGenerator generator = untrained(preset);
-    SamplingRequest request;
-    request.action = "sit";
-    request.count = 2;
-    request.frames = 14;
+    SamplingRequest request = request_for("sit", 2, 14);
     request.prefix = given;
     const auto joints = sample_action_motions(generator, request).joints;
     EXPECT_TRUE(torch::equal(joints.narrow(1, 0, 6), given.to(torch::kFloat32).unsqueeze(0).expand({2, 6, 24, 3})))
@@ -98,10 +101,7 @@ TEST(Control, APrefixIsKeptBitForBitAndReadByTheModel) {
 TEST(Control, ASequenceOfActionsLabelsEveryFrameAndKeepsTheBody) {
   for (const auto& preset : kVariants) {
     TrainedGenerator generator = untrained(preset);
-    SamplingRequest one;
-    one.action = "walk";
-    one.frames = 20;
-    one.count = 2;
+    SamplingRequest one = request_for("walk", 2, 20);
     one.seed = 3;
     SamplingRequest as_segments = one;
     as_segments.segments = parse_action_segments("walk:20");

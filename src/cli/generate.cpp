@@ -32,9 +32,7 @@ SampledMotions sample_motions(const GenerateOptions& options) {
   if (!options.actions.empty()) request.segments = parse_action_segments(options.actions);
   if (!options.bones_from.empty()) request.bone_lengths = bone_lengths_from_clip(options.bones_from, generator.skeleton, 0);
   if (!options.start_pose.empty()) {
-    const FrameReference pose = parse_frame_reference(options.start_pose, "--start-pose");
-    request.prefix = read_clip_frames(pose.path, generator.skeleton, options.bvh_units, pose.frame, 1,
-                                      "--start-pose frame " + std::to_string(pose.frame));
+    request.prefix = read_start_pose(options.start_pose, generator.skeleton, options.bvh_units, "--start-pose");
     request.prefix_source = "--start-pose " + options.start_pose;
   } else if (!options.prefix.empty()) {
     if (options.prefix_frames < 1) fail("--prefix-frames", "must be at least 1");

@@ -112,6 +112,12 @@ FrameReference parse_frame_reference(const std::string& text, const std::string&
   return {text.substr(0, colon), std::stoll(frame)};
 }
 
+torch::Tensor read_start_pose(const std::string& reference, const Skeleton& skeleton, const BvhUnits& units,
+                              const std::string& option) {
+  const FrameReference pose = parse_frame_reference(reference, option);
+  return read_clip_frames(pose.path, skeleton, units, pose.frame, 1, option + " frame " + std::to_string(pose.frame));
+}
+
 torch::Tensor bone_lengths_from_clip(const std::string& path, const Skeleton& skeleton, int frame) {
   auto clip = read_motion_array(path, skeleton);
   if (frame < 0 || frame >= clip.values.size(1))

@@ -54,6 +54,9 @@ struct FrameReference {
   int64_t frame = 0;
 };
 FrameReference parse_frame_reference(const std::string& text, const std::string& option);
+// "FILE[:FRAME]" -> that frame (1, J, 3), as read_clip_frames reads it; `option` names it in errors.
+torch::Tensor read_start_pose(const std::string& reference, const Skeleton& skeleton, const BvhUnits& units,
+                              const std::string& option);
 
 // Bone lengths (J,) from one frame of a joints clip ((T, J, 3) or (T, 3J)).
 torch::Tensor bone_lengths_from_clip(const std::string& path, const Skeleton& skeleton, int frame = 0);

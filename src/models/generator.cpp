@@ -227,6 +227,12 @@ MotionGeneratorImpl::Unrolled MotionGeneratorImpl::unroll(const FirstFrame& star
   const int64_t given_latents = latents.defined() ? latents.size(1) : 0;
   const bool latents_given = given_latents == frames;  // training: no frame draws its own z_t
   const int64_t prefix_frames = prefix.defined() ? prefix.size(1) : 0;
+  // Read as the model's own poses, a given pose is matched by its bone directions alone: its joints
+  // on unit bones, for all given frames at once (B, K, J, 3).
+  torch::Tensor prefix_directions;
+  if (prefix_frames > 0 && reading == PrefixReading::own_poses)
+    prefix_directions = forward_kinematics(skeleton, prefix.reshape({batch, prefix_frames, -1, 3}),
+                                           torch::ones({config.num_joints}, prefix.options()));
   // Every weight below enters a product once a frame: sum each one's gradient in one buffer.
   SharedWeightGradients shared_weight_gradients;
   // Only the previous pose changes with what the model generates, so the rest of both input
@@ -274,10 +280,8 @@ MotionGeneratorImpl::Unrolled MotionGeneratorImpl::unroll(const FirstFrame& star
     auto pose = decode(decoder_gru->step(decoder_input, decoder_state), mixing);  // (B, J, 3)
     if (t < prefix_frames) {
       const auto given = prefix.select(1, t).reshape_as(pose);  // (B, J, 3)
-      if (reading == PrefixReading::own_poses) {
-        // Unit bones: only the given pose's bone directions matter to IK.
-        const auto unit = torch::ones({config.num_joints}, given.options());
-        pose = inverse_kinematics_near(skeleton, forward_kinematics(skeleton, given, unit), pose);
+      if (prefix_directions.defined()) {
+        pose = inverse_kinematics_near(skeleton, prefix_directions.select(1, t), pose);
         pose.select(1, 0).copy_(given.select(1, 0));  // the root's position as given
       } else {
         pose = given;

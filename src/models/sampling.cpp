@@ -156,16 +156,12 @@ void check_prefix(const Skeleton& skeleton, const torch::Tensor& prefix, const s
   if (!torch::isfinite(prefix).all().item<bool>()) fail(source, "contains NaN or Inf");
 }
 
-// Smoothstep weights of the new motion over a fade of `frames` frames, rising from above 0 to below 1.
-torch::Tensor blend_weights(int frames) {
-  auto x = (torch::arange(1, frames + 1, torch::kFloat32) / (frames + 1)).view({frames, 1, 1});
-  return x * x * (3 - 2 * x);  // (F, 1, 1)
-}
-
-// `to` (N, F, J, 3) faded in from `from` over its F frames, in place; bone lengths `lengths` (J,)
-// restored by IK and FK.
+// `to` (N, F, J, 3) faded in from `from` over its F frames, in place, by smoothstep weights rising
+// from above 0 to below 1; bone lengths `lengths` (J,) restored by IK and FK.
 void fade_in(const Skeleton& skeleton, torch::Tensor to, const torch::Tensor& from, const torch::Tensor& lengths) {
-  const auto weights = blend_weights(static_cast<int>(to.size(1))).to(to.dtype());
+  const int64_t frames = to.size(1);
+  const auto x = (torch::arange(1, frames + 1, to.options()) / (frames + 1)).view({frames, 1, 1});
+  const auto weights = x * x * (3 - 2 * x);  // (F, 1, 1)
   const auto faded = (1 - weights) * from + weights * to;
   to.copy_(forward_kinematics(skeleton, inverse_kinematics(skeleton, faded), lengths.to(faded.dtype())));
 }
@@ -210,7 +206,9 @@ SampledMotions sample_action_motions(TrainedGenerator& generator, const Sampling
       if (segment.frames < 1) fail("--actions", "segment '" + segment.action + "' has no frames");
       total += segment.frames;
     }
-    if (total > 1000000) fail("--actions", "the segments add up to " + std::to_string(total) + " frames, more than 1000000");
+    if (total > kMaxMotionFrames)
+      fail("--actions", "the segments add up to " + std::to_string(total) + " frames, more than " +
+                            std::to_string(kMaxMotionFrames));
     frames = static_cast<int>(total);
   }
   if (frames < 2)

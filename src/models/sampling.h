@@ -59,6 +59,8 @@ torch::Tensor interpolate_initial_latent(TrainedGenerator& generator, int label,
 // carries no jump in speed. One pass with the condition switched mid-sequence keeps the old action
 // going: the GRU states hold it (docs/model.md).
 constexpr int kSegmentBlendFrames = 10;
+// The most frames a sequence of actions may add up to (a frame count must fit an int).
+constexpr int64_t kMaxMotionFrames = 1000000;
 // One action of a sequence of actions, held for `frames` frames.
 struct ActionSegment {
   std::string action;  // name or index

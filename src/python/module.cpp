@@ -115,7 +115,9 @@ std::vector<posegen::ActionSegment> segments_argument(const py::handle& actions)
       fail("actions", "each segment is a pair (action, frames), got " + std::string(py::str(item)));
     const auto pair = item.cast<py::sequence>();
     const long frames = pair[1].cast<long>();
-    if (frames < 1 || frames > 1000000) fail("actions", "segment " + std::string(py::str(item)) + " needs 1 to 1000000 frames");
+    if (frames < 1 || frames > posegen::kMaxMotionFrames)
+      fail("actions", "segment " + std::string(py::str(item)) + " needs 1 to " +
+                          std::to_string(posegen::kMaxMotionFrames) + " frames");
     segments.push_back({action_argument(pair[0]), static_cast<int>(frames)});
   }
   if (segments.empty()) fail("actions", "needs at least one segment");
@@ -151,9 +153,7 @@ class Model {
     if (!start_pose.is_none()) {
       if (py::isinstance<py::str>(start_pose)) {
         const std::string text = start_pose.cast<std::string>();
-        const posegen::FrameReference pose = posegen::parse_frame_reference(text, "start_pose");
-        request.prefix = posegen::read_clip_frames(pose.path, generator_.skeleton, {}, pose.frame, 1,
-                                                   "start_pose frame " + std::to_string(pose.frame));
+        request.prefix = posegen::read_start_pose(text, generator_.skeleton, {}, "start_pose");
         request.prefix_source = "start_pose " + text;
       } else {
         const torch::Tensor pose = float_tensor(start_pose, "start_pose");
