@@ -90,7 +90,9 @@ def looks_like_path(token):
 class Checker:
     def __init__(self, repo, binary):
         self.repo, self.binary, self.problems, self.checked = repo, binary, [], 0
-        self.shared = os.path.isdir(os.environ.get("POSEGEN_SHARED") or os.path.join(repo, "..", "shared"))
+        # Where the docs' ../shared lies: $POSEGEN_SHARED if set (as for every test), else beside the checkout.
+        self.shared_root = os.environ.get("POSEGEN_SHARED") or os.path.join(repo, "..", "shared")
+        self.shared = os.path.isdir(self.shared_root)
         self.help = {}
         top = subprocess.run([binary, "--help"], capture_output=True, text=True).stdout
         self.subcommands = set(re.findall(r"^  ([a-z][a-z-]+)\s{2,}", top.split("Subcommands:")[1], re.M))
@@ -110,7 +112,9 @@ class Checker:
         if token.startswith("../shared") and not self.shared:
             return
         path = token.split("=", 1)[-1]
-        if not os.path.exists(os.path.join(self.repo, path)):
+        on_disk = (os.path.join(self.shared_root, path[len("../shared/"):]) if path.startswith("../shared/")
+                   else os.path.join(self.repo, path))
+        if not os.path.exists(on_disk):
             self.problem(where, f"'{path}' does not exist")
 
     def check(self, where, text):
