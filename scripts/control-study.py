@@ -30,6 +30,7 @@ import posegen
 WINDOW = 60        # the classifier's crop length, HumanAct12's
 PREFIX_FRAMES = 20
 SEAM_STEPS = 3     # frame steps either side of a switch that make up its "transition"
+FADE = 15          # the frames over which a later segment fades in (kSwitchFadeFrames)
 
 
 def step_speeds(joints):
@@ -94,11 +95,21 @@ def first_poses(clip_list, count):
     return chosen, min(count, len(clip_list))
 
 
+def peaks(motions, first, last):
+    """Largest speed and acceleration of each motion over frames first..last."""
+    window = motions[:, first:last + 1]
+    return step_speeds(window).max(-1), step_accelerations(window).max(-1)
+
+
 def transition_peaks(motions, boundary):
-    """Largest speed and acceleration in the steps around a switch at frame `boundary`."""
-    speeds = step_speeds(motions[:, boundary - SEAM_STEPS:boundary + SEAM_STEPS + 1])
-    accelerations = step_accelerations(motions[:, boundary - SEAM_STEPS:boundary + SEAM_STEPS + 1])
-    return speeds.max(-1), accelerations.max(-1)
+    """Largest speed and acceleration in the SEAM_STEPS frame steps either side of a switch at frame `boundary`."""
+    return peaks(motions, boundary - SEAM_STEPS, boundary + SEAM_STEPS)
+
+
+def switch_and_fade_peaks(motions, boundary):
+    """The same over the switch's own step (frame boundary - 1 to boundary) and the FADE frames after
+    it, none of the old segment's own steps."""
+    return peaks(motions, boundary - 1, boundary + FADE)
 
 
 def main():
@@ -129,7 +140,8 @@ def main():
         free.append(model.generate(label, count=args.poses_per_action, frames=WINDOW, seed=args.seed + label))
         free_labels += [label] * args.poses_per_action
     free_accuracy = accuracy(evaluator, np.concatenate(free), free_labels)
-    report["unconstrained"] = {"accuracy": free_accuracy, "motions": len(free_labels)}
+    report["unconstrained"] = {"accuracy": free_accuracy, "motions": len(free_labels),
+                               "accuracy_after_frame_15": accuracy(evaluator, np.concatenate(free)[:, FADE:], free_labels)}
     print("unconstrained:", report["unconstrained"], flush=True)
 
     # Start pose.
@@ -170,6 +182,12 @@ def main():
             seams.append(step_speeds(motion[PREFIX_FRAMES - 1:PREFIX_FRAMES + 1])[0])
             continued.append(motion[PREFIX_FRAMES:])
             continued_labels.append(label)
+    # The model's own motion at the same place: frames PREFIX_FRAMES.. of unconstrained samples as long.
+    own_after, own_labels = [], []
+    for label in range(classes):
+        own = model.generate(label, count=args.poses_per_action, frames=frames, seed=args.seed * 400000 + label)
+        own_after.append(own[:, PREFIX_FRAMES:])
+        own_labels += [label] * args.poses_per_action
     seams = np.array(seams)
     report["continuation"] = {
         "motions": len(continued),
@@ -181,6 +199,7 @@ def main():
         "seams_over_real_p99": float((seams > speed_p99).mean()),
         "continued_accuracy": accuracy(evaluator, np.stack(continued), continued_labels),
         "real_windows_after_these_prefixes_accuracy": accuracy(evaluator, np.stack(real_after), continued_labels),
+        "unconstrained_frames_after_20_accuracy": accuracy(evaluator, np.concatenate(own_after), own_labels),
     }
     print("continuation:", report["continuation"], flush=True)
 
@@ -196,6 +215,7 @@ def main():
     for name, plans, per_plan in (("two", pairs, args.samples_per_pair), ("three", triples, 1)):
         hits = [None] * len(plans[0])
         speed_peaks, accel_peaks, mid_speed_peaks, mid_accel_peaks = [], [], [], []
+        switch_speed_peaks, switch_accel_peaks, mid_fade_speed_peaks, mid_fade_accel_peaks = [], [], [], []
         windows, window_labels = [[] for _ in plans[0]], [[] for _ in plans[0]]
         for index, plan in enumerate(plans):
             segments = [(actions[label], WINDOW) for label in plan]
@@ -207,23 +227,43 @@ def main():
                     s, a = transition_peaks(motions, position * WINDOW)
                     speed_peaks.append(s)
                     accel_peaks.append(a)
+                    # The switch's own step and the fade's, without the old segment's last steps.
+                    s, a = switch_and_fade_peaks(motions, position * WINDOW)
+                    switch_speed_peaks.append(s)
+                    switch_accel_peaks.append(a)
                 # The same width of steps in the middle of the segment: the model's ordinary motion.
                 s, a = transition_peaks(motions, position * WINDOW + WINDOW // 2)
                 mid_speed_peaks.append(s)
                 mid_accel_peaks.append(a)
+                s, a = switch_and_fade_peaks(motions, position * WINDOW + WINDOW // 2)
+                mid_fade_speed_peaks.append(s)
+                mid_fade_accel_peaks.append(a)
+        after_fade = [None] * len(plans[0])
         for position in range(len(plans[0])):
             hits[position] = accuracy(evaluator, np.concatenate(windows[position]), window_labels[position])
+            # The segment's own motion once its fade-in is over, against unconstrained samples' same frames.
+            after_fade[position] = accuracy(evaluator, np.concatenate(windows[position])[:, FADE:], window_labels[position])
         speed_peaks, accel_peaks = np.concatenate(speed_peaks), np.concatenate(accel_peaks)
+        switch_speed_peaks, switch_accel_peaks = np.concatenate(switch_speed_peaks), np.concatenate(switch_accel_peaks)
+        mid_fade_speed_peaks, mid_fade_accel_peaks = np.concatenate(mid_fade_speed_peaks), np.concatenate(mid_fade_accel_peaks)
         mid_speed_peaks, mid_accel_peaks = np.concatenate(mid_speed_peaks), np.concatenate(mid_accel_peaks)
         sequences[name] = {
             "sequences": len(plans) * per_plan,
             "segment_frames": WINDOW,
             "accuracy_by_position": hits,
+            "accuracy_by_position_after_frame_15": after_fade,
             "transitions": int(speed_peaks.size),
             "transition_speed_max": float(speed_peaks.max()),
             "transition_acceleration_max": float(accel_peaks.max()),
             "transitions_over_speed_p99": float((speed_peaks > speed_p99).mean()),
             "transitions_over_acceleration_p99": float((accel_peaks > accel_p99).mean()),
+            "switch_and_fade_speed_max": float(switch_speed_peaks.max()),
+            "switch_and_fade_acceleration_max": float(switch_accel_peaks.max()),
+            "switch_and_fade_over_speed_p99": float((switch_speed_peaks > speed_p99).mean()),
+            "switch_and_fade_over_acceleration_p99": float((switch_accel_peaks > accel_p99).mean()),
+            "mid_segment_same_width_speed_max": float(mid_fade_speed_peaks.max()),
+            "mid_segment_same_width_over_speed_p99": float((mid_fade_speed_peaks > speed_p99).mean()),
+            "mid_segment_same_width_over_acceleration_p99": float((mid_fade_accel_peaks > accel_p99).mean()),
             "mid_segment_speed_max": float(mid_speed_peaks.max()),
             "mid_segment_acceleration_max": float(mid_accel_peaks.max()),
             "mid_segment_over_speed_p99": float((mid_speed_peaks > speed_p99).mean()),

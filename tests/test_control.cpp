@@ -130,6 +130,37 @@ TEST(Control, ASequenceOfActionsLabelsEveryFrameAndKeepsTheBody) {
   }
 }
 
+TEST(Control, ALaterSegmentIsPlacedRigidlyOnThePreviousOnesEndAndFloor) {
+  auto before = clip(12).unsqueeze(0).repeat({2, 1, 1, 1});  // (2, 12, J, 3), standing away from the origin
+  before.select(0, 1).add_(torch::tensor({1.0, 0.3, -2.0}, torch::kFloat64));
+  const auto original = clip(9, 2.0).unsqueeze(0).repeat({2, 1, 1, 1}) * 0.9;
+  auto motion = original.clone();
+  place_after(motion, before);
+  const auto moved = motion - original;  // one translation for every frame and joint of a sequence
+  EXPECT_LT((moved - moved.select(1, 0).select(1, 0).view({2, 1, 1, 3})).abs().max().item<double>(), 1e-12);
+  for (int n = 0; n < 2; ++n) {
+    const auto root = motion[n][0][0], last = before[n][11][0];
+    EXPECT_NEAR(root[0].item<double>(), last[0].item<double>(), 1e-12);  // across the ground
+    EXPECT_NEAR(root[2].item<double>(), last[2].item<double>(), 1e-12);
+    // On the same floor: the lowest point each reaches (y down: the largest y).
+    EXPECT_NEAR(motion[n].select(-1, 1).max().item<double>(), before[n].select(-1, 1).max().item<double>(), 1e-12);
+  }
+  EXPECT_GT(std::abs(moved[1][0][0][1].item<double>() - moved[0][0][0][1].item<double>()), 0.1);
+}
+
+// A segment is sampled with the next one's fade frames more; its time counter still ends at its own
+// last frame, as over every training clip, and holds there over the extra frames.
+TEST(Control, ASegmentsTimeCounterRunsOverItsOwnFrames) {
+  const auto labels = torch::tensor({3, 5}, torch::kLong);
+  const auto time = frame_conditions(labels, 12, 20, 15).select(-1, 12);  // (2, 20)
+  EXPECT_FLOAT_EQ(time[1][0].item<float>(), 0.0f);
+  EXPECT_FLOAT_EQ(time[1][7].item<float>(), 0.5f);
+  EXPECT_FLOAT_EQ(time[0][14].item<float>(), 1.0f);
+  EXPECT_FLOAT_EQ(time[0][19].item<float>(), 1.0f);
+  EXPECT_TRUE(torch::equal(frame_conditions(labels, 12, 20, 20), frame_conditions(labels, 12, 20)));
+  EXPECT_FLOAT_EQ(frame_conditions(labels, 12, 20)[0][10][12].item<float>(), 10.0f / 19.0f);
+}
+
 TEST(Control, ActionListsAreParsedOrRefused) {
   const auto segments = parse_action_segments("walk:40,Lift Dumbbell:60,3:1");
   ASSERT_EQ(segments.size(), 3u);

@@ -224,3 +224,35 @@ TEST(InverseKinematicsNear, ReachesTheJointsInTheReferencesOwnParameters) {
   EXPECT_LT((near - reference).norm(2, -1).mean().item<double>(),
             (inverse_kinematics(skeleton, moved) - reference).norm(2, -1).mean().item<double>());
 }
+
+// Blending two sets of joints gives each at its ends, keeps every bone's length between them, and
+// moves every joint smoothly along the way even where a limb turns nearly half a circle (mixing
+// joint positions would pass that bone through almost zero length) and where legs hang opposite
+// their rest direction (mixing local rotations would swing them about the singular half turn).
+TEST(BlendJoints, GoesFromOneSetOfJointsToTheOtherAlongTheShorterArcKeepingTheBones) {
+  const Skeleton skeleton = humanact12_skeleton();
+  torch::manual_seed(3);
+  const auto lengths = 0.05 + 0.2 * torch::rand({24}, torch::kFloat64);
+  auto from_pose = 0.5 * torch::randn({24, 3}, torch::kFloat64);
+  for (int leg : {1, 2}) from_pose[leg] = torch::tensor({3.1, 0.0, 0.0}, torch::kFloat64);  // legs hanging down
+  auto to_pose = from_pose.clone();
+  to_pose.select(0, 0).add_(torch::tensor({0.3, 0.0, -0.2}, torch::kFloat64));
+  to_pose[18] = to_pose[18] + torch::tensor({0.0, 0.0, 3.0}, torch::kFloat64);  // an elbow turned far round
+  to_pose[1] = torch::tensor({0.0, 0.0, 3.1}, torch::kFloat64);  // a leg hanging down about another axis
+  const auto from = forward_kinematics(skeleton, from_pose, lengths), to = forward_kinematics(skeleton, to_pose, lengths);
+  const auto weights = torch::linspace(0, 1, 41, torch::kFloat64).view({41, 1, 1});
+  const auto joints = blend_joints(skeleton, from.expand({41, 24, 3}), to.expand({41, 24, 3}), weights, lengths);
+  EXPECT_LT(max_abs(joints[0] - from), 1e-9);
+  EXPECT_LT(max_abs(joints[40] - to), 1e-9);
+  EXPECT_LT(max_abs(joints[20][0] - 0.5 * (from[0] + to[0])), 1e-12);  // the root, linearly
+  auto expected_lengths = lengths.clone();
+  expected_lengths[0] = 0;
+  EXPECT_LT(max_abs(bone_lengths(skeleton, joints) - expected_lengths), 1e-9);
+  // No step moves a joint more than twice its mean step: every joint follows an arc.
+  const auto steps = (joints.narrow(0, 1, 40) - joints.narrow(0, 0, 40)).norm(2, -1);  // (40, J)
+  const auto moving = steps.mean(0) > 1e-9;
+  EXPECT_LT((std::get<0>(steps.max(0)) / steps.mean(0)).masked_select(moving).max().item<double>(), 2.0);
+  // A set of joints blended with itself stays where it is.
+  EXPECT_LT(max_abs(blend_joints(skeleton, from.expand({41, 24, 3}), from.expand({41, 24, 3}), weights, lengths) - from),
+            1e-9);
+}

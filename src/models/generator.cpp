@@ -6,12 +6,13 @@
 #include "util/error.h"
 
 namespace posegen {
-torch::Tensor frame_conditions(const torch::Tensor& labels, int num_classes, int frames) {
+torch::Tensor frame_conditions(const torch::Tensor& labels, int num_classes, int frames, int time_frames) {
   const int64_t batch = labels.size(0);
   auto options = torch::TensorOptions().dtype(torch::kFloat32).device(labels.device());
   auto one_hot = torch::one_hot(labels, num_classes).to(options).unsqueeze(1).expand({batch, frames, num_classes});
-  auto time = (frames > 1 ? torch::arange(frames, options) / static_cast<double>(frames - 1)
-                          : torch::zeros({1}, options))
+  const int span = time_frames > 0 ? time_frames : frames;
+  auto time = (span > 1 ? (torch::arange(frames, options) / static_cast<double>(span - 1)).clamp_max(1.0)
+                        : torch::zeros({frames}, options))
                   .view({1, frames, 1})
                   .expand({batch, frames, 1});
   return torch::cat({one_hot, time}, -1);
@@ -297,10 +298,10 @@ MotionGeneratorImpl::Unrolled MotionGeneratorImpl::unroll(const FirstFrame& star
 }
 
 torch::Tensor MotionGeneratorImpl::sample(const torch::Tensor& labels, const SampleNoise& noise,
-                                          const torch::Tensor& given_prefix, PrefixReading reading) {
+                                          const torch::Tensor& given_prefix, PrefixReading reading, int time_frames) {
   const int64_t batch = labels.size(0), frames = noise.frames.size(1), pose_size = config.pose_size();
   const auto device = labels.device();
-  auto conditions = frame_conditions(labels, config.num_classes, static_cast<int>(frames));  // (B, T, C)
+  auto conditions = frame_conditions(labels, config.num_classes, static_cast<int>(frames), time_frames);  // (B, T, C)
   const auto frame_noise = noise.frames.to(device);  // (B, T, Z)
   if (!given_prefix.defined()) {
     torch::Tensor initial;

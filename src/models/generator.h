@@ -12,8 +12,9 @@
 
 namespace posegen {
 
-// The condition c_t = [one-hot action, t / (T - 1)]: (B,) labels -> (B, T, classes + 1).
-torch::Tensor frame_conditions(const torch::Tensor& labels, int num_classes, int frames);
+// The condition c_t = [one-hot action, t / (T - 1)]: (B,) labels -> (B, T, classes + 1). With
+// `time_frames` (0: T) the counter runs from 0 to 1 over that many frames and stays at 1 after them.
+torch::Tensor frame_conditions(const torch::Tensor& labels, int num_classes, int frames, int time_frames = 0);
 
 // KL(N(mu_q, var_q) || N(mu_p, var_p)), summed over the latent dims: (..., Z) -> (...).
 torch::Tensor gaussian_kl(const torch::Tensor& mu_q, const torch::Tensor& logvar_q, const torch::Tensor& mu_p,
@@ -81,9 +82,9 @@ struct MotionGeneratorImpl : torch::nn::Module {
   // (B | 1, K, J, 3), 1 <= K < T, the motion starts with them: the model reads them as it reads a
   // training clip (latents drawn from E_f and the posterior with the sample's noise, the GRUs fed
   // the given poses as `reading` says), returns them as its first K frames and samples frames K..
-  // on from there.
+  // on from there. `time_frames` as frame_conditions'.
   torch::Tensor sample(const torch::Tensor& labels, const SampleNoise& noise, const torch::Tensor& prefix = {},
-                       PrefixReading reading = PrefixReading::own_poses);
+                       PrefixReading reading = PrefixReading::own_poses, int time_frames = 0);
   // z_f (B, Z) drawn from the prior with `noise` (initial, and component for a mixture):
   // N(0, I), or the action's Gaussian, or a component of the action's mixture.
   torch::Tensor initial_latent(const torch::Tensor& labels, const SampleNoise& noise);

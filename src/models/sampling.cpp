@@ -27,7 +27,7 @@ torch::Device model_device(TrainedGenerator& generator) {
 
 torch::Tensor sample_joints_with_noise(TrainedGenerator& generator, const torch::Tensor& labels,
                                        const SampleNoise& noise, const torch::Tensor& bone_lengths, int64_t max_batch,
-                                       const torch::Tensor& prefix, PrefixReading reading) {
+                                       const torch::Tensor& prefix, PrefixReading reading, int time_frames) {
   const int64_t count = labels.size(0), frames = noise.frames.size(1);
   if (max_batch < 1) fail("sampling", "max_batch must be at least 1");
   const bool prefix_per_row = prefix.defined() && prefix.size(0) > 1;
@@ -38,7 +38,8 @@ torch::Tensor sample_joints_with_noise(TrainedGenerator& generator, const torch:
       const int64_t rows = std::min(slice_rows, count - start);
       auto slice = sample_joints_with_noise(generator, labels.narrow(0, start, rows), noise.rows(start, rows),
                                             bone_lengths, slice_rows,
-                                            prefix_per_row ? prefix.narrow(0, start, rows) : prefix, reading);
+                                            prefix_per_row ? prefix.narrow(0, start, rows) : prefix, reading,
+                                            time_frames);
       if (!joints.defined()) {
         std::vector<int64_t> shape = slice.sizes().vec();
         shape[0] = count;
@@ -49,7 +50,7 @@ torch::Tensor sample_joints_with_noise(TrainedGenerator& generator, const torch:
     return joints;
   }
   torch::NoGradGuard no_grad;
-  auto poses = generator.model->sample(labels.to(model_device(generator)), noise, prefix, reading);  // (N, T, J, 3)
+  auto poses = generator.model->sample(labels.to(model_device(generator)), noise, prefix, reading, time_frames);  // (N, T, J, 3)
   auto lengths = (bone_lengths.defined() ? bone_lengths : generator.mean_bone_lengths).to(poses.options());
   auto joints = forward_kinematics(generator.skeleton, poses, lengths);
   joints = joints - joints.select(1, 0).select(1, 0).unsqueeze(1).unsqueeze(1);  // frame 0's root at the origin
@@ -143,6 +144,14 @@ std::vector<ActionSegment> parse_action_segments(const std::string& text, const 
   return segments;
 }
 
+void place_after(torch::Tensor motion, const torch::Tensor& before) {
+  constexpr int64_t down = 1;
+  auto shift = before.select(1, before.size(1) - 1).select(1, 0) - motion.select(1, 0).select(1, 0);  // (N, 3)
+  const auto floor = [](const torch::Tensor& joints) { return std::get<0>(joints.select(3, down).flatten(1).max(1)); };
+  shift.select(1, down).copy_(floor(before) - floor(motion));
+  motion.add_(shift.view({-1, 1, 1, 3}));
+}
+
 namespace {
 void check_prefix(const Skeleton& skeleton, const torch::Tensor& prefix, const std::string& source, int frames) {
   const int64_t joints = skeleton.num_joints();
@@ -157,36 +166,38 @@ void check_prefix(const Skeleton& skeleton, const torch::Tensor& prefix, const s
 }
 
 // `to` (N, F, J, 3) faded in from `from` over its F frames, in place, by smoothstep weights rising
-// from above 0 to below 1; bone lengths `lengths` (J,) restored by IK and FK.
+// from above 0 to below 1, bone by bone (blend_joints: every bone keeps its length `lengths` (J,)).
 void fade_in(const Skeleton& skeleton, torch::Tensor to, const torch::Tensor& from, const torch::Tensor& lengths) {
   const int64_t frames = to.size(1);
   const auto x = (torch::arange(1, frames + 1, to.options()) / (frames + 1)).view({frames, 1, 1});
   const auto weights = x * x * (3 - 2 * x);  // (F, 1, 1)
-  const auto faded = (1 - weights) * from + weights * to;
-  to.copy_(forward_kinematics(skeleton, inverse_kinematics(skeleton, faded), lengths.to(faded.dtype())));
+  to.copy_(blend_joints(skeleton, from, to, weights, lengths));
 }
 
 // `frames` frames of action `label` for `count` sequences with draws from `rng`. Given `prefix`
 // joints (N | 1, K, J, 3) in metres, the motion starts with them, exactly and at their place: the
 // model reads them by IK with frame 0's root moved to the origin, as training crops are, and
-// carries on as kSegmentBlendFrames says.
+// carries on as kPrefixFadeFrames says. The time counter runs from 0 to 1 over `time_frames`
+// (a segment's own length, when it is sampled with the next one's fade frames more).
 torch::Tensor sample_stretch(TrainedGenerator& generator, int64_t count, int label, int frames, at::Generator& rng,
                              const torch::Tensor& lengths, const SamplingTemperature& temperature,
-                             const torch::Tensor& prefix) {
+                             const torch::Tensor& prefix, int time_frames) {
   const auto labels = torch::full({count}, label, torch::kLong);
   SampleNoise noise = scaled(draw_sample_noise(count, frames, generator.model_config.latent_size, rng,
                                                generator.model_config.initial_prior_components),
                              temperature);
-  if (!prefix.defined()) return sample_joints_with_noise(generator, labels, noise, lengths);
+  if (!prefix.defined())
+    return sample_joints_with_noise(generator, labels, noise, lengths, kSamplingMaxBatch, {}, PrefixReading::own_poses,
+                                    time_frames);
   const auto given = prefix.to(torch::kFloat64);
   const auto root = given.select(1, 0).narrow(1, 0, 1).unsqueeze(1);  // (N | 1, 1, 1, 3)
   const auto poses = inverse_kinematics(generator.skeleton, given - root).to(torch::kFloat32);
   auto joints = sample_joints_with_noise(generator, labels, noise, lengths, kSamplingMaxBatch, poses,
-                                         PrefixReading::own_poses);
+                                         PrefixReading::own_poses, time_frames);
   const int64_t given_frames = prefix.size(1);
-  const int64_t fade = std::min<int64_t>(kSegmentBlendFrames, frames - given_frames);
+  const int64_t fade = std::min<int64_t>(kPrefixFadeFrames, frames - given_frames);
   const auto as_ground_truth = sample_joints_with_noise(generator, labels, noise, lengths, kSamplingMaxBatch, poses,
-                                                        PrefixReading::ground_truth);
+                                                        PrefixReading::ground_truth, time_frames);
   fade_in(generator.skeleton, joints.narrow(1, given_frames, fade), as_ground_truth.narrow(1, given_frames, fade),
           lengths);
   joints = joints + root.to(joints.dtype());
@@ -250,11 +261,12 @@ SampledMotions sample_action_motions(TrainedGenerator& generator, const Sampling
                                                 request.interpolate[1], request.steps, lengths, request.temperature);
   } else {
     if (!lengths.defined()) lengths = generator.mean_bone_lengths;
-    // Segment by segment (kSegmentBlendFrames): each is sampled with the next one's blend frames
-    // more, its own continuation that the next segment fades in from.
+    // Segment by segment (kSwitchFadeFrames): each is sampled with the next one's blend frames
+    // more, its own continuation that the next segment fades in from, its time counter reaching 1
+    // at its own last frame.
     auto rng = at::detail::createCPUGenerator(request.seed);
     const auto blend_into = [&](size_t s) {
-      return s < sampled.segments.size() ? std::min(kSegmentBlendFrames, sampled.segments[s].frames - 1) : 0;
+      return s < sampled.segments.size() ? std::min(kSwitchFadeFrames, sampled.segments[s].frames - 1) : 0;
     };
     const int64_t count = request.count;
     std::vector<torch::Tensor> pieces;  // (N, L_s, J, 3)
@@ -263,13 +275,12 @@ SampledMotions sample_action_motions(TrainedGenerator& generator, const Sampling
       const int length = sampled.segments[s].frames, blend = blend_into(s), next_blend = blend_into(s + 1);
       torch::Tensor stretch;
       if (s == 0) {
-        stretch = sample_stretch(generator, count, labels[s], length + next_blend, rng, lengths, request.temperature, prefix);
+        stretch = sample_stretch(generator, count, labels[s], length + next_blend, rng, lengths, request.temperature,
+                                 prefix, length);
       } else {
-        const auto& previous = pieces.back();
-        const auto start = previous.narrow(1, previous.size(1) - 1, 1);  // the last pose so far, (N, 1, J, 3)
-        stretch = sample_stretch(generator, count, labels[s], 1 + length + next_blend, rng, lengths,
-                                 request.temperature, start)
-                      .narrow(1, 1, length + next_blend);
+        stretch = sample_stretch(generator, count, labels[s], length + next_blend, rng, lengths, request.temperature,
+                                 {}, length);
+        place_after(stretch, pieces.back());
         if (blend > 0) fade_in(generator.skeleton, stretch.narrow(1, 0, blend), carried, lengths);
       }
       pieces.push_back(stretch.narrow(1, 0, length));

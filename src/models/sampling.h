@@ -39,7 +39,7 @@ constexpr int64_t kSamplingMaxSequenceFrames = kSamplingMaxBatch * 60;
 torch::Tensor sample_joints_with_noise(TrainedGenerator& generator, const torch::Tensor& labels,
                                        const SampleNoise& noise, const torch::Tensor& bone_lengths,
                                        int64_t max_batch = kSamplingMaxBatch, const torch::Tensor& prefix = {},
-                                       PrefixReading reading = PrefixReading::own_poses);
+                                       PrefixReading reading = PrefixReading::own_poses, int time_frames = 0);
 
 // K sequences whose z_f moves linearly from seed A's to seed B's, with seed A's
 // per-frame noise held fixed. Needs the initial-frame VAE (init, proposed).
@@ -48,19 +48,27 @@ torch::Tensor interpolate_initial_latent(TrainedGenerator& generator, int label,
                                          const SamplingTemperature& temperature = {});
 
 // A motion from given first frames (a start pose, a prefix) is the model's continuation of them
-// read as its own poses (PrefixReading::own_poses), fading in over kSegmentBlendFrames frames after
+// read as its own poses (PrefixReading::own_poses), fading in over kPrefixFadeFrames frames after
 // them from the continuation of them read as ground truth: read as its own, the model keeps to the
 // action, but its first step leaves the given pose faster than real motion does.
 //
-// A sequence of actions is sampled segment by segment. Segment s > 0 starts from the last pose
-// of segment s - 1 as a start pose (fresh GRU states, the new action's condition, its own time
-// counter from 0 to 1), and over its first kSegmentBlendFrames frames it fades in from segment
-// s - 1's own continuation (smoothstep weights, bone lengths restored by IK and FK), so the switch
-// carries no jump in speed. One pass with the condition switched mid-sequence keeps the old action
-// going: the GRU states hold it (docs/model.md).
-constexpr int kSegmentBlendFrames = 10;
+// A sequence of actions is sampled segment by segment. Segment s > 0 is the model's own motion of
+// its action (fresh GRU states, its own time counter from 0 to 1), placed where segment s - 1 ends
+// (place_after), and over its first kSwitchFadeFrames frames it fades in from segment s - 1's own
+// continuation (smoothstep weights, each bone turning along its shorter arc: blend_joints), so the
+// switch carries no jump in speed. Started from segment s - 1's last pose instead, or with the condition switched
+// mid-sequence in one pass, the model mostly keeps the old action going (docs/model.md).
+constexpr int kPrefixFadeFrames = 10;
+// 15 frames: over 10, a switch between unlike poses (standing to seated, arms across) exceeded
+// the real data's p99 speed twice as often as the model's own motion over as many frames.
+constexpr int kSwitchFadeFrames = 15;
 // The most frames a sequence of actions may add up to (a frame count must fit an int).
 constexpr int64_t kMaxMotionFrames = 1000000;
+// Moves `motion` (N, T, J, 3), in place and rigidly, to carry on where `before` (N, T', J, 3) ends:
+// frame 0's root onto the last root of `before` across the ground, and its floor (the lowest point it
+// reaches, the largest y in posegen's y-down axes) onto the floor of `before`, so a standing segment
+// after a sitting one neither floats nor sinks. It keeps the model's own heading for the action.
+void place_after(torch::Tensor motion, const torch::Tensor& before);
 // One action of a sequence of actions, held for `frames` frames.
 struct ActionSegment {
   std::string action;  // name or index
@@ -75,7 +83,7 @@ struct SamplingRequest {
   std::string action;  // name or index
   int count = 1;
   int frames = 60;     // may exceed the training crop
-  // Several actions in turn (kSegmentBlendFrames says how they join); when set, `action` and
+  // Several actions in turn (kSwitchFadeFrames says how they join); when set, `action` and
   // `frames` are unused and the motion is the segments' total length.
   std::vector<ActionSegment> segments;
   // (K, J, 3) joints in metres on the model's skeleton: the motion's first K frames, exactly, which

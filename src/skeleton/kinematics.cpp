@@ -486,6 +486,28 @@ torch::Tensor log_map(const torch::Tensor& rotation) {
   return quaternion_log(quaternion_from_matrix(rotation));
 }
 
+torch::Tensor blend_joints(const Skeleton& skeleton, const torch::Tensor& from, const torch::Tensor& to,
+                           const torch::Tensor& weight, const torch::Tensor& lengths) {
+  TORCH_CHECK(from.sizes() == to.sizes() && from.size(-2) == skeleton.num_joints() && from.size(-1) == 3,
+              "blend_joints expects two sets of joints (..., J, 3) alike");
+  const auto parents = parent_index(skeleton, from.device());
+  const auto direction = [&](const torch::Tensor& joints) {  // (..., J, 3), the root's zero
+    const auto bones = joints - joints.index_select(-2, parents);
+    return bones / bones.norm(2, -1, true).clamp_min(1e-12);
+  };
+  const auto w = weight.to(from.dtype());
+  // Each bone turns by the fraction w of the least rotation from its `from` direction to its `to` one.
+  const auto from_direction = direction(from);
+  const auto turn = quaternion_log(swing_quaternion(from_direction, direction(to)));  // (..., J, 3)
+  const auto directions = torch::matmul(exp_map(w * turn), from_direction.unsqueeze(-1)).squeeze(-1);
+  const auto bone_vectors = directions * lengths.to(from.dtype()).unsqueeze(-1);
+  auto root = (1 - w) * from.narrow(-2, 0, 1) + w * to.narrow(-2, 0, 1);  // (..., 1, 3)
+  std::vector<torch::Tensor> joints(skeleton.num_joints());
+  joints[0] = root.squeeze(-2);
+  for (const auto& [parent, child] : skeleton.bones()) joints[child] = joints[parent] + bone_vectors.select(-2, child);
+  return torch::stack(joints, -2);
+}
+
 torch::Tensor quaternion_multiply(const torch::Tensor& a, const torch::Tensor& b) {
   auto aw = a.select(-1, 0), ax = a.select(-1, 1), ay = a.select(-1, 2), az = a.select(-1, 3);
   auto bw = b.select(-1, 0), bx = b.select(-1, 1), by = b.select(-1, 2), bz = b.select(-1, 3);

@@ -40,6 +40,15 @@ torch::Tensor inverse_kinematics(const Skeleton& skeleton, const torch::Tensor& 
 torch::Tensor inverse_kinematics_near(const Skeleton& skeleton, const torch::Tensor& joints,
                                       const torch::Tensor& reference);
 
+// Joints (..., J, 3) `from` and `to` mixed by `weight` (broadcastable to (..., 1, 1); 0 is `from`,
+// 1 is `to`) on bones of `lengths` (broadcastable to (..., J)): the root's position linearly, each
+// bone's direction along the shorter great circle between its two. Mixing joint positions instead
+// shortens every bone whose directions differ, and restoring the lengths swings a bone whose mixed
+// vector is short; mixing the pose's local rotations swings legs whose rotation from their rest
+// direction is near half a turn.
+torch::Tensor blend_joints(const Skeleton& skeleton, const torch::Tensor& from, const torch::Tensor& to,
+                           const torch::Tensor& weight, const torch::Tensor& lengths);
+
 // Pose (..., J, 3) and bone lengths broadcastable to (..., J) -> joints (..., J, 3).
 // On the CPU, exp_map and the chain of 3x3 products run as one pass with a written-out backward.
 torch::Tensor forward_kinematics(const Skeleton& skeleton, const torch::Tensor& pose,
