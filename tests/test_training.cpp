@@ -11,6 +11,7 @@
 
 #include "data/npy.h"
 #include "models/sampling.h"
+#include "skeleton/axes.h"
 #include "skeleton/kinematics.h"
 #include "test_helpers.h"
 #include "training/adam.h"
@@ -742,6 +743,8 @@ TEST(CommandLine, TrainingValuesOutOfRangeAreRefused) {
            {"--set training.lambda_kld=-0.5", "training config key 'lambda_kld' must be a number at least 0, got -0.5"},
            {"--set training.feed_predictions_probability=1.5",
             "training config key 'feed_predictions_probability' must lie in [0, 1], got 1.5"},
+           {"--set training.mirror_probability=-0.1",
+            "training config key 'mirror_probability' must lie in [0, 1], got -0.1"},
            {"--set training.weight_average_decay=1",
             "training config key 'weight_average_decay' must lie in [0, 1), got 1.0"}}) {
     auto refused = test::run_posegen("train --preset a2m " + arguments + " --print-config");
@@ -890,6 +893,32 @@ TEST(DataParallel, AKilledWorkerEndsTheRunClearlyAndItsCheckpointResumes) {
 // Training crops the poses of each clip's IK and its bone lengths, computed once, instead of
 // computing them on every batch: that is the same because IK and bone lengths are per frame and
 // the crop's re-offset only moves the root row, which the trainer takes from the cropped joints.
+// training.mirror_probability 1 trains on the mirror images of the crops it draws: its losses are
+// those of training on a data set of the mirrored clips (the same crops, the same noise).
+TEST(TrainingData, MirroredCropsTrainAsTheMirroredDataSetDoes) {
+  const MotionDataset dataset = synthetic_dataset(16);
+  const auto up = infer_up_axis(dataset.skeleton, dataset.clips.front().joints);
+  const auto lateral = camera_lateral_axis(torch::tensor({up[0], up[1], up[2]}, torch::kFloat64));
+  const auto reflection = torch::eye(3, torch::kFloat64) - 2 * torch::outer(lateral, lateral);
+  const auto mirror_joints = torch::tensor(dataset.skeleton.mirror_permutation(), torch::kLong);
+  MotionDataset mirrored = dataset;
+  for (auto& clip : mirrored.clips) clip.joints = torch::matmul(clip.joints, reflection).index_select(1, mirror_joints);
+  TrainConfig train = small_training();
+  train.precision = "fp32";
+  const auto first_losses = [&](const MotionDataset& data, double mirror_probability) {
+    TrainConfig config = train;
+    config.mirror_probability = mirror_probability;
+    GeneratorTrainingTask task(model_preset("proposed"), config, data, torch::kCPU);
+    std::map<std::string, double> values;
+    for (const auto& [name, loss] : task.compute_losses()) values[name] = loss.item<double>();
+    return values;
+  };
+  const auto flipped = first_losses(dataset, 1.0), of_mirrored = first_losses(mirrored, 0.0),
+             plain = first_losses(dataset, 0.0);
+  for (const auto& [name, value] : of_mirrored) EXPECT_NEAR(flipped.at(name), value, 1e-5 * std::abs(value)) << name;
+  EXPECT_GT(std::abs(plain.at("recon") - of_mirrored.at("recon")), 1e-3 * of_mirrored.at("recon"));
+}
+
 TEST(TrainingData, CropOfTheClipsIKAndBoneLengthsAreThoseOfTheCrop) {
   const MotionDataset dataset = synthetic_dataset(6);
   const Skeleton& skeleton = dataset.skeleton;

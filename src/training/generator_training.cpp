@@ -4,6 +4,7 @@
 #include <cmath>
 #include <filesystem>
 
+#include "skeleton/axes.h"
 #include "skeleton/kinematics.h"
 #include "training/adam.h"
 #include "util/config_json.h"
@@ -17,7 +18,7 @@ namespace posegen {
 // resume check and training_for_resume read a missing key so).
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE(TrainConfig, batch_size, frames, learning_rate, beta1, beta2, weight_decay,
                                    lambda_kld, lambda_kld_f, feed_predictions_probability, seed, precision,
-                                   weight_average_decay)
+                                   weight_average_decay, mirror_probability)
 
 nlohmann::json to_json(const TrainConfig& config) { return nlohmann::json(config); }
 
@@ -42,6 +43,7 @@ TrainConfig train_config_from_json(const nlohmann::json& json, const std::string
   for (const char* key : {"weight_decay", "lambda_kld", "lambda_kld_f"})
     require(in_range(values[key].get<double>(), 0, HUGE_VAL), key, "must be a number at least 0");
   require(in_range(config.feed_predictions_probability, 0, 1), "feed_predictions_probability", "must lie in [0, 1]");
+  require(in_range(config.mirror_probability, 0, 1), "mirror_probability", "must lie in [0, 1]");
   require(in_range(config.weight_average_decay, 0, 1) && config.weight_average_decay < 1, "weight_average_decay",
           "must lie in [0, 1)");
   // precision is checked where it is used (gemm_precision_from_name), with the CPU's own answer for bf16.
@@ -156,6 +158,18 @@ GeneratorTrainingTask::GeneratorTrainingTask(const ModelConfig& model_config, co
     clip_poses_.push_back(inverse_kinematics(dataset.skeleton, clip.joints).to(torch::kFloat32));
     clip_bone_lengths_.push_back(bone_lengths(dataset.skeleton, clip.joints).to(torch::kFloat32));
   }
+  if (train_config_.mirror_probability > 0) {
+    // As the recognizer's augmentation mirrors: a subject facing the camera still faces it.
+    const auto up = infer_up_axis(dataset.skeleton, dataset.clips.front().joints);
+    const auto lateral = camera_lateral_axis(torch::tensor({up[0], up[1], up[2]}, torch::kFloat64));
+    reflection_ = torch::eye(3, torch::kFloat64) - 2 * torch::outer(lateral, lateral);
+    mirror_joints_ = torch::tensor(dataset.skeleton.mirror_permutation(), torch::kLong);
+    for (const Clip& clip : dataset.clips) {
+      const auto mirrored = torch::matmul(clip.joints, reflection_).index_select(1, mirror_joints_);
+      mirrored_poses_.push_back(inverse_kinematics(dataset.skeleton, mirrored).to(torch::kFloat32));
+      mirrored_bone_lengths_.push_back(bone_lengths(dataset.skeleton, mirrored).to(torch::kFloat32));
+    }
+  }
 }
 
 void GeneratorTrainingTask::join(DataParallel* parallel) {
@@ -184,11 +198,22 @@ GeneratorTrainingTask::PreparedBatch GeneratorTrainingTask::prepare_batch() {
   prepared.noise = noise.rows(first_row, rows);
   prepared.joints = batch.joints.to(device_);  // (B, T, J, 3)
   prepared.labels = batch.labels.to(device_);
+  // Which crops of the global batch are mirrored: drawn for every row on every worker alike, and
+  // only when mirroring is on, so that other runs draw their batches as before.
+  std::vector<bool> mirrored(train_config_.batch_size, false);
+  if (train_config_.mirror_probability > 0) {
+    std::bernoulli_distribution mirror(train_config_.mirror_probability);
+    for (int row = 0; row < train_config_.batch_size; ++row) mirrored[row] = mirror(sampler_.engine());
+  }
   std::vector<torch::Tensor> pose_crops, length_crops;
   for (int b = 0; b < rows; ++b) {
     const int clip = batch.clip_indices[b];
-    pose_crops.push_back(crop_frames(clip_poses_[clip], train_config_.frames, batch.starts[b]));
-    length_crops.push_back(crop_frames(clip_bone_lengths_[clip], train_config_.frames, batch.starts[b]));
+    const bool mirror = mirrored[first_row + b];
+    pose_crops.push_back(crop_frames((mirror ? mirrored_poses_ : clip_poses_)[clip], train_config_.frames, batch.starts[b]));
+    length_crops.push_back(
+        crop_frames((mirror ? mirrored_bone_lengths_ : clip_bone_lengths_)[clip], train_config_.frames, batch.starts[b]));
+    if (mirror)  // the crop's joints, frame 0's root at the origin, which the reflection keeps there
+      batch.joints[b].copy_(torch::matmul(batch.joints[b].to(torch::kFloat64), reflection_).index_select(1, mirror_joints_));
   }
   prepared.poses = torch::stack(pose_crops).to(device_);          // (B, T, J, 3), the model's representation
   prepared.poses.select(2, 0).copy_(prepared.joints.select(2, 0));  // the root row: the crop's re-offset root

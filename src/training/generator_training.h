@@ -36,6 +36,10 @@ struct TrainConfig {
   // average = d * average + (1 - d) * weights with d = min(decay, (1 + n) / (10 + n)) after n
   // steps, and samples, evaluates and ships with it (models/checkpoint). 0: the last weights.
   double weight_average_decay = 0;
+  // Per crop of a batch: train on its left-right mirror image instead (the plane of the vertical and
+  // the camera's depth axis; left and right joints swapped), its action label kept, so use it only
+  // where every action may be done with either side (HumanAct12's: a drink with either hand).
+  double mirror_probability = 0;
 };
 nlohmann::json to_json(const TrainConfig& config);
 TrainConfig train_config_from_json(const nlohmann::json& json, const std::string& source);
@@ -103,6 +107,9 @@ class GeneratorTrainingTask : public TrainingTask {
   // Each clip's bone lengths a frame, (T_clip, J) float32, from its float64 joints, once: a crop's
   // are the crop of its clip's (they do not move with the crop's re-offset root).
   std::vector<torch::Tensor> clip_bone_lengths_;
+  // The same of every clip's mirror image, with training.mirror_probability > 0.
+  std::vector<torch::Tensor> mirrored_poses_, mirrored_bone_lengths_;
+  torch::Tensor mirror_joints_, reflection_;  // (J,) each joint's mirror image; (3, 3) the reflection
   at::Generator noise_;
   torch::Tensor mean_bone_lengths_;
 
