@@ -41,6 +41,12 @@ std::array<double, 3> parse_up_axis(const std::string& name, const std::string& 
   fail(option + " " + name, "unknown axis (use x, y, z, -x, -y or -z)");
 }
 
+torch::Tensor mirror_reflection(const Skeleton& skeleton, const torch::Tensor& joints) {
+  const auto up = infer_up_axis(skeleton, joints);
+  const auto lateral = camera_lateral_axis(torch::tensor({up[0], up[1], up[2]}, torch::kFloat64));
+  return torch::eye(3, torch::kFloat64) - 2 * torch::outer(lateral, lateral);
+}
+
 torch::Tensor camera_lateral_axis(const torch::Tensor& up) {
   auto lateral = torch::cross(up, torch::tensor({0.0, 0.0, 1.0}, up.options()), 0);
   if (lateral.norm().item<double>() < 0.5) lateral = torch::tensor({1.0, 0.0, 0.0}, up.options());

@@ -29,6 +29,10 @@ std::array<double, 3> parse_up_axis(const std::string& name, const std::string& 
 // The horizontal axis across a camera's view, for a unit vertical `up` (3,): up x z (z being
 // the camera's depth axis), or x when up is the depth axis itself. (3,) unit vector, up's dtype.
 torch::Tensor camera_lateral_axis(const torch::Tensor& up);
+// The left-right mirror of joints (..., J, 3) like `joints`: the reflection (3, 3) float64, applied
+// to row vectors, in the plane of their vertical (infer_up_axis) and the camera's depth axis, so a
+// subject facing the camera still faces it. Swap left and right joints too (mirror_permutation).
+torch::Tensor mirror_reflection(const Skeleton& skeleton, const torch::Tensor& joints);
 // The rotation taking a dataset's axes, named by its manifest's up_axis (-y, y, z or -z), to
 // HumanAct12's (y down): a proper rotation, so that left stays left. (3, 3) float64, applied
 // to row vectors: joints @ R. Another name is an error naming `source`.

@@ -159,10 +159,7 @@ GeneratorTrainingTask::GeneratorTrainingTask(const ModelConfig& model_config, co
     clip_bone_lengths_.push_back(bone_lengths(dataset.skeleton, clip.joints).to(torch::kFloat32));
   }
   if (train_config_.mirror_probability > 0) {
-    // As the recognizer's augmentation mirrors: a subject facing the camera still faces it.
-    const auto up = infer_up_axis(dataset.skeleton, dataset.clips.front().joints);
-    const auto lateral = camera_lateral_axis(torch::tensor({up[0], up[1], up[2]}, torch::kFloat64));
-    reflection_ = torch::eye(3, torch::kFloat64) - 2 * torch::outer(lateral, lateral);
+    reflection_ = mirror_reflection(dataset.skeleton, dataset.clips.front().joints);  // as the recognizer's
     mirror_joints_ = torch::tensor(dataset.skeleton.mirror_permutation(), torch::kLong);
     for (const Clip& clip : dataset.clips) {
       const auto mirrored = torch::matmul(clip.joints, reflection_).index_select(1, mirror_joints_);

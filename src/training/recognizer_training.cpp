@@ -26,10 +26,8 @@ class RecognizerTrainingTask : public TrainingTask {
         mirror_joints_(torch::tensor(training.skeleton.mirror_permutation(), torch::kLong)) {
     const auto up = infer_up_axis(training.skeleton, training.clips.front().joints);
     up_ = torch::tensor({up[0], up[1], up[2]}, torch::kFloat32);
-    // The mirror plane holds the vertical and the camera's depth axis, so a subject
-    // facing the camera still faces it; other vertical planes follow by rotation.
-    const auto lateral = camera_lateral_axis(up_);
-    reflection_ = torch::eye(3) - 2 * torch::outer(lateral, lateral);
+    // Other vertical mirror planes than mirror_reflection's follow by rotation.
+    reflection_ = mirror_reflection(training.skeleton, training.clips.front().joints).to(torch::kFloat32);
     if (config_.normalize_view) config_.view_up = {up[0], up[1], up[2]};
     torch::manual_seed(options.seed);
     model_ = ActionRecognizer(config_, training.skeleton);
