@@ -161,6 +161,27 @@ TEST(Control, ASegmentsTimeCounterRunsOverItsOwnFrames) {
   EXPECT_FLOAT_EQ(frame_conditions(labels, 12, 20)[0][10][12].item<float>(), 10.0f / 19.0f);
 }
 
+// --guidance needs a model that learned motion without an action; it applies to every request.
+TEST(Control, GuidanceSamplesOnlyAModelTrainedWithoutTheActionSometimes) {
+  TrainedGenerator generator = untrained("proposed-plus");
+  SamplingRequest request = request_for("walk", 2, 20);
+  request.seed = 3;
+  request.controls.guidance = 2.0;
+  EXPECT_ERROR_CONTAINING(sample_action_motions(generator, request), "--guidance: needs a model trained with the action dropped");
+  generator.condition_dropout = 0.1;
+  const auto guided = sample_action_motions(generator, request).joints;
+  request.controls.guidance = 1.0;
+  const auto plain = sample_action_motions(generator, request).joints;
+  EXPECT_EQ(guided.sizes(), plain.sizes());
+  EXPECT_GT((guided - plain).abs().max().item<double>(), 1e-3);
+  EXPECT_TRUE(torch::equal(guided.select(1, 0).select(1, 0), plain.select(1, 0).select(1, 0)));  // both at the origin
+  request.controls.guidance = -1;
+  EXPECT_ERROR_CONTAINING(sample_action_motions(generator, request), "--guidance: must be a number in [0, 10]");
+  request.controls.guidance = 2.0;
+  request.segments = {{"walk", 20}, {"sit", 20}};
+  EXPECT_EQ(sample_action_motions(generator, request).joints.size(1), 40);
+}
+
 TEST(Control, ActionListsAreParsedOrRefused) {
   const auto segments = parse_action_segments("walk:40,Lift Dumbbell:60,3:1");
   ASSERT_EQ(segments.size(), 3u);
@@ -198,6 +219,8 @@ TEST(CommandLine, BadControlRequestsAreOneLineErrors) {
       {"--actions walk:40 --action walk", "excludes"},
       {"--action walk --start-pose " + clip_path + " --bones-from " + clip_path, "excludes"},
       {"--frames 60", "give one of --action ACTION or --actions ACTION:FRAMES"},
+      {"--action walk --guidance 2", "--guidance: needs a model trained with the action dropped"},
+      {"--action walk --guidance nan", "--guidance: must be a number in [0, 10]"},
   };
   for (const auto& [arguments, expected] : cases) {
     const auto result = test::run_posegen("generate " + arguments + out);

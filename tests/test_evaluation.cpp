@@ -497,7 +497,7 @@ TEST(RealData, TemperatureNarrowsAModelsSamplesAndAppliesToModelsOnly) {
   config.samples = 1200;
   std::vector<double> multimodality;
   for (double temperature : {1.0, 0.5, 0.25, 0.0}) {
-    config.temperature.frames = temperature;
+    config.sampling.temperature = temperature;
     const EvaluationResult result = evaluate(sources, config);
     EXPECT_EQ(result.settings["temperature"], temperature);
     EXPECT_EQ(result.settings["initial_temperature"], temperature);  // unset: the same as --temperature

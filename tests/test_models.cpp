@@ -358,6 +358,43 @@ TEST(Conditions, OneHotPlusRelativeTime) {
   EXPECT_FLOAT_EQ(c[1][0][12].item<float>(), 0.0f);
   EXPECT_FLOAT_EQ(c[1][2][12].item<float>(), 0.5f);
   EXPECT_FLOAT_EQ(c[1][4][12].item<float>(), 1.0f);
+  // Without the action: no one-hot, the same time counter.
+  auto none = frame_conditions(torch::tensor({kNoAction, int64_t{2}}, torch::kLong), 12, 5);
+  EXPECT_EQ(none[0].narrow(-1, 0, 12).abs().sum().item<float>(), 0.0f);
+  EXPECT_TRUE(torch::equal(none[0].select(-1, 12), c[1].select(-1, 12)));
+  EXPECT_TRUE(torch::equal(none[1], c[0]));
+}
+
+// Classifier-free guidance at scale s: every frame's prior and decoded pose are u + s (c - u) of
+// the branches without (u) and with (c) the action, and the guided pose is fed back to both.
+TEST(Guidance, ScaleZeroIsTheModelWithoutItsActionAndTheFirstFrameExtrapolatesTheTwo) {
+  for (const std::string preset : {"proposed-plus", "a2m"}) {
+    torch::manual_seed(6);
+    MotionGenerator model(model_preset(preset), humanact12_skeleton());
+    model->eval();
+    torch::NoGradGuard no_grad;
+    auto labels = torch::tensor({3, 7, 10}, torch::kLong);
+    auto rng = at::detail::createCPUGenerator(2);
+    auto noise = draw_sample_noise(3, 8, 30, rng);
+    noise.initial_latent = torch::randn({3, 30}, rng);  // one z_f for every call, whatever the label
+    const auto with_action = model->sample(labels, noise);
+    const auto without_action = model->sample(torch::full({3}, kNoAction, torch::kLong), noise);
+    EXPECT_TRUE(torch::allclose(model->sample(labels, noise, {}, PrefixReading::own_poses, 0, 0.0), without_action,
+                                1e-4, 1e-5))
+        << preset;
+    EXPECT_TRUE(torch::equal(model->sample(labels, noise, {}, PrefixReading::own_poses, 0, 1.0), with_action)) << preset;
+    const double scale = 2.5;
+    const auto guided = model->sample(labels, noise, {}, PrefixReading::own_poses, 0, scale);
+    // Frame 0: both branches decode the same previous pose and z_f (a2m: draw the same z_1 from
+    // the guided prior), so it is the two unguided samples' extrapolation...
+    const auto first = without_action.select(1, 0) + scale * (with_action.select(1, 0) - without_action.select(1, 0));
+    if (preset == "proposed-plus") EXPECT_TRUE(torch::allclose(guided.select(1, 0), first, 1e-4, 1e-5)) << preset;
+    // ...and later frames are not: they follow the guided poses fed back (by far less than the
+    // branches differ in an untrained a2m, but well above the 1e-5 of float rounding).
+    const auto later = without_action.select(1, 5) + scale * (with_action.select(1, 5) - without_action.select(1, 5));
+    EXPECT_GT((guided.select(1, 5) - later).abs().max().item<double>(), 1e-4) << preset;
+    EXPECT_GT((guided - with_action).abs().max().item<double>(), 1e-3) << preset;
+  }
 }
 
 TEST(MSGCN, HumanAct12GraphAndHopCounts) {

@@ -67,6 +67,15 @@ TrainConfig small_training() {
   return train;
 }
 
+// The losses of a fresh task's first batch, by name.
+std::map<std::string, double> first_batch_losses(const std::string& preset, const TrainConfig& train,
+                                                 const MotionDataset& data) {
+  GeneratorTrainingTask task(model_preset(preset), train, data, torch::kCPU);
+  std::map<std::string, double> values;
+  for (const auto& [name, loss] : task.compute_losses()) values[name] = loss.item<double>();
+  return values;
+}
+
 // Trains `preset` with `train` for `iterations` into a fresh run folder; returns the loop's
 // config, so that a test can resume the run or train another task into it.
 LoopConfig trained_run(const std::string& preset, const TrainConfig& train, const MotionDataset& dataset,
@@ -908,15 +917,33 @@ TEST(TrainingData, MirroredCropsTrainAsTheMirroredDataSetDoes) {
   const auto first_losses = [&](const MotionDataset& data, double mirror_probability) {
     TrainConfig config = train;
     config.mirror_probability = mirror_probability;
-    GeneratorTrainingTask task(model_preset("proposed"), config, data, torch::kCPU);
-    std::map<std::string, double> values;
-    for (const auto& [name, loss] : task.compute_losses()) values[name] = loss.item<double>();
-    return values;
+    return first_batch_losses("proposed", config, data);
   };
   const auto flipped = first_losses(dataset, 1.0), of_mirrored = first_losses(mirrored, 0.0),
              plain = first_losses(dataset, 0.0);
   for (const auto& [name, value] : of_mirrored) EXPECT_NEAR(flipped.at(name), value, 1e-5 * std::abs(value)) << name;
   EXPECT_GT(std::abs(plain.at("recon") - of_mirrored.at("recon")), 1e-3 * of_mirrored.at("recon"));
+}
+
+// training.condition_dropout = 1 trains every crop's per-frame conditions without its action, so
+// the per-frame losses are those of any labelling; at 0 they read the labels.
+TEST(TrainingData, DroppedConditionsTrainWithoutTheAction) {
+  const MotionDataset dataset = synthetic_dataset(16);
+  MotionDataset relabelled = dataset;
+  for (auto& clip : relabelled.clips) clip.label = (clip.label + 5) % 12;
+  TrainConfig train = small_training();
+  train.precision = "fp32";
+  const auto first_losses = [&](const MotionDataset& data, double dropout) {
+    TrainConfig config = train;
+    config.condition_dropout = dropout;
+    return first_batch_losses("proposed-plus", config, data);
+  };
+  const auto dropped = first_losses(dataset, 1.0), dropped_relabelled = first_losses(relabelled, 1.0);
+  for (const std::string name : {"recon", "kld"})
+    EXPECT_NEAR(dropped.at(name), dropped_relabelled.at(name), 1e-6 * std::abs(dropped.at(name))) << name;
+  const auto kept = first_losses(dataset, 0.0), kept_relabelled = first_losses(relabelled, 0.0);
+  EXPECT_GT(std::abs(kept.at("recon") - kept_relabelled.at("recon")), 1e-4 * kept.at("recon"));
+  EXPECT_GT(std::abs(kept.at("recon") - dropped.at("recon")), 1e-4 * kept.at("recon"));
 }
 
 TEST(TrainingData, CropOfTheClipsIKAndBoneLengthsAreThoseOfTheCrop) {

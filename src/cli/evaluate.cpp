@@ -49,7 +49,7 @@ void add_evaluate_command(CLI::App& app, Action& selected) {
   command->add_option("--seed", config.seed, "seed")->capture_default_str();
   command->add_option("--h0", *h0, "classifier initial hidden state: randn (published) or zero")->capture_default_str();
   command->add_flag("--mean-bones", config.mean_bone_lengths, "generated FK uses the dataset mean bone lengths");
-  add_temperature_options(command, config.temperature);  // --model only
+  add_sampling_controls(command, config.sampling);  // --model only
   command->add_option("--device", options->device, "cpu or cuda")->capture_default_str();
   command->add_option("--json", options->json_output, "write every metric (mean, ci95, values) as JSON");
   command->add_option("--predictions", options->predictions_output, "write the predicted labels (.npy)");

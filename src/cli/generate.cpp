@@ -60,13 +60,17 @@ void add_motion_control_options(CLI::App* command, GenerateOptions& options) {
     add_bvh_input_options(command, options.bvh_units, "up axis of a BVH --start-pose or --prefix (y, -y, z, -z)");
 }
 
-void add_temperature_options(CLI::App* command, SamplingTemperature& temperature) {
-  command->add_option("--temperature", temperature.frames,
+void add_sampling_controls(CLI::App* command, SamplingControls& controls) {
+  command->add_option("--temperature", controls.temperature,
                       "scale of the sampling noise (1: as trained; below 1: more typical, less varied motions; "
                       "0: each action's most likely motion)")
       ->capture_default_str();
-  command->add_option("--initial-temperature", temperature.initial_frame,
+  command->add_option("--initial-temperature", controls.initial_temperature,
                       "the initial-frame latent z_f's own scale (init, proposed, proposed-plus; default: --temperature)");
+  command->add_option("--guidance", controls.guidance,
+                      "classifier-free guidance scale (1: none; above 1: motion more typical of its action); "
+                      "for a model trained with training.condition_dropout")
+      ->capture_default_str();
 }
 
 void add_generate_command(CLI::App& app, Action& selected) {
@@ -78,7 +82,7 @@ void add_generate_command(CLI::App& app, Action& selected) {
   command->add_option("--count", request.count, "sequences")->capture_default_str();
   command->add_option("--frames", request.frames, "frames per sequence (may exceed 60)")->capture_default_str();
   command->add_option("--seed", request.seed, "noise seed")->capture_default_str();
-  add_temperature_options(command, request.temperature);
+  add_sampling_controls(command, request.controls);
   command->add_option("--out", options->output, "joints .npy, (N, T, 72) float32 metres")->required();
   command->add_option("--labels-out", options->labels_output, "labels .npy (default: OUT_labels.npy)");
   command->add_option("--bones-from", options->bones_from, "take bone lengths from frame 0 of this joints clip");

@@ -22,8 +22,8 @@ struct GenerateOptions {
   std::string output;         // joints (N, T, 3J) float32
   std::string labels_output;  // (N,) int64; default: OUTPUT less .npy, then _labels.npy
 };
-// --temperature and --initial-temperature, one text for generate, render and evaluate.
-void add_temperature_options(CLI::App* command, SamplingTemperature& temperature);
+// --temperature, --initial-temperature and --guidance, one text for generate, render and evaluate.
+void add_sampling_controls(CLI::App* command, SamplingControls& controls);
 
 // --actions, --start-pose, --prefix and --prefix-frames and the BVH options for the latter files:
 // what directs a sampled motion, one text for generate and render.

@@ -71,7 +71,7 @@ void add_render_command(CLI::App& app, Action& selected) {
   command->add_option("--frames", sampling->request.frames, "frames per sampled sequence")->capture_default_str();
   add_motion_control_options(command, *sampling);
   command->add_option("--seed", sampling->request.seed, "noise seed")->capture_default_str();
-  add_temperature_options(command, sampling->request.temperature);
+  add_sampling_controls(command, sampling->request.controls);
   command->add_option("--out", options->output, "figure: .png, .svg or .pdf");
   command->add_option("--gif", options->gif, "animated GIF of sequence --index");
   command->add_option("--mp4", options->mp4, "MP4 of sequence --index (needs ffmpeg)");

@@ -128,7 +128,7 @@ MotionSet generated_motions(TrainedGenerator& generator, const MotionDataset& da
     const uint64_t seed = config.seed * 1000003ull + replication * 1009ull + start;
     chunks.push_back(sample_joints(generator, label_tensor.narrow(0, start, size), config.frames, seed,
                                    lengths.defined() ? lengths.narrow(0, start, size) : torch::Tensor(),
-                                   config.temperature));
+                                   config.sampling));
   }
   return {torch::cat(chunks), label_tensor, {}, {}};
 }
@@ -337,9 +337,10 @@ EvaluationResult evaluate(EvaluationInputs& inputs, const EvaluationConfig& requ
   if (config.samples < 2) fail("--samples", "must be at least 2");
   if (config.replications < 1) fail("--replications", "must be at least 1");
   if (!inputs.classifier && !inputs.recognizer) fail("evaluation", "needs a classifier or a recognizer for its features");
-  check_temperature(config.temperature);
-  if (!config.temperature.is_trained() && !inputs.generator)
-    fail("--temperature", "scales a model's sampling noise; it does not apply to given or real motions");
+  check_sampling_controls(config.sampling, inputs.generator ? &*inputs.generator : nullptr);
+  if (!config.sampling.as_trained() && !inputs.generator)
+    fail(config.sampling.guidance != 1.0 ? "--guidance" : "--temperature",
+         "changes how a model is sampled; it does not apply to given or real motions");
   const MotionDataset& dataset = inputs.real;
   const int classes = dataset.num_classes();
   const std::optional<ActionClassifier>& classifier = inputs.classifier;
@@ -480,8 +481,9 @@ EvaluationResult evaluate(EvaluationInputs& inputs, const EvaluationConfig& requ
     if (generator->initial_prior_refit_components > 0)
       result.settings["model_initial_prior_refit"] = generator->initial_prior_refit_components;
     if (generator->weights_averaged) result.settings["model_weights"] = "average";
-    result.settings["temperature"] = config.temperature.frames;
-    result.settings["initial_temperature"] = config.temperature.initial();
+    result.settings["temperature"] = config.sampling.temperature;
+    result.settings["initial_temperature"] = config.sampling.initial();
+    result.settings["guidance"] = config.sampling.guidance;
   }
   if (recognizer) result.settings["recognizer"] = inputs.recognizer_name;
   result.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();

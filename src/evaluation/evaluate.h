@@ -42,7 +42,7 @@ struct EvaluationConfig {
   uint64_t seed = 0;
   InitialHidden initial_hidden = InitialHidden::randn;
   bool mean_bone_lengths = false;  // generated FK: dataset mean instead of a real clip's first frame
-  SamplingTemperature temperature;  // a model's sampling noise scale (models/sampling.h); 1: as trained
+  SamplingControls sampling;  // how a model is sampled (models/sampling.h); the defaults: as trained
 };
 
 // What is scored and in which features, loaded and checked against each other.

@@ -140,6 +140,12 @@ TrainedGenerator load_generator(const std::string& run_dir, const torch::Device&
     if (!seed.is_number_integer()) fail(path, "training.seed is not an integer");
     trained.training_seed = seed.get<int64_t>();
   }
+  // Guided sampling needs a model that learned the condition without an action.
+  if (header.config.contains("training") && header.config["training"].contains("condition_dropout")) {
+    const auto& dropout = header.config["training"]["condition_dropout"];
+    if (!dropout.is_number()) fail(path, "training.condition_dropout is not a number");
+    trained.condition_dropout = dropout.get<double>();
+  }
   // A refitted prior is another recipe than the trained one (posegen ablation keeps them apart).
   if (header.config.contains("initial_prior_fit")) {
     const auto& fit = header.config["initial_prior_fit"];

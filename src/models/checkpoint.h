@@ -59,6 +59,9 @@ struct TrainedGenerator {
   int64_t initial_prior_refit_components = 0;
   // The weights are a run's moving average (training.weight_average_decay), not its last ones.
   bool weights_averaged = false;
+  // training.condition_dropout: the share of crops it trained without their action; guided
+  // sampling (MotionGenerator::sample's guidance) needs it above 0.
+  double condition_dropout = 0;
 };
 // Which of a checkpoint's weights to load. A run trained with training.weight_average_decay > 0
 // saves its last weights ("model", what --resume continues) and their moving average

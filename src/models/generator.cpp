@@ -9,7 +9,10 @@ namespace posegen {
 torch::Tensor frame_conditions(const torch::Tensor& labels, int num_classes, int frames, int time_frames) {
   const int64_t batch = labels.size(0);
   auto options = torch::TensorOptions().dtype(torch::kFloat32).device(labels.device());
-  auto one_hot = torch::one_hot(labels, num_classes).to(options).unsqueeze(1).expand({batch, frames, num_classes});
+  const auto known = labels.ge(0).to(options).unsqueeze(-1);  // (B, 1): 0 for kNoAction
+  auto one_hot = (torch::one_hot(labels.clamp_min(0), num_classes).to(options) * known)
+                     .unsqueeze(1)
+                     .expand({batch, frames, num_classes});
   const int span = time_frames > 0 ? time_frames : frames;
   auto time = (span > 1 ? (torch::arange(frames, options) / static_cast<double>(span - 1)).clamp_max(1.0)
                         : torch::zeros({frames}, options))
@@ -166,12 +169,14 @@ MotionGeneratorImpl::FirstFrame MotionGeneratorImpl::first_frame(const torch::Te
 }
 
 TrainingForward MotionGeneratorImpl::forward_train(const torch::Tensor& poses, const torch::Tensor& labels,
-                                                   bool feed_predictions, const TrainingNoise& noise) {
+                                                   bool feed_predictions, const TrainingNoise& noise,
+                                                   const torch::Tensor& condition_labels) {
   const int64_t batch = poses.size(0), frames = poses.size(1);
   const int pose_size = config.pose_size();
   const auto device = poses.device();
-  auto flat = poses.reshape({batch, frames, pose_size});                        // (B, T, P)
-  auto conditions = frame_conditions(labels, config.num_classes, frames);       // (B, T, C)
+  auto flat = poses.reshape({batch, frames, pose_size});  // (B, T, P)
+  auto conditions = frame_conditions(condition_labels.defined() ? condition_labels : labels, config.num_classes,
+                                     frames);  // (B, T, C)
   // With the initial-frame VAE, frame 1 is generated from z_f; the per-frame
   // prior and posterior start at frame 2.
   const int64_t first_latent_frame = config.initial_frame_vae ? 1 : 0;
@@ -220,8 +225,23 @@ TrainingForward MotionGeneratorImpl::forward_train(const torch::Tensor& poses, c
 MotionGeneratorImpl::Unrolled MotionGeneratorImpl::unroll(const FirstFrame& start, const torch::Tensor& conditions,
                                                           const torch::Tensor& latents,
                                                           const torch::Tensor& frame_noise,
-                                                          const torch::Tensor& prefix, PrefixReading reading) {
+                                                          const torch::Tensor& prefix, PrefixReading reading,
+                                                          double guidance) {
   const int64_t batch = conditions.size(0), frames = conditions.size(1);
+  // Guided, every frame runs two branches in one batch of 2B rows: rows 0..B-1 with the action,
+  // rows B..2B-1 without it; `guide` combines them into the B rows that go on.
+  const bool guided = guidance != 1.0;
+  const auto guide = [&](const torch::Tensor& branches) {  // (2B, ...) -> (B, ...)
+    const auto with_action = branches.narrow(0, 0, batch), without_action = branches.narrow(0, batch, batch);
+    return without_action + guidance * (with_action - without_action);
+  };
+  const auto both = [&](const torch::Tensor& rows) { return guided ? torch::cat({rows, rows}) : rows; };
+  torch::Tensor branch_conditions = conditions;  // (2B | B, T, C)
+  if (guided) {
+    auto without_action = conditions.clone();
+    without_action.narrow(-1, 0, config.num_classes).zero_();  // kNoAction's condition, the time counter kept
+    branch_conditions = torch::cat({conditions, without_action});
+  }
   const int64_t pose_size = config.pose_size(), condition_size = config.condition_size();
   const int64_t latent = config.latent_size, hidden = config.hidden_size;
   const int64_t first_latent_frame = config.initial_frame_vae ? 1 : 0;
@@ -245,40 +265,48 @@ MotionGeneratorImpl::Unrolled MotionGeneratorImpl::unroll(const FirstFrame& star
   // Split into frames by one unbind, not a select per frame: each select's backward would
   // write its frame's gradient into a zero-filled (B, T, H) tensor and add that to the rest, a
   // cost that grows with T^2 (about a sixth of the a2m step at 60 frames); unbind's is one stack.
-  const auto prior_rest = dense_linear(conditions, prior_weight.narrow(1, pose_size, condition_size),
+  const auto prior_rest = dense_linear(branch_conditions, prior_weight.narrow(1, pose_size, condition_size),
                                        prior->embed->bias)
                               .unbind(1);  // T x (B, H)
+  const auto branch_latents = latents.defined() ? both(latents) : latents;  // (2B | B, K, Z)
   const auto decoder_rest =
-      (latents_given ? dense_linear(torch::cat({conditions, latents}, -1),
+      (latents_given ? dense_linear(torch::cat({branch_conditions, branch_latents}, -1),
                                     decoder_weight.narrow(1, pose_size, condition_size + latent), decoder_embed->bias)
-                     : dense_linear(conditions, decoder_weight.narrow(1, pose_size, condition_size),
+                     : dense_linear(branch_conditions, decoder_weight.narrow(1, pose_size, condition_size),
                                     decoder_embed->bias))
           .unbind(1);  // T x (B, H)
   // Sampling only: z_t comes from the prior frame by frame, so its part of the product cannot be precomputed.
   const auto latent_weight =
       latents_given ? torch::Tensor() : decoder_weight.narrow(1, pose_size + condition_size, latent).contiguous();  // (H, Z)
 
-  auto prior_state = prior->gru->initial_state(batch);
-  auto decoder_state = decoder_gru->initial_state(batch);
+  auto prior_state = prior->gru->initial_state(guided ? 2 * batch : batch);
+  auto decoder_state = decoder_gru->initial_state(guided ? 2 * batch : batch);
   const auto mixing = prepare_decoder();
   std::vector<torch::Tensor> mus, logvars, outputs;
   torch::Tensor previous = start.previous_pose;  // (B, P)
   for (int64_t t = 0; t < frames; ++t) {
-    const auto from_pose = dense_linear(previous, pose_weight, torch::Tensor());  // (B, 2H)
+    const auto from_pose = dense_linear(both(previous), pose_weight, torch::Tensor());  // (2B | B, 2H)
     const bool latent_given = t < given_latents;
-    torch::Tensor z;
+    torch::Tensor z;  // (2B | B, Z)
     if (t >= first_latent_frame) {
       Gaussian p = prior->step_embedded(from_pose.narrow(1, 0, hidden) + prior_rest[t], prior_state,
-                                        latent_given ? torch::Tensor() : frame_noise.select(1, t));
+                                        latent_given || guided ? torch::Tensor() : frame_noise.select(1, t));
       mus.push_back(p.mu);
       logvars.push_back(p.logvar);
-      z = latent_given ? latents.select(1, t) : p.z;
+      if (latent_given) {
+        z = branch_latents.select(1, t);
+      } else if (guided) {  // one draw from the guided Gaussian, for both branches
+        z = both(reparameterise(guide(p.mu), guide(p.logvar), frame_noise.select(1, t)).z);
+      } else {
+        z = p.z;
+      }
     } else {
-      z = start.initial.z;
+      z = both(start.initial.z);
     }
-    auto decoder_input = from_pose.narrow(1, hidden, hidden) + decoder_rest[t];  // (B, H)
+    auto decoder_input = from_pose.narrow(1, hidden, hidden) + decoder_rest[t];  // (2B | B, H)
     if (!latents_given) decoder_input = decoder_input + dense_linear(z, latent_weight, torch::Tensor());
-    auto pose = decode(decoder_gru->step(decoder_input, decoder_state), mixing);  // (B, J, 3)
+    auto pose = decode(decoder_gru->step(decoder_input, decoder_state), mixing);  // (2B | B, J, 3)
+    if (guided) pose = guide(pose);                                               // (B, J, 3)
     if (t < prefix_frames) {
       const auto given = prefix.select(1, t).reshape_as(pose);  // (B, J, 3)
       if (prefix_directions.defined()) {
@@ -298,7 +326,8 @@ MotionGeneratorImpl::Unrolled MotionGeneratorImpl::unroll(const FirstFrame& star
 }
 
 torch::Tensor MotionGeneratorImpl::sample(const torch::Tensor& labels, const SampleNoise& noise,
-                                          const torch::Tensor& given_prefix, PrefixReading reading, int time_frames) {
+                                          const torch::Tensor& given_prefix, PrefixReading reading, int time_frames,
+                                          double guidance) {
   const int64_t batch = labels.size(0), frames = noise.frames.size(1), pose_size = config.pose_size();
   const auto device = labels.device();
   auto conditions = frame_conditions(labels, config.num_classes, static_cast<int>(frames), time_frames);  // (B, T, C)
@@ -308,7 +337,9 @@ torch::Tensor MotionGeneratorImpl::sample(const torch::Tensor& labels, const Sam
     if (config.initial_frame_vae)
       initial = noise.initial_latent.defined() ? noise.initial_latent.to(device) : initial_latent(labels, noise);
     FirstFrame start = first_frame(torch::Tensor(), conditions, initial);
-    return unroll(start, conditions, torch::Tensor(), frame_noise).poses;  // (B, T, J, 3)
+    return unroll(start, conditions, torch::Tensor(), frame_noise, torch::Tensor(), PrefixReading::ground_truth,
+                  guidance)
+        .poses;  // (B, T, J, 3)
   }
   // Read the prefix as training reads a clip, drawing from the posteriors with the sample's own
   // noise: z_f from E_f (with the initial-frame VAE), then the per-frame posterior's z_t up to the
@@ -329,7 +360,7 @@ torch::Tensor MotionGeneratorImpl::sample(const torch::Tensor& labels, const Sam
     latents.push_back(
         posterior->sequence(inputs, frame_noise.narrow(1, first_latent_frame, prefix_frames - first_latent_frame)).z);
   }
-  return unroll(start, conditions, torch::cat(latents, 1), frame_noise, prefix, reading).poses;  // (B, T, J, 3)
+  return unroll(start, conditions, torch::cat(latents, 1), frame_noise, prefix, reading, guidance).poses;  // (B, T, J, 3)
 }
 
 }  // namespace posegen

@@ -12,8 +12,14 @@
 
 namespace posegen {
 
-// The condition c_t = [one-hot action, t / (T - 1)]: (B,) labels -> (B, T, classes + 1). With
-// `time_frames` (0: T) the counter runs from 0 to 1 over that many frames and stays at 1 after them.
+// The label of a condition without its action: its one-hot part is all zeros. A model trained with
+// the action dropped now and then (training.condition_dropout) learns that condition as "any
+// action", which classifier-free guidance samples against.
+constexpr int64_t kNoAction = -1;
+
+// The condition c_t = [one-hot action, t / (T - 1)]: (B,) labels -> (B, T, classes + 1), a label of
+// kNoAction giving a zero one-hot. With `time_frames` (0: T) the counter runs from 0 to 1 over that
+// many frames and stays at 1 after them.
 torch::Tensor frame_conditions(const torch::Tensor& labels, int num_classes, int frames, int time_frames = 0);
 
 // KL(N(mu_q, var_q) || N(mu_p, var_p)), summed over the latent dims: (..., Z) -> (...).
@@ -75,16 +81,24 @@ struct MotionGeneratorImpl : torch::nn::Module {
   // With feed_predictions the prior and decoder see the model's own previous
   // prediction, otherwise the ground truth; the posterior always sees the truth.
   // `noise` is the posterior's reparameterisation noise (draw_training_noise) for these rows.
+  // `condition_labels` (B,), where given, are the labels the per-frame conditions carry (kNoAction
+  // for a crop trained without its action); z_f's class prior always takes `labels`.
   TrainingForward forward_train(const torch::Tensor& poses, const torch::Tensor& labels, bool feed_predictions,
-                                const TrainingNoise& noise);
+                                const TrainingNoise& noise, const torch::Tensor& condition_labels = {});
 
   // Samples poses (B, T, J, 3) for labels (B,) from the learned prior. Given `prefix` poses
   // (B | 1, K, J, 3), 1 <= K < T, the motion starts with them: the model reads them as it reads a
   // training clip (latents drawn from E_f and the posterior with the sample's noise, the GRUs fed
   // the given poses as `reading` says), returns them as its first K frames and samples frames K..
   // on from there. `time_frames` as frame_conditions'.
+  // `guidance` s != 1 is classifier-free guidance (Ho and Salimans, 2021) for a model trained with
+  // condition dropout: every frame runs with the action and without it (kNoAction), and the prior's
+  // mean and log-variance and the decoded pose are each u + s (c - u) of the two branches' (u
+  // without, c with); the one z_t drawn and the guided pose are what both branches take next. z_f
+  // comes from the action's prior as without guidance. 1: the model as trained; 0: the model
+  // without its action.
   torch::Tensor sample(const torch::Tensor& labels, const SampleNoise& noise, const torch::Tensor& prefix = {},
-                       PrefixReading reading = PrefixReading::own_poses, int time_frames = 0);
+                       PrefixReading reading = PrefixReading::own_poses, int time_frames = 0, double guidance = 1.0);
   // z_f (B, Z) drawn from the prior with `noise` (initial, and component for a mixture):
   // N(0, I), or the action's Gaussian, or a component of the action's mixture.
   torch::Tensor initial_latent(const torch::Tensor& labels, const SampleNoise& noise);
@@ -132,13 +146,14 @@ struct MotionGeneratorImpl : torch::nn::Module {
   // prior only scores; after them z_t is drawn from the prior with `frame_noise` (B, T, Z), and z_f
   // from `start` at frame 1. Given `prefix` (B, K, P) poses, those are frames 0..K-1's output and
   // previous poses, whatever the decoder makes of them, in the parameters `reading` says.
+  // `guidance` as sample's.
   struct Unrolled {
     torch::Tensor poses;                   // (B, T, J, 3)
     torch::Tensor prior_mu, prior_logvar;  // (B, T', Z), the frames with a per-frame latent
   };
   Unrolled unroll(const FirstFrame& start, const torch::Tensor& conditions, const torch::Tensor& latents,
                   const torch::Tensor& frame_noise, const torch::Tensor& prefix = torch::Tensor(),
-                  PrefixReading reading = PrefixReading::ground_truth);
+                  PrefixReading reading = PrefixReading::ground_truth, double guidance = 1.0);
 };
 TORCH_MODULE(MotionGenerator);
 

@@ -27,7 +27,8 @@ torch::Device model_device(TrainedGenerator& generator) {
 
 torch::Tensor sample_joints_with_noise(TrainedGenerator& generator, const torch::Tensor& labels,
                                        const SampleNoise& noise, const torch::Tensor& bone_lengths, int64_t max_batch,
-                                       const torch::Tensor& prefix, PrefixReading reading, int time_frames) {
+                                       const torch::Tensor& prefix, PrefixReading reading, int time_frames,
+                                       double guidance) {
   const int64_t count = labels.size(0), frames = noise.frames.size(1);
   if (max_batch < 1) fail("sampling", "max_batch must be at least 1");
   const bool prefix_per_row = prefix.defined() && prefix.size(0) > 1;
@@ -39,7 +40,7 @@ torch::Tensor sample_joints_with_noise(TrainedGenerator& generator, const torch:
       auto slice = sample_joints_with_noise(generator, labels.narrow(0, start, rows), noise.rows(start, rows),
                                             bone_lengths, slice_rows,
                                             prefix_per_row ? prefix.narrow(0, start, rows) : prefix, reading,
-                                            time_frames);
+                                            time_frames, guidance);
       if (!joints.defined()) {
         std::vector<int64_t> shape = slice.sizes().vec();
         shape[0] = count;
@@ -50,45 +51,52 @@ torch::Tensor sample_joints_with_noise(TrainedGenerator& generator, const torch:
     return joints;
   }
   torch::NoGradGuard no_grad;
-  auto poses = generator.model->sample(labels.to(model_device(generator)), noise, prefix, reading, time_frames);  // (N, T, J, 3)
+  auto poses = generator.model->sample(labels.to(model_device(generator)), noise, prefix, reading, time_frames,
+                                       guidance);  // (N, T, J, 3)
   auto lengths = (bone_lengths.defined() ? bone_lengths : generator.mean_bone_lengths).to(poses.options());
   auto joints = forward_kinematics(generator.skeleton, poses, lengths);
   joints = joints - joints.select(1, 0).select(1, 0).unsqueeze(1).unsqueeze(1);  // frame 0's root at the origin
   return joints.to(torch::kCPU);
 }
 
-void check_temperature(const SamplingTemperature& temperature) {
-  for (const auto& [value, option] : {std::pair{temperature.frames, "--temperature"},
-                                      std::pair{temperature.initial(), "--initial-temperature"}})
+void check_sampling_controls(const SamplingControls& controls, const TrainedGenerator* generator) {
+  for (const auto& [value, option] : {std::pair{controls.temperature, "--temperature"},
+                                      std::pair{controls.initial(), "--initial-temperature"},
+                                      std::pair{controls.guidance, "--guidance"}})
     if (!std::isfinite(value) || value < 0 || value > 10) {
       std::ostringstream given;
       given << value;
-      fail(option, "must be a number in [0, 10] (1: as trained), got " + given.str());
+      fail(option, std::string("must be a number in [0, 10] (1: as trained), got ") + given.str());
     }
+  if (generator && controls.guidance != 1.0 && !(generator->condition_dropout > 0))
+    fail("--guidance", "needs a model trained with the action dropped now and then (training.condition_dropout > 0); "
+                       "this one never learned motion without an action");
 }
 
 namespace {
 // The noise is drawn at unit scale and then scaled, so that one seed's motions at two
 // temperatures share their draws (and temperature 1 is bit-identical to no scaling).
-SampleNoise scaled(SampleNoise noise, const SamplingTemperature& temperature) {
-  check_temperature(temperature);
-  if (temperature.initial() != 1.0) noise.initial = noise.initial * temperature.initial();
-  if (temperature.frames != 1.0) noise.frames = noise.frames * temperature.frames;
+SampleNoise scaled(SampleNoise noise, const SamplingControls& controls) {
+  if (controls.initial() != 1.0) noise.initial = noise.initial * controls.initial();
+  if (controls.temperature != 1.0) noise.frames = noise.frames * controls.temperature;
   return noise;
 }
 }  // namespace
 
 torch::Tensor sample_joints(TrainedGenerator& generator, const torch::Tensor& labels, int frames, uint64_t seed,
-                            const torch::Tensor& bone_lengths, const SamplingTemperature& temperature) {
+                            const torch::Tensor& bone_lengths, const SamplingControls& controls) {
+  check_sampling_controls(controls, &generator);
   auto rng = at::detail::createCPUGenerator(seed);
   SampleNoise noise = draw_sample_noise(labels.size(0), frames, generator.model_config.latent_size, rng,
                                         generator.model_config.initial_prior_components);
-  return sample_joints_with_noise(generator, labels, scaled(std::move(noise), temperature), bone_lengths);
+  return sample_joints_with_noise(generator, labels, scaled(std::move(noise), controls), bone_lengths, kSamplingMaxBatch,
+                                  {}, PrefixReading::own_poses, 0, controls.guidance);
 }
 
 torch::Tensor interpolate_initial_latent(TrainedGenerator& generator, int label, int frames, uint64_t seed_a,
                                          uint64_t seed_b, int steps, const torch::Tensor& bone_lengths,
-                                         const SamplingTemperature& temperature) {
+                                         const SamplingControls& controls) {
+  check_sampling_controls(controls, &generator);
   if (!generator.model_config.initial_frame_vae)
     fail("--interpolate", "the '" + generator.model_config.variant +
                               "' model has no initial-frame latent z_f (use init, proposed or proposed-plus, "
@@ -96,8 +104,8 @@ torch::Tensor interpolate_initial_latent(TrainedGenerator& generator, int label,
   if (steps < 2) fail("--steps", "must be at least 2");
   const int latent = generator.model_config.latent_size, components = generator.model_config.initial_prior_components;
   auto rng_a = at::detail::createCPUGenerator(seed_a), rng_b = at::detail::createCPUGenerator(seed_b);
-  SampleNoise a = scaled(draw_sample_noise(1, frames, latent, rng_a, components), temperature);
-  SampleNoise b = scaled(draw_sample_noise(1, frames, latent, rng_b, components), temperature);
+  SampleNoise a = scaled(draw_sample_noise(1, frames, latent, rng_a, components), controls);
+  SampleNoise b = scaled(draw_sample_noise(1, frames, latent, rng_b, components), controls);
   // z_f itself moves along the line, so the two ends are the two seeds' samples even where they
   // come from different components of a mixture prior.
   torch::NoGradGuard no_grad;
@@ -108,7 +116,8 @@ torch::Tensor interpolate_initial_latent(TrainedGenerator& generator, int label,
   noise.initial_latent = (1 - weights) * z_a + weights * z_b;  // (K, Z)
   noise.frames = a.frames.expand({steps, frames, latent}).contiguous();
   auto labels = torch::full({steps}, label, torch::kLong);
-  return sample_joints_with_noise(generator, labels, noise, bone_lengths);
+  return sample_joints_with_noise(generator, labels, noise, bone_lengths, kSamplingMaxBatch, {}, PrefixReading::own_poses,
+                                  0, controls.guidance);
 }
 
 namespace {
@@ -180,24 +189,24 @@ void fade_in(const Skeleton& skeleton, torch::Tensor to, const torch::Tensor& fr
 // carries on as kPrefixFadeFrames says. The time counter runs from 0 to 1 over `time_frames`
 // (a segment's own length, when it is sampled with the next one's fade frames more).
 torch::Tensor sample_stretch(TrainedGenerator& generator, int64_t count, int label, int frames, at::Generator& rng,
-                             const torch::Tensor& lengths, const SamplingTemperature& temperature,
+                             const torch::Tensor& lengths, const SamplingControls& controls,
                              const torch::Tensor& prefix, int time_frames) {
   const auto labels = torch::full({count}, label, torch::kLong);
   SampleNoise noise = scaled(draw_sample_noise(count, frames, generator.model_config.latent_size, rng,
                                                generator.model_config.initial_prior_components),
-                             temperature);
+                             controls);
   if (!prefix.defined())
     return sample_joints_with_noise(generator, labels, noise, lengths, kSamplingMaxBatch, {}, PrefixReading::own_poses,
-                                    time_frames);
+                                    time_frames, controls.guidance);
   const auto given = prefix.to(torch::kFloat64);
   const auto root = given.select(1, 0).narrow(1, 0, 1).unsqueeze(1);  // (N | 1, 1, 1, 3)
   const auto poses = inverse_kinematics(generator.skeleton, given - root).to(torch::kFloat32);
   auto joints = sample_joints_with_noise(generator, labels, noise, lengths, kSamplingMaxBatch, poses,
-                                         PrefixReading::own_poses, time_frames);
+                                         PrefixReading::own_poses, time_frames, controls.guidance);
   const int64_t given_frames = prefix.size(1);
   const int64_t fade = std::min<int64_t>(kPrefixFadeFrames, frames - given_frames);
   const auto as_ground_truth = sample_joints_with_noise(generator, labels, noise, lengths, kSamplingMaxBatch, poses,
-                                                        PrefixReading::ground_truth, time_frames);
+                                                        PrefixReading::ground_truth, time_frames, controls.guidance);
   fade_in(generator.skeleton, joints.narrow(1, given_frames, fade), as_ground_truth.narrow(1, given_frames, fade),
           lengths);
   joints = joints + root.to(joints.dtype());
@@ -209,6 +218,7 @@ torch::Tensor sample_stretch(TrainedGenerator& generator, int64_t count, int lab
 
 SampledMotions sample_action_motions(TrainedGenerator& generator, const SamplingRequest& request) {
   if (request.count < 1) fail("--count", "must be at least 1");
+  check_sampling_controls(request.controls, &generator);
   const bool interpolating = !request.interpolate.empty(), segmented = !request.segments.empty();
   int frames = request.frames;
   if (segmented) {
@@ -258,7 +268,7 @@ SampledMotions sample_action_motions(TrainedGenerator& generator, const Sampling
   if (interpolating) {
     if (request.interpolate.size() != 2) fail("--interpolate", "needs two seeds: SEED_A SEED_B");
     sampled.joints = interpolate_initial_latent(generator, labels[0], frames, request.interpolate[0],
-                                                request.interpolate[1], request.steps, lengths, request.temperature);
+                                                request.interpolate[1], request.steps, lengths, request.controls);
   } else {
     if (!lengths.defined()) lengths = generator.mean_bone_lengths;
     // Segment by segment (kSwitchFadeFrames): each is sampled with the next one's blend frames
@@ -275,10 +285,10 @@ SampledMotions sample_action_motions(TrainedGenerator& generator, const Sampling
       const int length = sampled.segments[s].frames, blend = blend_into(s), next_blend = blend_into(s + 1);
       torch::Tensor stretch;
       if (s == 0) {
-        stretch = sample_stretch(generator, count, labels[s], length + next_blend, rng, lengths, request.temperature,
+        stretch = sample_stretch(generator, count, labels[s], length + next_blend, rng, lengths, request.controls,
                                  prefix, length);
       } else {
-        stretch = sample_stretch(generator, count, labels[s], length + next_blend, rng, lengths, request.temperature,
+        stretch = sample_stretch(generator, count, labels[s], length + next_blend, rng, lengths, request.controls,
                                  {}, length);
         place_after(stretch, pieces.back());
         if (blend > 0) fade_in(generator.skeleton, stretch.narrow(1, 0, blend), carried, lengths);

@@ -12,23 +12,29 @@
 
 namespace posegen {
 
-// How far each standard-normal draw goes from the mean: z = mu + temperature * sigma * eps.
-// 1 samples the learned distribution as trained; below 1 trades variety for more typical
-// motions; 0 gives each label's one most likely motion, whatever the seed.
-struct SamplingTemperature {
-  double frames = 1.0;                  // the per-frame prior's noise
-  std::optional<double> initial_frame;  // z_f's (models with the initial-frame VAE); unset: `frames`
-  double initial() const { return initial_frame.value_or(frames); }
-  bool is_trained() const { return frames == 1.0 && initial() == 1.0; }
+// How sampling draws from a trained generator; the defaults sample it as trained.
+struct SamplingControls {
+  // How far each standard-normal draw goes from the mean: z = mu + temperature * sigma * eps.
+  // Below 1 trades variety for more typical motions; 0 gives each label's one most likely
+  // motion, whatever the seed.
+  double temperature = 1.0;                   // the per-frame prior's noise
+  std::optional<double> initial_temperature;  // z_f's (models with the initial-frame VAE); unset: `temperature`
+  // Classifier-free guidance's scale (MotionGenerator::sample): above 1 pushes each frame further
+  // from the model's motion without an action, towards what tells this action apart; 1 is none.
+  // Only for a model trained with training.condition_dropout > 0.
+  double guidance = 1.0;
+  double initial() const { return initial_temperature.value_or(temperature); }
+  bool as_trained() const { return temperature == 1.0 && initial() == 1.0 && guidance == 1.0; }
 };
-// Fails, naming the option, unless each temperature is a number in [0, 10].
-void check_temperature(const SamplingTemperature& temperature);
+// Fails, naming the option, unless each temperature and the guidance is a number in [0, 10], and
+// unless `generator` (where given) learned the condition without an action that guidance needs.
+void check_sampling_controls(const SamplingControls& controls, const TrainedGenerator* generator = nullptr);
 
 // Samples joints (N, T, J, 3) in metres for `labels` (N,), frame 0's root at the
 // origin. `bone_lengths` (J,) defaults to the training set's mean.
 torch::Tensor sample_joints(TrainedGenerator& generator, const torch::Tensor& labels, int frames, uint64_t seed,
                             const torch::Tensor& bone_lengths = torch::Tensor(),
-                            const SamplingTemperature& temperature = {});
+                            const SamplingControls& controls = {});
 // The same from explicit noise (for interpolation), and optionally from given first poses
 // `prefix` (N | 1, K, J, 3) in the model's representation (MotionGenerator::sample). Sampling holds
 // every frame's input projections, about 4 KB a sequence and frame, so a large request runs in
@@ -39,13 +45,14 @@ constexpr int64_t kSamplingMaxSequenceFrames = kSamplingMaxBatch * 60;
 torch::Tensor sample_joints_with_noise(TrainedGenerator& generator, const torch::Tensor& labels,
                                        const SampleNoise& noise, const torch::Tensor& bone_lengths,
                                        int64_t max_batch = kSamplingMaxBatch, const torch::Tensor& prefix = {},
-                                       PrefixReading reading = PrefixReading::own_poses, int time_frames = 0);
+                                       PrefixReading reading = PrefixReading::own_poses, int time_frames = 0,
+                                       double guidance = 1.0);
 
 // K sequences whose z_f moves linearly from seed A's to seed B's, with seed A's
 // per-frame noise held fixed. Needs the initial-frame VAE (init, proposed).
 torch::Tensor interpolate_initial_latent(TrainedGenerator& generator, int label, int frames, uint64_t seed_a,
                                          uint64_t seed_b, int steps, const torch::Tensor& bone_lengths = torch::Tensor(),
-                                         const SamplingTemperature& temperature = {});
+                                         const SamplingControls& controls = {});
 
 // A motion from given first frames (a start pose, a prefix) is the model's continuation of them
 // read as its own poses (PrefixReading::own_poses), fading in over kPrefixFadeFrames frames after
@@ -95,7 +102,7 @@ struct SamplingRequest {
   torch::Tensor bone_lengths;         // (J,); undefined: the training set's mean
   std::vector<uint64_t> interpolate;  // empty, or {SEED_A, SEED_B}: z_f moves between two seeds
   int steps = 8;                      // sequences along the interpolation
-  SamplingTemperature temperature;
+  SamplingControls controls;
 };
 
 struct SampledMotions {

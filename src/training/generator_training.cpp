@@ -18,7 +18,7 @@ namespace posegen {
 // resume check and training_for_resume read a missing key so).
 NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE(TrainConfig, batch_size, frames, learning_rate, beta1, beta2, weight_decay,
                                    lambda_kld, lambda_kld_f, feed_predictions_probability, seed, precision,
-                                   weight_average_decay, mirror_probability)
+                                   weight_average_decay, mirror_probability, condition_dropout)
 
 nlohmann::json to_json(const TrainConfig& config) { return nlohmann::json(config); }
 
@@ -44,6 +44,7 @@ TrainConfig train_config_from_json(const nlohmann::json& json, const std::string
     require(in_range(values[key].get<double>(), 0, HUGE_VAL), key, "must be a number at least 0");
   require(in_range(config.feed_predictions_probability, 0, 1), "feed_predictions_probability", "must lie in [0, 1]");
   require(in_range(config.mirror_probability, 0, 1), "mirror_probability", "must lie in [0, 1]");
+  require(in_range(config.condition_dropout, 0, 1), "condition_dropout", "must lie in [0, 1]");
   require(in_range(config.weight_average_decay, 0, 1) && config.weight_average_decay < 1, "weight_average_decay",
           "must lie in [0, 1)");
   // precision is checked where it is used (gemm_precision_from_name), with the CPU's own answer for bf16.
@@ -202,6 +203,17 @@ GeneratorTrainingTask::PreparedBatch GeneratorTrainingTask::prepare_batch() {
     std::bernoulli_distribution mirror(train_config_.mirror_probability);
     for (int row = 0; row < train_config_.batch_size; ++row) mirrored[row] = mirror(sampler_.engine());
   }
+  // Which crops train without their action: drawn after the mirror draws, alike on every worker
+  // and only when dropout is on.
+  if (train_config_.condition_dropout > 0) {
+    std::bernoulli_distribution drop(train_config_.condition_dropout);
+    std::vector<int64_t> dropped(train_config_.batch_size);
+    for (int row = 0; row < train_config_.batch_size; ++row) dropped[row] = drop(sampler_.engine());
+    auto condition_labels = batch.labels.clone();
+    for (int b = 0; b < rows; ++b)
+      if (dropped[first_row + b]) condition_labels[b] = kNoAction;
+    prepared.condition_labels = condition_labels.to(device_);
+  }
   std::vector<torch::Tensor> pose_crops, length_crops;
   for (int b = 0; b < rows; ++b) {
     const int clip = batch.clip_indices[b];
@@ -222,7 +234,8 @@ std::map<std::string, torch::Tensor> GeneratorTrainingTask::compute_losses() {
   GemmPrecisionScope precision(precision_);
   PreparedBatch batch = next_batch_ ? std::move(*next_batch_) : prepare_batch();
   next_batch_.reset();
-  auto forward = model_->forward_train(batch.poses, batch.labels, batch.feed_predictions, batch.noise);
+  auto forward =
+      model_->forward_train(batch.poses, batch.labels, batch.feed_predictions, batch.noise, batch.condition_labels);
   auto recon = reconstruction_loss(dataset_.skeleton, forward.poses, batch.joints, batch.lengths);
   auto total = recon + train_config_.lambda_kld * forward.kld + train_config_.lambda_kld_f * forward.kld_f;
   return {{"total", total}, {"recon", recon}, {"kld", forward.kld}, {"kld_f", forward.kld_f}};

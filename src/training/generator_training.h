@@ -40,6 +40,10 @@ struct TrainConfig {
   // the camera's depth axis; left and right joints swapped), its action label kept, so use it only
   // where every action may be done with either side (HumanAct12's: a drink with either hand).
   double mirror_probability = 0;
+  // Per crop of a batch: train its per-frame conditions without the action (kNoAction), so the
+  // model also learns motion of no named action, which classifier-free guidance (Ho and Salimans,
+  // 2021; `generate --guidance`) samples against. z_f's class prior keeps the crop's action.
+  double condition_dropout = 0;
 };
 nlohmann::json to_json(const TrainConfig& config);
 TrainConfig train_config_from_json(const nlohmann::json& json, const std::string& source);
@@ -117,6 +121,7 @@ class GeneratorTrainingTask : public TrainingTask {
   // before it, which a checkpoint saved meanwhile stores.
   struct PreparedBatch {
     torch::Tensor joints, labels;  // (B, T, J, 3), (B,)
+    torch::Tensor condition_labels;  // (B,): labels, kNoAction where dropped; undefined without condition dropout
     torch::Tensor poses;           // (B, T, J, 3): the model's representation of joints
     torch::Tensor lengths;         // (B, T, J): the target clip's bone lengths
     bool feed_predictions = false;
