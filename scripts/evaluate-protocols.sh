@@ -2,8 +2,9 @@
 # Evaluates the real-vs-real row and each given model under every evaluation protocol, with
 # the published Action2Motion classifier (randn h0) and the GCN recognizer's fid_gcn:
 #
-#   scripts/evaluate-protocols.sh OUT_DIR [ROW=MODEL_DIR ...]
-#     writes OUT_DIR/PROTOCOL/real.json and OUT_DIR/PROTOCOL/ROW.json
+#   scripts/evaluate-protocols.sh OUT_DIR [ROW=MODEL_DIR[@GUIDANCE] ...]
+#     writes OUT_DIR/PROTOCOL/real.json and OUT_DIR/PROTOCOL/ROW.json; MODEL_DIR@S samples the model
+#     with classifier-free guidance `--guidance S`
 #
 # PROTOCOLS (default "matched actor a2m-uniform"), SAMPLES (3000; actor scores every clip once
 # instead), REPLICATIONS (20), THREADS (0: all cores), RECOGNIZER (empty: no fid_gcn).
@@ -34,20 +35,24 @@ same_weights() {  # EVALUATION.json MODEL_DIR
 rows=("real=")
 for row in "$@"; do
   [[ $row == *=* ]] || { echo "scripts/evaluate-protocols.sh: '$row' is not ROW=MODEL_DIR" >&2; exit 1; }
-  [ -f "${row#*=}/checkpoint.pt" ] || { echo "${row#*=}/checkpoint.pt: missing" >&2; exit 1; }
+  model=${row#*=} model=${model%@*}
+  [ -f "$model/checkpoint.pt" ] || { echo "$model/checkpoint.pt: missing" >&2; exit 1; }
   rows+=("$row")
 done
 for protocol in ${PROTOCOLS:-matched actor a2m-uniform}; do
   mkdir -p "$out/$protocol"
   for row in "${rows[@]}"; do
-    name=${row%%=*} model=${row#*=} json="$out/$protocol/${row%%=*}.json"
+    name=${row%%=*} model=${row#*=} json="$out/$protocol/${row%%=*}.json" guidance=1
+    if [[ $model == *@* ]]; then guidance=${model##*@} model=${model%@*}; fi
     if [ -z "${REEVALUATE:-}" ] && [ -f "$json" ] && { [ -z "$model" ] || same_weights "$json" "$model"; } &&
        python3 scripts/evaluation-matches.py "$json" --protocol "$protocol" --samples "$samples" \
-         --replications "$replications" --fid-gcn "$([ -n "$recognizer" ] && echo yes || echo no)" 2>/dev/null; then
+         --replications "$replications" --fid-gcn "$([ -n "$recognizer" ] && echo yes || echo no)" \
+         --guidance "$guidance" 2>/dev/null; then
       echo "$json: kept (same protocol)"
       continue
     fi
     source=(--real); [ -z "$model" ] || source=(--model "$model")
+    [ "$guidance" = 1 ] || source+=(--guidance "$guidance")
     echo "posegen evaluate ${source[*]} --protocol $protocol ${common[*]} --json $json"
     "$bin" --threads "${THREADS:-0}" evaluate "${source[@]}" --protocol "$protocol" "${common[@]}" --json "$json" |
       grep -E '^(source|protocol|scored|  fid|  accuracy|  diversity|  multimodality|  first_frame|evaluated)'

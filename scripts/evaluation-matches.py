@@ -3,8 +3,10 @@
 
     evaluation-matches.py FILE --samples N --replications R [--h0 randn|zero]
                           [--protocol matched|a2m-uniform|actor] [--fid-gcn yes|no] [--iteration N]
+                          [--guidance S]
 
-A file from before protocols were recorded is an a2m-uniform evaluation. Under actor the scored
+A file from before protocols were recorded is an a2m-uniform evaluation, and one from before
+guidance was recorded sampled without it (1). Under actor the scored
 count is the data set's clip count, so --samples is not compared there.
 
 Exit 0 when every given setting matches; otherwise exit 1 with one line naming the file and the
@@ -23,6 +25,7 @@ parser.add_argument("--h0", default="randn")
 parser.add_argument("--protocol", default="matched", choices=["matched", "a2m-uniform", "actor"])
 parser.add_argument("--fid-gcn", choices=["yes", "no"])
 parser.add_argument("--iteration", type=int)
+parser.add_argument("--guidance", type=float, default=1.0)
 args = parser.parse_args()
 
 try:
@@ -31,6 +34,10 @@ try:
 except (OSError, ValueError, KeyError) as error:
     sys.exit(f"{args.file}: not a posegen evaluation ({error})")
 settings.setdefault("protocol", "a2m-uniform")
+if "model_variant" in settings:  # a model's samples; given or real motions have no guidance
+    settings.setdefault("guidance", 1.0)
+    if settings["guidance"] != args.guidance:
+        sys.exit(f"{args.file}: guidance is {settings['guidance']}, wanted {args.guidance}")
 wanted = {"protocol": args.protocol, "replications": args.replications, "h0": args.h0}
 if args.protocol != "actor":
     wanted["samples"] = args.samples

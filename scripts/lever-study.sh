@@ -6,7 +6,10 @@
 # OUT_DIR/table.md written: the lever, what it changes (its config against the preset's), the
 # chooser's criterion and the yardstick's figures with accuracy per action.
 #
-#   scripts/lever-study.sh OUT_DIR LEVER=RUN_DIR ...
+#   scripts/lever-study.sh OUT_DIR LEVER=RUN_DIR[@GUIDANCE] ...
+#
+# RUN_DIR@S samples that run with classifier-free guidance `--guidance S` (a run trained with
+# training.condition_dropout); one run may appear in several rows, at several scales.
 #
 # The chooser's criterion is fid_gcn under `matched`, on posegen's own recognizer: the
 # Action2Motion classifier's figures are reported, never used to choose. POSEGEN_BIN, THREADS
@@ -22,7 +25,8 @@ bin="${POSEGEN_BIN:-./build/posegen}"
 rows=()
 for lever in "$@"; do
   [[ $lever == *=* ]] || { echo "scripts/lever-study.sh: '$lever' is not LEVER=RUN_DIR" >&2; exit 1; }
-  name=${lever%%=*} run=${lever#*=}
+  name=${lever%%=*} run=${lever#*=} guidance=
+  if [[ $run == *@* ]]; then guidance=@${run##*@} run=${run%@*}; fi
   [ -f "$run/config.json" ] || { echo "$run: not a training run (no config.json)" >&2; exit 1; }
   python3 - "$run/config.json" <<'EOF_PY' || exit 1
 import json, sys
@@ -30,14 +34,14 @@ run = json.load(open(sys.argv[1]))
 if run["iteration"] != run["loop"]["iterations"]:
     sys.exit(f"{sys.argv[1]}: at iteration {run['iteration']} of {run['loop']['iterations']}, not finished")
 EOF_PY
-  model="$out/models/$name"
+  model="$out/models/$(basename "$run")"
   if [ ! -f "$model/checkpoint.pt" ] || [ "$run/checkpoint.pt" -nt "$model/checkpoint.pt" ]; then
     "$bin" package --run "$run" --out "$model" > /dev/null
   fi
   if [ ! -f "$model-refit/checkpoint.pt" ] || [ "$model/checkpoint.pt" -nt "$model-refit/checkpoint.pt" ]; then
     "$bin" --threads "${THREADS:-2}" fit-prior --model "$model" --data "$shared/data/HumanAct12" --out "$model-refit"
   fi
-  rows+=("$name=$model-refit")
+  rows+=("$name=$model-refit$guidance")
 done
 PROTOCOLS="matched actor" THREADS=${THREADS:-2} POSEGEN_BIN="$bin" scripts/evaluate-protocols.sh "$out/evaluations" "${rows[@]}"
 
@@ -47,11 +51,14 @@ out, levers = sys.argv[1], [lever.split("=", 1) for lever in sys.argv[2:]]
 preset = json.loads(subprocess.run([os.environ["POSEGEN_BIN"], "train", "--preset", "proposed-plus", "--print-config"],
                                    check=True, capture_output=True, text=True).stdout)
 
-def changes(run_dir):
+def changes(lever):
+    run_dir, _, guidance = lever.partition("@")
     config = json.load(open(f"{run_dir}/config.json"))["config"]
     changed = [f"{section}.{key}={json.dumps(value)}" for section in ("model", "training")
                for key, value in sorted(config[section].items())
                if key not in ("seed", "precision", "skeleton") and preset[section].get(key) != value]
+    if guidance:
+        changed.append(f"--guidance {guidance}")
     return ", ".join(f"`{c}`" for c in changed) or "none: the recipe"
 
 def evaluation(protocol, name):

@@ -545,6 +545,13 @@ void expect_slices_sample_as_one_batch(TrainedGenerator& generator, const std::s
   ASSERT_EQ(sliced.sizes(), whole.sizes()) << what;
   EXPECT_LT((sliced - whole).abs().max().item<float>(), 1e-4) << what;
   EXPECT_GT((whole[6] - whole[0]).abs().max().item<float>(), 1e-3) << what;  // the rows differ at all
+  // Guided, a slice holds half as many sequences (each runs as two rows), to the same motions.
+  const auto guided = sample_joints_with_noise(generator, labels, noise, torch::Tensor(), kSamplingMaxBatch, {},
+                                               PrefixReading::own_poses, 0, 2.0);
+  const auto guided_sliced = sample_joints_with_noise(generator, labels, noise, torch::Tensor(), 4, {},
+                                                      PrefixReading::own_poses, 0, 2.0);  // 2 + 2 + 2 + 1
+  EXPECT_LT((guided_sliced - guided).abs().max().item<float>(), 1e-4) << what;
+  EXPECT_GT((guided - whole).abs().max().item<float>(), 1e-4) << what;
 }
 }  // namespace
 

@@ -32,13 +32,16 @@ torch::Tensor sample_joints_with_noise(TrainedGenerator& generator, const torch:
   const int64_t count = labels.size(0), frames = noise.frames.size(1);
   if (max_batch < 1) fail("sampling", "max_batch must be at least 1");
   const bool prefix_per_row = prefix.defined() && prefix.size(0) > 1;
-  const int64_t slice_rows = std::min(max_batch, std::max<int64_t>(1, kSamplingMaxSequenceFrames / frames));
+  // Guided, each sequence runs as two rows (with and without its action): half as many a slice.
+  const int64_t branches = guidance != 1.0 ? 2 : 1;
+  const int64_t slice_rows =
+      std::max<int64_t>(1, std::min(max_batch, std::max<int64_t>(1, kSamplingMaxSequenceFrames / frames)) / branches);
   if (count > slice_rows) {
     torch::Tensor joints;  // (N, T, J, 3), filled slice by slice so that no second copy is made
     for (int64_t start = 0; start < count; start += slice_rows) {
       const int64_t rows = std::min(slice_rows, count - start);
       auto slice = sample_joints_with_noise(generator, labels.narrow(0, start, rows), noise.rows(start, rows),
-                                            bone_lengths, slice_rows,
+                                            bone_lengths, slice_rows * branches,
                                             prefix_per_row ? prefix.narrow(0, start, rows) : prefix, reading,
                                             time_frames, guidance);
       if (!joints.defined()) {

@@ -39,7 +39,8 @@ torch::Tensor sample_joints(TrainedGenerator& generator, const torch::Tensor& la
 // `prefix` (N | 1, K, J, 3) in the model's representation (MotionGenerator::sample). Sampling holds
 // every frame's input projections, about 4 KB a sequence and frame, so a large request runs in
 // slices of at most `max_batch` sequences and kSamplingMaxSequenceFrames sequence-frames (a long
-// motion runs in smaller slices); each sequence's draws are its own, whatever the slicing.
+// motion runs in smaller slices, a guided one in half as many); each sequence's draws are its own,
+// whatever the slicing.
 constexpr int64_t kSamplingMaxBatch = 4096;
 constexpr int64_t kSamplingMaxSequenceFrames = kSamplingMaxBatch * 60;
 torch::Tensor sample_joints_with_noise(TrainedGenerator& generator, const torch::Tensor& labels,
