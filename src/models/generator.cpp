@@ -236,6 +236,7 @@ MotionGeneratorImpl::Unrolled MotionGeneratorImpl::unroll(const FirstFrame& star
     return without_action + guidance * (with_action - without_action);
   };
   const auto both = [&](const torch::Tensor& rows) { return guided ? torch::cat({rows, rows}) : rows; };
+  const int64_t branch_rows = guided ? 2 * batch : batch;
   torch::Tensor branch_conditions = conditions;  // (2B | B, T, C)
   if (guided) {
     auto without_action = conditions.clone();
@@ -279,8 +280,8 @@ MotionGeneratorImpl::Unrolled MotionGeneratorImpl::unroll(const FirstFrame& star
   const auto latent_weight =
       latents_given ? torch::Tensor() : decoder_weight.narrow(1, pose_size + condition_size, latent).contiguous();  // (H, Z)
 
-  auto prior_state = prior->gru->initial_state(guided ? 2 * batch : batch);
-  auto decoder_state = decoder_gru->initial_state(guided ? 2 * batch : batch);
+  auto prior_state = prior->gru->initial_state(branch_rows);
+  auto decoder_state = decoder_gru->initial_state(branch_rows);
   const auto mixing = prepare_decoder();
   std::vector<torch::Tensor> mus, logvars, outputs;
   torch::Tensor previous = start.previous_pose;  // (B, P)
