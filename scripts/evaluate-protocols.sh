@@ -4,7 +4,7 @@
 #
 #   scripts/evaluate-protocols.sh OUT_DIR [ROW=MODEL_DIR[@GUIDANCE] ...]
 #     writes OUT_DIR/PROTOCOL/real.json and OUT_DIR/PROTOCOL/ROW.json; MODEL_DIR@S samples the model
-#     with classifier-free guidance `--guidance S`
+#     with classifier-free guidance `--guidance S`, MODEL_DIR alone at the model's own default scale
 #
 # PROTOCOLS (default "matched actor a2m-uniform"), SAMPLES (3000; actor scores every clip once
 # instead), REPLICATIONS (20), THREADS (0: all cores), RECOGNIZER (empty: no fid_gcn).
@@ -42,17 +42,19 @@ done
 for protocol in ${PROTOCOLS:-matched actor a2m-uniform}; do
   mkdir -p "$out/$protocol"
   for row in "${rows[@]}"; do
-    name=${row%%=*} model=${row#*=} json="$out/$protocol/${row%%=*}.json" guidance=1
+    name=${row%%=*} model=${row#*=} json="$out/$protocol/${row%%=*}.json" guidance=
     if [[ $model == *@* ]]; then guidance=${model##*@} model=${model%@*}; fi
+    # Without @S a model samples at its own default scale (posegen package --guidance), else 1.
+    wanted=(--guidance "${guidance:-1}"); [ -n "$guidance" ] || [ -z "$model" ] || wanted=(--guidance-of-model "$model")
     if [ -z "${REEVALUATE:-}" ] && [ -f "$json" ] && { [ -z "$model" ] || same_weights "$json" "$model"; } &&
        python3 scripts/evaluation-matches.py "$json" --protocol "$protocol" --samples "$samples" \
          --replications "$replications" --fid-gcn "$([ -n "$recognizer" ] && echo yes || echo no)" \
-         --guidance "$guidance" 2>/dev/null; then
+         "${wanted[@]}" 2>/dev/null; then
       echo "$json: kept (same protocol)"
       continue
     fi
     source=(--real); [ -z "$model" ] || source=(--model "$model")
-    [ "$guidance" = 1 ] || source+=(--guidance "$guidance")
+    [ -z "$guidance" ] || source+=(--guidance "$guidance")
     echo "posegen evaluate ${source[*]} --protocol $protocol ${common[*]} --json $json"
     "$bin" --threads "${THREADS:-0}" evaluate "${source[@]}" --protocol "$protocol" "${common[@]}" --json "$json" |
       grep -E '^(source|protocol|scored|  fid|  accuracy|  diversity|  multimodality|  first_frame|evaluated)'

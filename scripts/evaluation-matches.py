@@ -3,10 +3,12 @@
 
     evaluation-matches.py FILE --samples N --replications R [--h0 randn|zero]
                           [--protocol matched|a2m-uniform|actor] [--fid-gcn yes|no] [--iteration N]
-                          [--guidance S]
+                          [--guidance S | --guidance-of-model MODEL_DIR]
 
-A file from before protocols were recorded is an a2m-uniform evaluation, and one from before
-guidance was recorded sampled without it (1). Under actor the scored
+--guidance-of-model wants the scale MODEL_DIR samples with by default (its config.json's
+sampling.guidance, `posegen package --guidance`; else 1). A file from before protocols were
+recorded is an a2m-uniform evaluation, and one from before guidance was recorded sampled without
+it (1). Under actor the scored
 count is the data set's clip count, so --samples is not compared there.
 
 Exit 0 when every given setting matches; otherwise exit 1 with one line naming the file and the
@@ -25,8 +27,16 @@ parser.add_argument("--h0", default="randn")
 parser.add_argument("--protocol", default="matched", choices=["matched", "a2m-uniform", "actor"])
 parser.add_argument("--fid-gcn", choices=["yes", "no"])
 parser.add_argument("--iteration", type=int)
-parser.add_argument("--guidance", type=float, default=1.0)
+given = parser.add_mutually_exclusive_group()
+given.add_argument("--guidance", type=float, default=1.0)
+given.add_argument("--guidance-of-model")
 args = parser.parse_args()
+if args.guidance_of_model is not None:
+    try:
+        packaged = json.load(open(f"{args.guidance_of_model}/config.json"))["config"]
+    except (OSError, ValueError, KeyError) as error:
+        sys.exit(f"{args.guidance_of_model}/config.json: not a posegen model config ({error})")
+    args.guidance = packaged.get("sampling", {}).get("guidance", 1.0)
 
 try:
     evaluation = json.load(open(args.file))

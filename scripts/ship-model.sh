@@ -28,7 +28,7 @@ shipped=()
 for protocol in $protocols; do
   evaluation="$evaluations/$protocol/$row.json"
   python3 scripts/evaluation-matches.py "$evaluation" --protocol "$protocol" --samples "${SAMPLES:-3000}" \
-    --replications "${REPLICATIONS:-20}" --h0 randn --iteration "$iterations"
+    --replications "${REPLICATIONS:-20}" --h0 randn --iteration "$iterations" --guidance-of-model "$out"
   target="$out/metrics-$protocol.json"; [ "$protocol" = matched ] && target="$out/metrics.json"
   cp "$evaluation" "$target.tmp" && mv "$target.tmp" "$target"
   shipped+=("$protocol=$(basename "$target")")
@@ -70,6 +70,10 @@ if fit:
              f"    posegen fit-prior --model {fit['from']} --data ../shared/data/HumanAct12 "
              f"--components {0 if fit.get('held_out_kl_bound') else fit['components']} --out {source}\n\n"
              "(weights unchanged, only the prior replaced; results README, \"Class prior refit\"),")
+# A scale that `posegen package --guidance` made the model's default is part of what ships.
+guidance = checkpoint["config"].get("sampling", {}).get("guidance", 1.0)
+guided = (f" packaged to sample with classifier-free guidance at scale {guidance:g} by default (`posegen package "
+          f"--guidance {guidance:g}`; `--guidance 1` samples it unguided),") if guidance != 1.0 else ""
 recipe = f"--preset {variant}" if preset else "--config RECIPE.json"
 def resolved_training(*source, stdin=None):  # posegen train's resolved training config
     printed = subprocess.run([os.environ["POSEGEN_BIN"], "train", *source, "--print-config"], input=stdin,
@@ -88,7 +92,7 @@ print(f"Trained {iterations} iterations with the `{variant}` {'preset' if preset
       f"    posegen train {recipe} --data ../shared/data/HumanAct12 --out RUN --iters {iterations} "
       f"--seed {training['seed']} --precision {training.get('precision', 'fp32')}\n\n"
       + ("does (`scripts/reproduce-ablation.sh` runs that line, resuming from checkpoints)," if preset else
-         "does, with RECIPE.json the `config` object of `config.json` here,") + refit +
+         "does, with RECIPE.json the `config` object of `config.json` here,") + refit + guided +
       " and shipped by\n\n"
       f"    scripts/ship-model.sh {source} {out} {row}"
       + ("" if evaluations == os.environ["DEFAULT_EVALUATIONS"] else f" {evaluations}") + "\n\n"

@@ -385,6 +385,56 @@ TEST(Package, PackagedRunSamplesTheSameAndCannotBeResumed) {
   }
 }
 
+// `package --guidance S` makes S the package's default scale: what sampling uses unless the caller
+// gives one, and what a package's config says; a model that never learned motion without an action,
+// or a scale out of range, is refused when packaging and when loading.
+TEST(Package, AGuidanceScaleBecomesThePackagesDefault) {
+  const MotionDataset dataset = synthetic_dataset(12);
+  TrainConfig train = small_training();
+  train.condition_dropout = 0.5;
+  const LoopConfig guided_run = trained_run("proposed-plus", train, dataset, "guidance_run", 2);
+  const std::string plain_dir = fresh_dir("guidance_plain"), guided_dir = fresh_dir("guidance_package");
+  package_generator(guided_run.out_dir, plain_dir);
+  const std::string summary = package_generator(guided_run.out_dir, guided_dir, GeneratorWeights::sampling, 1.5);
+  EXPECT_NE(summary.find("guidance 1.5 by default"), std::string::npos) << summary;
+  TrainedGenerator plain = load_generator(plain_dir, torch::kCPU), guided = load_generator(guided_dir, torch::kCPU);
+  EXPECT_EQ(plain.sampling.guidance, 1.0);
+  EXPECT_EQ(guided.sampling.guidance, 1.5);
+  EXPECT_EQ(read_json_file(guided_dir + "/config.json")["config"]["sampling"]["guidance"], 1.5);
+  const auto labels = torch::tensor({0, 5, 11}, torch::kLong);
+  SamplingControls at_one_and_a_half, at_one;
+  at_one_and_a_half.guidance = 1.5;
+  at_one.guidance = 1.0;
+  const auto by_default = sample_joints(guided, labels, 20, 4);
+  EXPECT_TRUE(torch::equal(by_default, sample_joints(plain, labels, 20, 4, {}, at_one_and_a_half)));
+  EXPECT_TRUE(torch::equal(sample_joints(guided, labels, 20, 4, {}, at_one), sample_joints(plain, labels, 20, 4)));
+  EXPECT_GT((by_default - sample_joints(plain, labels, 20, 4)).abs().max().item<double>(), 1e-4);
+  SamplingControls out_of_range;
+  out_of_range.guidance = 11;
+  EXPECT_ERROR_CONTAINING(sample_joints(guided, labels, 20, 4, {}, out_of_range), "--guidance: must be a number in [0, 10]");
+
+  EXPECT_ERROR_CONTAINING(package_generator(guided_run.out_dir, fresh_dir("guidance_eleven"), GeneratorWeights::sampling, 11),
+                          "sampling config key 'guidance' must be a number in [0, 10]");
+  const LoopConfig unguided_run = trained_run("proposed-plus", small_training(), dataset, "guidance_never", 2);
+  EXPECT_ERROR_CONTAINING(package_generator(unguided_run.out_dir, fresh_dir("guidance_refused"), GeneratorWeights::sampling, 2),
+                          "--guidance: needs a model trained with the action dropped");
+  // A package edited by hand is checked when it loads, naming its file.
+  torch::serialize::InputArchive archive;
+  const CheckpointHeader header = open_checkpoint(checkpoint_path(unguided_run.out_dir), archive, "generator");
+  const TrainedGenerator unguided = load_generator(unguided_run.out_dir, torch::kCPU);
+  for (const auto& [sampling, expected] :
+       std::vector<std::pair<nlohmann::json, std::string>>{
+           {{{"guidance", 2.0}}, "sampling.guidance: needs a model trained with the action dropped"},
+           {{{"guidance", "strong"}}, "sampling config key 'guidance' must be like 1.0"},
+           {{{"guidence", 1.0}}, "unknown sampling config key 'guidence'"}}) {
+    CheckpointHeader edited = header;
+    edited.config["sampling"] = sampling;
+    const std::string out_dir = fresh_dir("guidance_edited");
+    const std::string path = write_generator_package(unguided, edited, unguided_run.out_dir, out_dir);
+    EXPECT_ERROR_CONTAINING(load_generator(out_dir, torch::kCPU), path + ": " + expected);
+  }
+}
+
 TEST(Resume, WrongVariantOrExistingRunIsAClearError) {
   const MotionDataset dataset = synthetic_dataset(8);
   LoopConfig loop = trained_run("gcn", small_training(), dataset, "wrong_variant", 1);

@@ -69,8 +69,8 @@ void add_sampling_controls(CLI::App* command, SamplingControls& controls) {
                       "the initial-frame latent z_f's own scale (init, proposed, proposed-plus; default: --temperature)");
   command->add_option("--guidance", controls.guidance,
                       "classifier-free guidance scale (1: none; above 1: motion more typical of its action); "
-                      "for a model trained with training.condition_dropout")
-      ->capture_default_str();
+                      "for a model trained with training.condition_dropout (default: the model's own, 1 unless "
+                      "`posegen package --guidance` set one)");
 }
 
 void add_generate_command(CLI::App& app, Action& selected) {

@@ -1,6 +1,7 @@
 // `posegen package`: a trained generator run, less its optimiser state, ready to ship (models/checkpoint).
 #include <iostream>
 #include <memory>
+#include <optional>
 
 #include "cli/commands.h"
 #include "models/checkpoint.h"
@@ -15,9 +16,14 @@ void add_package_command(CLI::App& app, Action& selected) {
   auto last = std::make_shared<bool>(false);
   command->add_flag("--last-weights", *last,
                     "a run trained with training.weight_average_decay > 0: ship its last weights, not their moving average");
+  auto guidance = std::make_shared<std::optional<double>>();
+  command->add_option("--guidance", *guidance,
+                      "the package's default classifier-free guidance scale, what generate, render, evaluate and "
+                      "Python use unless told otherwise (a model trained with training.condition_dropout > 0)");
   command->callback([=, &selected] {
     selected = [=] {
-      std::cout << package_generator(*run, *out, *last ? GeneratorWeights::last : GeneratorWeights::sampling) << "\n";
+      std::cout << package_generator(*run, *out, *last ? GeneratorWeights::last : GeneratorWeights::sampling, *guidance)
+                << "\n";
     };
   });
 }

@@ -338,8 +338,8 @@ EvaluationResult evaluate(EvaluationInputs& inputs, const EvaluationConfig& requ
   if (config.replications < 1) fail("--replications", "must be at least 1");
   if (!inputs.classifier && !inputs.recognizer) fail("evaluation", "needs a classifier or a recognizer for its features");
   check_sampling_controls(config.sampling, inputs.generator ? &*inputs.generator : nullptr);
-  if (!config.sampling.as_trained() && !inputs.generator)
-    fail(config.sampling.guidance != 1.0 ? "--guidance" : "--temperature",
+  if (!config.sampling.change_nothing() && !inputs.generator)
+    fail(config.sampling.guidance.value_or(1.0) != 1.0 ? "--guidance" : "--temperature",
          "changes how a model is sampled; it does not apply to given or real motions");
   const MotionDataset& dataset = inputs.real;
   const int classes = dataset.num_classes();
@@ -483,7 +483,7 @@ EvaluationResult evaluate(EvaluationInputs& inputs, const EvaluationConfig& requ
     if (generator->weights_averaged) result.settings["model_weights"] = "average";
     result.settings["temperature"] = config.sampling.temperature;
     result.settings["initial_temperature"] = config.sampling.initial();
-    result.settings["guidance"] = config.sampling.guidance;
+    result.settings["guidance"] = config.sampling.guidance_for(*generator);
   }
   if (recognizer) result.settings["recognizer"] = inputs.recognizer_name;
   result.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();

@@ -1,6 +1,7 @@
 #include "models/checkpoint.h"
 
 #include <filesystem>
+#include <sstream>
 
 #include "data/humanact12.h"
 #include "util/error.h"
@@ -108,6 +109,12 @@ bool has_weight_average(torch::serialize::InputArchive& archive) {
 
 }  // namespace
 
+void check_guidance(double guidance, const TrainedGenerator& generator, const std::string& source) {
+  if (guidance != 1.0 && !(generator.condition_dropout > 0))
+    fail(source, "needs a model trained with the action dropped now and then (training.condition_dropout > 0); "
+                 "this one never learned motion without an action");
+}
+
 TrainedGenerator load_generator(const std::string& run_dir, const torch::Device& device,
                                 const std::string& expected_variant, GeneratorWeights weights) {
   const std::string path = checkpoint_path(run_dir);
@@ -145,6 +152,10 @@ TrainedGenerator load_generator(const std::string& run_dir, const torch::Device&
     const auto& dropout = header.config["training"]["condition_dropout"];
     if (!dropout.is_number()) fail(path, "training.condition_dropout is not a number");
     trained.condition_dropout = dropout.get<double>();
+  }
+  if (header.config.contains("sampling")) {
+    trained.sampling = sampling_config_from_json(header.config["sampling"], path);
+    check_guidance(trained.sampling.guidance, trained, path + ": sampling.guidance");
   }
   // A refitted prior is another recipe than the trained one (posegen ablation keeps them apart).
   if (header.config.contains("initial_prior_fit")) {
@@ -186,7 +197,8 @@ std::string write_generator_package(const TrainedGenerator& trained, const Check
   return target;
 }
 
-std::string package_generator(const std::string& run_dir, const std::string& out_dir, GeneratorWeights weights) {
+std::string package_generator(const std::string& run_dir, const std::string& out_dir, GeneratorWeights weights,
+                              std::optional<double> guidance) {
   const std::string source = checkpoint_path(run_dir);
   torch::serialize::InputArchive in;
   CheckpointHeader header = open_checkpoint(source, in, "generator");
@@ -194,11 +206,23 @@ std::string package_generator(const std::string& run_dir, const std::string& out
   // A package holds one set of weights; where a run had two, its config says which.
   if (has_average) header.config["packaged_weights"] = weights == GeneratorWeights::last ? "last" : "average";
   TrainedGenerator trained = load_generator(run_dir, torch::kCPU, "", weights);
+  if (guidance) {
+    SamplingConfig sampling = trained.sampling;
+    sampling.guidance = *guidance;
+    // The same checks as a loaded package's, named after the option.
+    sampling = sampling_config_from_json(to_json(sampling), "--guidance");
+    check_guidance(sampling.guidance, trained, "--guidance");
+    header.config["sampling"] = to_json(sampling);
+    trained.sampling = sampling;
+  }
   const std::string target = write_generator_package(trained, header, run_dir, out_dir);
   const std::string which =
       has_average ? (weights == GeneratorWeights::last ? " (its last weights)" : " (its weights' moving average)") : "";
+  std::ostringstream guided;
+  if (trained.sampling.guidance != 1.0) guided << ", sampling with guidance " << trained.sampling.guidance << " by default";
   return "packaged the '" + trained.model_config.variant + "' model" + which + " at iteration " +
-         std::to_string(header.iteration) + " into " + out_dir + " (" + std::to_string(fs::file_size(target) / 1024) + " KiB)";
+         std::to_string(header.iteration) + " into " + out_dir + " (" + std::to_string(fs::file_size(target) / 1024) +
+         " KiB)" + guided.str();
 }
 
 ActionRecognizerImpl::Output TrainedRecognizer::run(const torch::Tensor& joints) {

@@ -3,6 +3,7 @@
 // from them for sampling, evaluation and shipping. Training writes checkpoints through these
 // helpers; everything that only reads a trained model needs this unit and nothing above it.
 #pragma once
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -62,7 +63,12 @@ struct TrainedGenerator {
   // training.condition_dropout: the share of crops it trained without their action; guided
   // sampling (MotionGenerator::sample's guidance) needs it above 0.
   double condition_dropout = 0;
+  // How it samples unless told otherwise (the checkpoint's "sampling" section, `posegen package --guidance`).
+  SamplingConfig sampling;
 };
+// Fails naming `source` unless `guidance` is 1 or `generator` learned the condition without an
+// action that classifier-free guidance needs (condition_dropout > 0).
+void check_guidance(double guidance, const TrainedGenerator& generator, const std::string& source);
 // Which of a checkpoint's weights to load. A run trained with training.weight_average_decay > 0
 // saves its last weights ("model", what --resume continues) and their moving average
 // ("average_model"), and samples with the average; every other checkpoint has its last weights only.
@@ -79,9 +85,11 @@ TrainedGenerator load_generator_or_default(const std::string& model_dir, const t
 // (a third of the size; it samples but cannot be resumed), plus config.json,
 // log.csv and loss.png. Returns a one-line summary. The package holds the run's sampling weights,
 // or with GeneratorWeights::last its last ones where those differ (its config then says
-// "packaged_weights": "last").
+// "packaged_weights": "last"). A given `guidance` becomes the package's default scale (its config's
+// "sampling" section); it needs a model trained with training.condition_dropout > 0.
 std::string package_generator(const std::string& run_dir, const std::string& out_dir,
-                              GeneratorWeights weights = GeneratorWeights::sampling);
+                              GeneratorWeights weights = GeneratorWeights::sampling,
+                              std::optional<double> guidance = std::nullopt);
 // The writing half of package_generator, for a generator changed after training: `trained` with
 // `header` as its checkpoint, config.json, and log.csv and loss.png copied from `run_dir` where
 // present. Returns the checkpoint's path.

@@ -1,6 +1,7 @@
 #include "models/config.h"
 
 #include <algorithm>
+#include <cmath>
 
 #include "builtin_presets.h"
 #include "data/humanact12.h"
@@ -114,6 +115,17 @@ ModelConfig model_config_from_json(const nlohmann::json& json, const std::string
   if (extended && !config.initial_frame_vae)
     fail(source, "initial_prior and initial_encoder_input need the initial-frame VAE (initial_frame_vae: true)");
   check_variant_name(config, source);
+  return config;
+}
+
+NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE(SamplingConfig, guidance)
+
+nlohmann::json to_json(const SamplingConfig& config) { return nlohmann::json(config); }
+
+SamplingConfig sampling_config_from_json(const nlohmann::json& json, const std::string& source) {
+  SamplingConfig config = read_config<SamplingConfig>(json, source, "sampling");
+  if (!std::isfinite(config.guidance) || config.guidance < 0 || config.guidance > 10)
+    fail(source, "sampling config key 'guidance' must be a number in [0, 10] (1: none), got " + json.at("guidance").dump());
   return config;
 }
 

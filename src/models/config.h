@@ -62,4 +62,16 @@ nlohmann::json to_json(const ModelConfig& config);
 // Throws posegen::Error naming `source` on an unknown or mistyped key; a missing one keeps its default.
 ModelConfig model_config_from_json(const nlohmann::json& json, const std::string& source);
 
+// How a trained model samples when the caller says nothing: a checkpoint's "sampling" section,
+// which `posegen package --guidance` writes once the scale has been chosen after training
+// (SamplingControls, models/sampling.h, overrides it per call).
+struct SamplingConfig {
+  // Classifier-free guidance's scale; 1 is none. Other values need a model trained with
+  // training.condition_dropout > 0 (load_generator checks).
+  double guidance = 1.0;
+};
+nlohmann::json to_json(const SamplingConfig& config);
+// As model_config_from_json; a guidance outside [0, 10] is an error too.
+SamplingConfig sampling_config_from_json(const nlohmann::json& json, const std::string& source);
+
 }  // namespace posegen

@@ -65,15 +65,13 @@ torch::Tensor sample_joints_with_noise(TrainedGenerator& generator, const torch:
 void check_sampling_controls(const SamplingControls& controls, const TrainedGenerator* generator) {
   for (const auto& [value, option] : {std::pair{controls.temperature, "--temperature"},
                                       std::pair{controls.initial(), "--initial-temperature"},
-                                      std::pair{controls.guidance, "--guidance"}})
+                                      std::pair{controls.guidance.value_or(1.0), "--guidance"}})
     if (!std::isfinite(value) || value < 0 || value > 10) {
       std::ostringstream given;
       given << value;
       fail(option, std::string("must be a number in [0, 10] (1: as trained), got ") + given.str());
     }
-  if (generator && controls.guidance != 1.0 && !(generator->condition_dropout > 0))
-    fail("--guidance", "needs a model trained with the action dropped now and then (training.condition_dropout > 0); "
-                       "this one never learned motion without an action");
+  if (generator && controls.guidance) check_guidance(*controls.guidance, *generator, "--guidance");
 }
 
 namespace {
@@ -93,7 +91,7 @@ torch::Tensor sample_joints(TrainedGenerator& generator, const torch::Tensor& la
   SampleNoise noise = draw_sample_noise(labels.size(0), frames, generator.model_config.latent_size, rng,
                                         generator.model_config.initial_prior_components);
   return sample_joints_with_noise(generator, labels, scaled(std::move(noise), controls), bone_lengths, kSamplingMaxBatch,
-                                  {}, PrefixReading::own_poses, 0, controls.guidance);
+                                  {}, PrefixReading::own_poses, 0, controls.guidance_for(generator));
 }
 
 torch::Tensor interpolate_initial_latent(TrainedGenerator& generator, int label, int frames, uint64_t seed_a,
@@ -120,7 +118,7 @@ torch::Tensor interpolate_initial_latent(TrainedGenerator& generator, int label,
   noise.frames = a.frames.expand({steps, frames, latent}).contiguous();
   auto labels = torch::full({steps}, label, torch::kLong);
   return sample_joints_with_noise(generator, labels, noise, bone_lengths, kSamplingMaxBatch, {}, PrefixReading::own_poses,
-                                  0, controls.guidance);
+                                  0, controls.guidance_for(generator));
 }
 
 namespace {
@@ -200,16 +198,16 @@ torch::Tensor sample_stretch(TrainedGenerator& generator, int64_t count, int lab
                              controls);
   if (!prefix.defined())
     return sample_joints_with_noise(generator, labels, noise, lengths, kSamplingMaxBatch, {}, PrefixReading::own_poses,
-                                    time_frames, controls.guidance);
+                                    time_frames, controls.guidance_for(generator));
   const auto given = prefix.to(torch::kFloat64);
   const auto root = given.select(1, 0).narrow(1, 0, 1).unsqueeze(1);  // (N | 1, 1, 1, 3)
   const auto poses = inverse_kinematics(generator.skeleton, given - root).to(torch::kFloat32);
   auto joints = sample_joints_with_noise(generator, labels, noise, lengths, kSamplingMaxBatch, poses,
-                                         PrefixReading::own_poses, time_frames, controls.guidance);
+                                         PrefixReading::own_poses, time_frames, controls.guidance_for(generator));
   const int64_t given_frames = prefix.size(1);
   const int64_t fade = std::min<int64_t>(kPrefixFadeFrames, frames - given_frames);
   const auto as_ground_truth = sample_joints_with_noise(generator, labels, noise, lengths, kSamplingMaxBatch, poses,
-                                                        PrefixReading::ground_truth, time_frames, controls.guidance);
+                                                        PrefixReading::ground_truth, time_frames, controls.guidance_for(generator));
   fade_in(generator.skeleton, joints.narrow(1, given_frames, fade), as_ground_truth.narrow(1, given_frames, fade),
           lengths);
   joints = joints + root.to(joints.dtype());

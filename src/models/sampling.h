@@ -12,7 +12,8 @@
 
 namespace posegen {
 
-// How sampling draws from a trained generator; the defaults sample it as trained.
+// How sampling draws from a trained generator; the defaults sample it as trained (and guided as
+// its package says: SamplingConfig).
 struct SamplingControls {
   // How far each standard-normal draw goes from the mean: z = mu + temperature * sigma * eps.
   // Below 1 trades variety for more typical motions; 0 gives each label's one most likely
@@ -21,10 +22,13 @@ struct SamplingControls {
   std::optional<double> initial_temperature;  // z_f's (models with the initial-frame VAE); unset: `temperature`
   // Classifier-free guidance's scale (MotionGenerator::sample): above 1 pushes each frame further
   // from the model's motion without an action, towards what tells this action apart; 1 is none.
-  // Only for a model trained with training.condition_dropout > 0.
-  double guidance = 1.0;
+  // Only for a model trained with training.condition_dropout > 0. Unset: the model's own default
+  // (TrainedGenerator::sampling, 1 unless its package set one).
+  std::optional<double> guidance;
   double initial() const { return initial_temperature.value_or(temperature); }
-  bool as_trained() const { return temperature == 1.0 && initial() == 1.0 && guidance == 1.0; }
+  double guidance_for(const TrainedGenerator& generator) const { return guidance.value_or(generator.sampling.guidance); }
+  // Whether these controls sample any model as it would sample by default.
+  bool change_nothing() const { return temperature == 1.0 && initial() == 1.0 && guidance.value_or(1.0) == 1.0; }
 };
 // Fails, naming the option, unless each temperature and the guidance is a number in [0, 10], and
 // unless `generator` (where given) learned the condition without an action that guidance needs.

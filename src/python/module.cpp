@@ -138,7 +138,7 @@ class Model {
   py::array generate(const py::handle& action, int count, int frames, uint64_t seed,
                      const std::optional<std::string>& bones_from, double temperature,
                      std::optional<double> initial_temperature, const py::handle& actions, const py::handle& start_pose,
-                     const py::handle& prefix, std::optional<int> prefix_frames, double guidance) {
+                     const py::handle& prefix, std::optional<int> prefix_frames, std::optional<double> guidance) {
     posegen::SamplingRequest request;
     if (action.is_none() == actions.is_none()) fail("generate", "give one of action or actions");
     if (!action.is_none()) request.action = action_argument(action);
@@ -238,7 +238,7 @@ class Evaluator {
 
   py::object evaluate_model(const std::optional<std::string>& model, const std::string& protocol, int replications,
                             int samples, uint64_t seed, const std::string& h0, double temperature,
-                            std::optional<double> initial_temperature, double guidance) {
+                            std::optional<double> initial_temperature, std::optional<double> guidance) {
     posegen::EvaluationSources sources = sources_;
     sources.model_dir = model.value_or(posegen::default_model_dir());
     posegen::EvaluationConfig config = with_protocol(protocol, replications, samples, seed, h0);
@@ -389,16 +389,20 @@ PYBIND11_MODULE(posegen, m) {
       .def_property_readonly("iterations", [](const Model& model) { return model.generator().iteration; })
       .def_property_readonly("skeleton", [](const Model& model) { return model.generator().skeleton.name; })
       .def_property_readonly("config", [](const Model& model) { return dict_from_json(posegen::to_json(model.generator().model_config)); })
+      .def_property_readonly(
+          "guidance", [](const Model& model) { return model.generator().sampling.guidance; },
+          "The classifier-free guidance scale it samples with unless told otherwise (`posegen package --guidance`; 1: none).")
       .def("generate", &Model::generate, py::arg("action") = py::none(), py::arg("count") = 1, py::arg("frames") = 60,
            py::arg("seed") = 0, py::arg("bones_from") = py::none(), py::arg("temperature") = 1.0,
            py::arg("initial_temperature") = py::none(), py::arg("actions") = py::none(),
            py::arg("start_pose") = py::none(), py::arg("prefix") = py::none(), py::arg("prefix_frames") = py::none(),
-           py::arg("guidance") = 1.0,
+           py::arg("guidance") = py::none(),
            "Joints (count, frames, J, 3) float32 in metres, frame 0's root at the origin; the same numbers as "
            "`posegen generate` with the same seed. bones_from: a clip (.npy) whose frame 0 gives the bone lengths. "
            "temperature: the noise's scale, as `posegen generate --temperature` (1: as trained); "
            "initial_temperature: z_f's own (None: temperature). guidance: classifier-free guidance's scale, as "
-           "--guidance (1: none; for a model trained with training.condition_dropout). actions: instead of action and frames, several "
+           "--guidance (1: none; None: the model's own, Model.guidance; for a model trained with "
+           "training.condition_dropout). actions: instead of action and frames, several "
            "actions in turn, \"walk:40,sit:60\" or [(\"walk\", 40), (\"sit\", 60)], as --actions. start_pose: "
            "joints (J, 3) in metres or \"FILE[:FRAME]\", the motion's frame 0, as --start-pose. prefix: joints "
            "(K, J, 3) or a clip file, the motion's first frames (prefix_frames of them), as --prefix. With a start "
@@ -419,7 +423,7 @@ PYBIND11_MODULE(posegen, m) {
            "--motions --json` writes. Motions are scored as given unless recenter=True.")
       .def("evaluate_model", &Evaluator::evaluate_model, py::arg("model") = py::none(), py::arg("protocol") = "matched",
            py::arg("replications") = 20, py::arg("samples") = 3000, py::arg("seed") = 0, py::arg("h0") = "randn",
-           py::arg("temperature") = 1.0, py::arg("initial_temperature") = py::none(), py::arg("guidance") = 1.0,
+           py::arg("temperature") = 1.0, py::arg("initial_temperature") = py::none(), py::arg("guidance") = py::none(),
            "Scores a trained model (None: the bundled default) as `posegen evaluate --model [--temperature] "
            "[--initial-temperature] [--guidance]`.")
       .def("evaluate_real", &Evaluator::evaluate_real, py::arg("protocol") = "matched", py::arg("replications") = 20,

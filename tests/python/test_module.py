@@ -94,6 +94,28 @@ class ModuleTest(unittest.TestCase):
         self.assertTrue(np.array_equal(cooler.reshape(5, 40, 72), np.load(out)))
         self.assertFalse(np.array_equal(cooler, from_python))
 
+    def test_a_packaged_guidance_scale_is_the_default_everywhere(self):
+        # A model trained with condition dropout, shipped with its chosen scale.
+        run = os.path.join(REPO, "results", "humanact12", "levers-10k", "models", "dropout-0.1-refit")
+        package = os.path.join(self.scratch.name, "guided")
+        printed = cli("package", "--run", run, "--out", package, "--guidance", "1.5")
+        self.assertIn("guidance 1.5 by default", printed)
+        guided, trained = posegen.Model(package), posegen.Model(run)
+        self.assertEqual((guided.guidance, trained.guidance), (1.5, 1.0))
+        by_default = guided.generate("drink", 3, frames=30, seed=2)
+        np.testing.assert_array_equal(by_default, trained.generate("drink", 3, frames=30, seed=2, guidance=1.5))
+        np.testing.assert_array_equal(guided.generate("drink", 3, frames=30, seed=2, guidance=1),
+                                      trained.generate("drink", 3, frames=30, seed=2))
+        self.assertFalse(np.array_equal(by_default, trained.generate("drink", 3, frames=30, seed=2)))
+        out = os.path.join(self.scratch.name, "guided.npy")
+        cli("generate", "--model", package, "--action", "drink", "--count", "3", "--frames", "30", "--seed", "2", "--out", out)
+        np.testing.assert_array_equal(np.load(out), by_default.reshape(3, 30, 72))
+        refused = subprocess.run([BINARY, "package", "--run", os.path.join(REPO, "models", "default"), "--out",
+                                  os.path.join(self.scratch.name, "refused"), "--guidance", "2"], capture_output=True, text=True)
+        self.assertNotEqual(refused.returncode, 0)
+        self.assertEqual(refused.stderr.count("\n"), 1, refused.stderr)
+        self.assertIn("--guidance: needs a model trained with the action dropped", refused.stderr)
+
     def test_directed_generation_matches_the_cli_bit_for_bit(self):
         # A smooth clip standing away from the origin, with bones unlike the model's mean ones.
         time = np.arange(30)[:, None, None]
