@@ -7,7 +7,8 @@
 - continuation: the prefix kept bit for bit, the joint speed across the seam against the real
   data's, and the classifier on the continued part against unconstrained samples;
 - sequences of actions: the classifier on each segment (by position, two- and three-action
-  sequences) and the speed and acceleration around each switch against the real data's.
+  sequences) and the speed and acceleration over each transition between segments, with the steps
+  either side, against the real data's and the model's own mid-segment motion over as many frames.
 
 Usage (from the repository root, after scripts/setup.sh):
   PYTHONPATH=build/python /usr/bin/python3 scripts/control-study.py \\
@@ -29,8 +30,9 @@ import posegen
 
 WINDOW = 60        # the classifier's crop length, HumanAct12's
 PREFIX_FRAMES = 20
-SEAM_STEPS = 3     # frame steps either side of a switch that make up its "transition"
-FADE = 15          # the frames over which a later segment fades in (kSwitchFadeFrames)
+SEAM_STEPS = 3     # frame steps either side of a transition that are measured with it
+TRANSITION = 15    # the frames between two segments (kTransitionFrames)
+SPAN = TRANSITION + 2 * SEAM_STEPS  # the frames a transition is measured over
 
 
 def step_speeds(joints):
@@ -55,8 +57,8 @@ def load_clips(folder):
 def real_statistics(clips):
     speeds = np.concatenate([step_speeds(c) for cs in clips.values() for c in cs])
     accelerations = np.concatenate([step_accelerations(c) for cs in clips.values() for c in cs])
-    # Real windows of the same width as a transition, for a like-with-like rate of exceeding.
-    width = 2 * SEAM_STEPS
+    # Real windows as wide as a measured transition, for a like-with-like rate of exceeding.
+    width = SPAN
     windows = np.array([step_speeds(c)[s:s + width].max() for cs in clips.values() for c in cs
                         for s in range(0, len(c) - width, 5)])
     accel_windows = np.array([step_accelerations(c)[s:s + width - 1].max() for cs in clips.values() for c in cs
@@ -101,15 +103,10 @@ def peaks(motions, first, last):
     return step_speeds(window).max(-1), step_accelerations(window).max(-1)
 
 
-def transition_peaks(motions, boundary):
-    """Largest speed and acceleration in the SEAM_STEPS frame steps either side of a switch at frame `boundary`."""
-    return peaks(motions, boundary - SEAM_STEPS, boundary + SEAM_STEPS)
-
-
-def switch_and_fade_peaks(motions, boundary):
-    """The same over the switch's own step (frame boundary - 1 to boundary) and the FADE frames after
-    it, none of the old segment's own steps."""
-    return peaks(motions, boundary - 1, boundary + FADE)
+def span_peaks(motions, first):
+    """Largest speed and acceleration over the SPAN frames from `first`: a transition that starts at
+    frame first + SEAM_STEPS with the steps either side, or as many frames of a segment."""
+    return peaks(motions, first, first + SPAN - 1)
 
 
 def main():
@@ -140,8 +137,7 @@ def main():
         free.append(model.generate(label, count=args.poses_per_action, frames=WINDOW, seed=args.seed + label))
         free_labels += [label] * args.poses_per_action
     free_accuracy = accuracy(evaluator, np.concatenate(free), free_labels)
-    report["unconstrained"] = {"accuracy": free_accuracy, "motions": len(free_labels),
-                               "accuracy_after_frame_15": accuracy(evaluator, np.concatenate(free)[:, FADE:], free_labels)}
+    report["unconstrained"] = {"accuracy": free_accuracy, "motions": len(free_labels)}
     print("unconstrained:", report["unconstrained"], flush=True)
 
     # Start pose.
@@ -212,58 +208,40 @@ def main():
         if t[0] != t[1] and t[1] != t[2]:
             triples.append(t)
     sequences = {}
+    stride = WINDOW + TRANSITION  # a segment and the transition after it
     for name, plans, per_plan in (("two", pairs, args.samples_per_pair), ("three", triples, 1)):
-        hits = [None] * len(plans[0])
         speed_peaks, accel_peaks, mid_speed_peaks, mid_accel_peaks = [], [], [], []
-        switch_speed_peaks, switch_accel_peaks, mid_fade_speed_peaks, mid_fade_accel_peaks = [], [], [], []
         windows, window_labels = [[] for _ in plans[0]], [[] for _ in plans[0]]
         for index, plan in enumerate(plans):
             segments = [(actions[label], WINDOW) for label in plan]
             motions = model.generate(actions=segments, count=per_plan, seed=args.seed * 300000 + index)
             for position, label in enumerate(plan):
-                windows[position].append(motions[:, position * WINDOW:(position + 1) * WINDOW])
+                start = position * stride
+                windows[position].append(motions[:, start:start + WINDOW])
                 window_labels[position] += [label] * per_plan
-                if position > 0:
-                    s, a = transition_peaks(motions, position * WINDOW)
+                if position > 0:  # the transition before this segment, with the steps either side
+                    s, a = span_peaks(motions, start - TRANSITION - SEAM_STEPS)
                     speed_peaks.append(s)
                     accel_peaks.append(a)
-                    # The switch's own step and the fade's, without the old segment's last steps.
-                    s, a = switch_and_fade_peaks(motions, position * WINDOW)
-                    switch_speed_peaks.append(s)
-                    switch_accel_peaks.append(a)
-                # The same width of steps in the middle of the segment: the model's ordinary motion.
-                s, a = transition_peaks(motions, position * WINDOW + WINDOW // 2)
+                # As many frames in the middle of the segment: the model's ordinary motion.
+                s, a = span_peaks(motions, start + (WINDOW - SPAN) // 2)
                 mid_speed_peaks.append(s)
                 mid_accel_peaks.append(a)
-                s, a = switch_and_fade_peaks(motions, position * WINDOW + WINDOW // 2)
-                mid_fade_speed_peaks.append(s)
-                mid_fade_accel_peaks.append(a)
-        after_fade = [None] * len(plans[0])
-        for position in range(len(plans[0])):
-            hits[position] = accuracy(evaluator, np.concatenate(windows[position]), window_labels[position])
-            # The segment's own motion once its fade-in is over, against unconstrained samples' same frames.
-            after_fade[position] = accuracy(evaluator, np.concatenate(windows[position])[:, FADE:], window_labels[position])
+        hits = [accuracy(evaluator, np.concatenate(windows[position]), window_labels[position])
+                for position in range(len(plans[0]))]
         speed_peaks, accel_peaks = np.concatenate(speed_peaks), np.concatenate(accel_peaks)
-        switch_speed_peaks, switch_accel_peaks = np.concatenate(switch_speed_peaks), np.concatenate(switch_accel_peaks)
-        mid_fade_speed_peaks, mid_fade_accel_peaks = np.concatenate(mid_fade_speed_peaks), np.concatenate(mid_fade_accel_peaks)
         mid_speed_peaks, mid_accel_peaks = np.concatenate(mid_speed_peaks), np.concatenate(mid_accel_peaks)
         sequences[name] = {
             "sequences": len(plans) * per_plan,
             "segment_frames": WINDOW,
+            "transition_frames": TRANSITION,
             "accuracy_by_position": hits,
-            "accuracy_by_position_after_frame_15": after_fade,
             "transitions": int(speed_peaks.size),
+            "measured_frames": SPAN,
             "transition_speed_max": float(speed_peaks.max()),
             "transition_acceleration_max": float(accel_peaks.max()),
             "transitions_over_speed_p99": float((speed_peaks > speed_p99).mean()),
             "transitions_over_acceleration_p99": float((accel_peaks > accel_p99).mean()),
-            "switch_and_fade_speed_max": float(switch_speed_peaks.max()),
-            "switch_and_fade_acceleration_max": float(switch_accel_peaks.max()),
-            "switch_and_fade_over_speed_p99": float((switch_speed_peaks > speed_p99).mean()),
-            "switch_and_fade_over_acceleration_p99": float((switch_accel_peaks > accel_p99).mean()),
-            "mid_segment_same_width_speed_max": float(mid_fade_speed_peaks.max()),
-            "mid_segment_same_width_over_speed_p99": float((mid_fade_speed_peaks > speed_p99).mean()),
-            "mid_segment_same_width_over_acceleration_p99": float((mid_fade_accel_peaks > accel_p99).mean()),
             "mid_segment_speed_max": float(mid_speed_peaks.max()),
             "mid_segment_acceleration_max": float(mid_accel_peaks.max()),
             "mid_segment_over_speed_p99": float((mid_speed_peaks > speed_p99).mean()),

@@ -4,6 +4,7 @@
 
 #include <filesystem>
 
+#include "data/humanact12.h"
 #include "data/npy.h"
 #include "models/config.h"
 #include "models/sampling.h"
@@ -112,21 +113,36 @@ TEST(Control, ASequenceOfActionsLabelsEveryFrameAndKeepsTheBody) {
     SamplingRequest request = one;
     request.segments = parse_action_segments("walk:20,sit:25,4:15");
     const SampledMotions sampled = sample_action_motions(generator, request);
-    ASSERT_EQ(sampled.joints.sizes(), (std::vector<int64_t>{2, 60, 24, 3})) << preset;
+    // 20 + 15 (transition) + 25 + 15 + 15.
+    ASSERT_EQ(sampled.joints.sizes(), (std::vector<int64_t>{2, 90, 24, 3})) << preset;
     EXPECT_EQ(sampled.action, "walk > sit > drink");
-    ASSERT_EQ(sampled.labels.sizes(), (std::vector<int64_t>{2, 60}));
+    ASSERT_EQ(sampled.labels.sizes(), (std::vector<int64_t>{2, 90}));
     EXPECT_EQ(sampled.labels[1][19].item<int64_t>(), 1);
-    EXPECT_EQ(sampled.labels[1][20].item<int64_t>(), 6);
-    EXPECT_EQ(sampled.labels[0][59].item<int64_t>(), 4);
+    for (const int frame : {20, 34, 60, 74}) EXPECT_EQ(sampled.labels[1][frame].item<int64_t>(), kTransitionLabel) << frame;
+    EXPECT_EQ(sampled.labels[1][35].item<int64_t>(), 6);
+    EXPECT_EQ(sampled.labels[1][59].item<int64_t>(), 6);
+    EXPECT_EQ(sampled.labels[0][75].item<int64_t>(), 4);
+    EXPECT_EQ(sampled.labels[0][89].item<int64_t>(), 4);
     // The blended frames keep the body too.
     const auto lengths = lengths_of(sampled.joints);
     EXPECT_LT((lengths - generator.mean_bone_lengths.narrow(0, 1, 23).to(torch::kFloat64)).abs().max().item<double>(), 1e-4)
         << preset;
-    // A later segment's action leaves the earlier segments as they were, and changes its own.
-    request.segments = parse_action_segments("walk:20,run:25,4:15");
+    // A transition ends close to the next segment's first pose, from the previous one's motion.
+    const auto gap = [&](int a, int b) {
+      return (sampled.joints.select(1, a) - sampled.joints.select(1, b)).norm(2, -1).max().item<double>();
+    };
+    EXPECT_LT(gap(34, 35), gap(20, 35)) << preset;
+    EXPECT_LT(gap(74, 75), gap(60, 75)) << preset;
+    // An earlier segment's action leaves the earlier frames' noise as it was: the later segments are
+    // the same motions of their actions, moved rigidly to where the new one ends, not mixed with it.
+    request.segments = parse_action_segments("run:20,sit:25,4:15");
     const auto other = sample_action_motions(generator, request).joints;
-    EXPECT_TRUE(torch::equal(other.narrow(1, 0, 20), sampled.joints.narrow(1, 0, 20))) << preset;
-    EXPECT_GT((other.narrow(1, 20, 25) - sampled.joints.narrow(1, 20, 25)).abs().max().item<float>(), 1e-4) << preset;
+    EXPECT_GT((other.narrow(1, 0, 20) - sampled.joints.narrow(1, 0, 20)).abs().max().item<float>(), 1e-4) << preset;
+    for (const auto& [first, frames] : {std::pair{35, 25}, std::pair{75, 15}}) {
+      const auto moved = other.narrow(1, first, frames) - sampled.joints.narrow(1, first, frames);  // (N, F, J, 3)
+      EXPECT_LT((moved - moved.select(1, 0).select(1, 0).view({2, 1, 1, 3})).abs().max().item<double>(), 1e-5)
+          << preset << " frame " << first;
+    }
   }
 }
 
@@ -148,7 +164,7 @@ TEST(Control, ALaterSegmentIsPlacedRigidlyOnThePreviousOnesEndAndFloor) {
   EXPECT_GT(std::abs(moved[1][0][0][1].item<double>() - moved[0][0][0][1].item<double>()), 0.1);
 }
 
-// A segment is sampled with the next one's fade frames more; its time counter still ends at its own
+// A segment is sampled with the transition's frames more; its time counter still ends at its own
 // last frame, as over every training clip, and holds there over the extra frames.
 TEST(Control, ASegmentsTimeCounterRunsOverItsOwnFrames) {
   const auto labels = torch::tensor({3, 5}, torch::kLong);
@@ -179,7 +195,7 @@ TEST(Control, GuidanceSamplesOnlyAModelTrainedWithoutTheActionSometimes) {
   EXPECT_ERROR_CONTAINING(sample_action_motions(generator, request), "--guidance: must be a number in [0, 10]");
   request.controls.guidance = 2.0;
   request.segments = {{"walk", 20}, {"sit", 20}};
-  EXPECT_EQ(sample_action_motions(generator, request).joints.size(1), 40);
+  EXPECT_EQ(sample_action_motions(generator, request).joints.size(1), 20 + kTransitionFrames + 20);
 }
 
 TEST(Control, ActionListsAreParsedOrRefused) {
@@ -235,9 +251,17 @@ TEST(CommandLine, GenerateWritesPerFrameLabelsForASequenceOfActions) {
   const auto result = test::run_posegen("generate --actions walk:20,sit:30 --count 2 --out " + out);
   ASSERT_EQ(result.exit_code, 0) << result.output;
   EXPECT_NE(result.output.find("(walk > sit)"), std::string::npos) << result.output;
-  EXPECT_EQ(read_npy(out).sizes(), (std::vector<int64_t>{2, 50, 72}));
+  EXPECT_EQ(read_npy(out).sizes(), (std::vector<int64_t>{2, 65, 72}));
   const auto written = read_npy(labels);
-  ASSERT_EQ(written.sizes(), (std::vector<int64_t>{2, 50}));
+  ASSERT_EQ(written.sizes(), (std::vector<int64_t>{2, 65}));
   EXPECT_EQ(written[0][19].item<int64_t>(), 1);
-  EXPECT_EQ(written[0][20].item<int64_t>(), 6);
+  EXPECT_EQ(written[0][20].item<int64_t>(), kTransitionLabel);
+  EXPECT_EQ(written[0][35].item<int64_t>(), 6);
+  // The per-frame labels name the transition after its two actions.
+  const ActionLabels named = read_action_labels(labels, 2, 65);
+  EXPECT_EQ(named.captions[1], "walk > sit");
+  EXPECT_EQ(named.per_frame[1][19], "walk");
+  EXPECT_EQ(named.per_frame[1][20], "walk to sit");
+  EXPECT_EQ(named.per_frame[1][34], "walk to sit");
+  EXPECT_EQ(named.per_frame[1][35], "sit");
 }

@@ -146,6 +146,17 @@ TEST(Render, PerFrameLabelsCaptionEachPanelWithItsFramesAction) {
   EXPECT_ERROR_CONTAINING(action_labels(torch::tensor({1, 2, 3}), 2, 6, coarse_action_names(), "l.npy"),
                           "l.npy: 3 labels for 2 motions");
   EXPECT_ERROR_CONTAINING(action_labels(labels + 10, 2, 6, coarse_action_names(), "l.npy"), "l.npy: label 16 is not an action");
+  // Transition frames (-1) between two actions are named after both; only per-frame labels have them.
+  const auto with_transitions = torch::tensor({1, -1, -1, 6, 6, -1, -1, -1, 4, 4, -1, 4}, torch::kLong).view({2, 6});
+  const ActionLabels between = action_labels(with_transitions, 2, 6, coarse_action_names(), "labels.npy");
+  EXPECT_EQ(between.captions, (std::vector<std::string>{"walk > sit", "drink > drink"}));
+  EXPECT_EQ(between.per_frame[0], (std::vector<std::string>{"walk", "walk to sit", "walk to sit", "sit", "sit", "sit to end"}));
+  EXPECT_EQ(between.per_frame[1][0], "start to drink");
+  EXPECT_EQ(between.per_frame[1][4], "drink to drink");
+  EXPECT_ERROR_CONTAINING(action_labels(torch::tensor({1, -1}, torch::kLong), 2, 6, coarse_action_names(), "l.npy"),
+                          "l.npy: label -1 is not an action (0-11)");
+  EXPECT_ERROR_CONTAINING(action_labels(with_transitions - 1, 2, 6, coarse_action_names(), "l.npy"),
+                          "l.npy: label -2 is not an action (0-11, or -1 between two)");
 }
 
 TEST(Render, StandingPersonIsRightWayUp) {

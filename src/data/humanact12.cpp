@@ -65,11 +65,25 @@ ActionLabels action_labels(const torch::Tensor& labels, int64_t count, int64_t f
   for (int64_t n = 0; n < count; ++n) {
     std::vector<std::string> frame_names;
     std::string caption;
+    const int64_t* row = data + n * columns;
+    std::string last_action, transition;  // the last frame's action; the current transition's name
     for (int64_t t = 0; t < columns; ++t) {
-      const int64_t label = data[n * columns + t];
+      const int64_t label = row[t];
+      if (label == kTransitionLabel && per_frame) {
+        if (t == 0 || row[t - 1] != kTransitionLabel) {  // named after the actions either side of its run
+          int64_t next = t;
+          while (next < columns && row[next] == kTransitionLabel) ++next;
+          const bool known = next < columns && row[next] >= 0 && row[next] < static_cast<int64_t>(names.size());
+          transition = (last_action.empty() ? "start" : last_action) + " to " + (known ? names[row[next]] : "end");
+        }
+        frame_names.push_back(transition);
+        continue;
+      }
       if (label < 0 || label >= static_cast<int64_t>(names.size()))
-        fail(source, "label " + std::to_string(label) + " is not an action (0-" + std::to_string(names.size() - 1) + ")");
-      if (t == 0 || label != data[n * columns + t - 1]) caption += (t ? " > " : "") + names[label];
+        fail(source, "label " + std::to_string(label) + " is not an action (0-" + std::to_string(names.size() - 1) +
+                         (per_frame ? ", or " + std::to_string(kTransitionLabel) + " between two)" : ")"));
+      if (t == 0 || row[t - 1] != label) caption += (caption.empty() ? "" : " > ") + names[label];
+      last_action = names[label];
       frame_names.push_back(names[label]);
     }
     result.captions.push_back(caption);

@@ -20,7 +20,9 @@ const std::vector<std::string>& action_names(LabelLevel level);
 int action_index(const std::string& name_or_index, LabelLevel level);
 
 // The actions of `count` motions of `frames` frames, by name: labels (N,), one action per motion,
-// or (N, T), each frame's, as `generate --actions` writes them.
+// or (N, T), each frame's, as `generate --actions` writes them. In per-frame labels,
+// kTransitionLabel marks the frames between two actions, named "A to B" after them.
+constexpr int64_t kTransitionLabel = -1;
 struct ActionLabels {
   std::vector<std::string> captions;                // per motion: its action, or its actions in turn joined by " > "
   std::vector<std::vector<std::string>> per_frame;  // per motion and frame; empty for (N,) labels

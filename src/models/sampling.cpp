@@ -188,7 +188,7 @@ void fade_in(const Skeleton& skeleton, torch::Tensor to, const torch::Tensor& fr
 // joints (N | 1, K, J, 3) in metres, the motion starts with them, exactly and at their place: the
 // model reads them by IK with frame 0's root moved to the origin, as training crops are, and
 // carries on as kPrefixFadeFrames says. The time counter runs from 0 to 1 over `time_frames`
-// (a segment's own length, when it is sampled with the next one's fade frames more).
+// (a segment's own length, when it is sampled with the transition's frames more).
 torch::Tensor sample_stretch(TrainedGenerator& generator, int64_t count, int label, int frames, at::Generator& rng,
                              const torch::Tensor& lengths, const SamplingControls& controls,
                              const torch::Tensor& prefix, int time_frames) {
@@ -223,13 +223,13 @@ SampledMotions sample_action_motions(TrainedGenerator& generator, const Sampling
   const bool interpolating = !request.interpolate.empty(), segmented = !request.segments.empty();
   int frames = request.frames;
   if (segmented) {
-    int64_t total = 0;
+    int64_t total = kTransitionFrames * static_cast<int64_t>(request.segments.size() - 1);
     for (const auto& segment : request.segments) {
       if (segment.frames < 1) fail("--actions", "segment '" + segment.action + "' has no frames");
       total += segment.frames;
     }
     if (total > kMaxMotionFrames)
-      fail("--actions", "the segments add up to " + std::to_string(total) + " frames, more than " +
+      fail("--actions", "the segments and transitions add up to " + std::to_string(total) + " frames, more than " +
                             std::to_string(kMaxMotionFrames));
     frames = static_cast<int>(total);
   }
@@ -272,30 +272,26 @@ SampledMotions sample_action_motions(TrainedGenerator& generator, const Sampling
                                                 request.interpolate[1], request.steps, lengths, request.controls);
   } else {
     if (!lengths.defined()) lengths = generator.mean_bone_lengths;
-    // Segment by segment (kSwitchFadeFrames): each is sampled with the next one's blend frames
-    // more, its own continuation that the next segment fades in from, its time counter reaching 1
-    // at its own last frame.
+    // Segment by segment (kTransitionFrames): each but the last is sampled with the transition's
+    // frames more, its own continuation that the transition blends from, its time counter reaching
+    // 1 at its own last frame.
     auto rng = at::detail::createCPUGenerator(request.seed);
-    const auto blend_into = [&](size_t s) {
-      return s < sampled.segments.size() ? std::min(kSwitchFadeFrames, sampled.segments[s].frames - 1) : 0;
-    };
     const int64_t count = request.count;
-    std::vector<torch::Tensor> pieces;  // (N, L_s, J, 3)
-    torch::Tensor carried;              // (N, F, J, 3): the last segment's continuation past its end
+    std::vector<torch::Tensor> pieces;  // (N, L, J, 3): segment, transition, segment, ...
+    torch::Tensor continuation;         // (N, kTransitionFrames, J, 3): the last segment's, past its end
     for (size_t s = 0; s < sampled.segments.size(); ++s) {
-      const int length = sampled.segments[s].frames, blend = blend_into(s), next_blend = blend_into(s + 1);
-      torch::Tensor stretch;
-      if (s == 0) {
-        stretch = sample_stretch(generator, count, labels[s], length + next_blend, rng, lengths, request.controls,
-                                 prefix, length);
-      } else {
-        stretch = sample_stretch(generator, count, labels[s], length + next_blend, rng, lengths, request.controls,
-                                 {}, length);
-        place_after(stretch, pieces.back());
-        if (blend > 0) fade_in(generator.skeleton, stretch.narrow(1, 0, blend), carried, lengths);
+      const int length = sampled.segments[s].frames;
+      const int more = s + 1 < sampled.segments.size() ? kTransitionFrames : 0;
+      torch::Tensor stretch = sample_stretch(generator, count, labels[s], length + more, rng, lengths, request.controls,
+                                             s == 0 ? prefix : torch::Tensor(), length);
+      if (s > 0) {
+        place_after(stretch, torch::cat({pieces.back(), continuation}, 1));
+        torch::Tensor transition = stretch.narrow(1, 0, 1).expand_as(continuation).clone();
+        fade_in(generator.skeleton, transition, continuation, lengths);
+        pieces.push_back(transition);
       }
       pieces.push_back(stretch.narrow(1, 0, length));
-      if (next_blend > 0) carried = stretch.narrow(1, length, next_blend);
+      if (more > 0) continuation = stretch.narrow(1, length, more);
     }
     sampled.joints = pieces.size() == 1 ? pieces[0].contiguous() : torch::cat(pieces, 1);
   }
@@ -308,6 +304,7 @@ SampledMotions sample_action_motions(TrainedGenerator& generator, const Sampling
   } else {
     std::vector<torch::Tensor> per_frame;
     for (size_t s = 0; s < labels.size(); ++s) {
+      if (s > 0) per_frame.push_back(torch::full({kTransitionFrames}, kTransitionLabel, torch::kLong));
       per_frame.push_back(torch::full({sampled.segments[s].frames}, labels[s], torch::kLong));
       sampled.action += (s ? " > " : "") + sampled.segments[s].action;
     }

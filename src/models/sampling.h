@@ -64,16 +64,20 @@ torch::Tensor interpolate_initial_latent(TrainedGenerator& generator, int label,
 // them from the continuation of them read as ground truth: read as its own, the model keeps to the
 // action, but its first step leaves the given pose faster than real motion does.
 //
-// A sequence of actions is sampled segment by segment. Segment s > 0 is the model's own motion of
-// its action (fresh GRU states, its own time counter from 0 to 1), placed where segment s - 1 ends
-// (place_after), and over its first kSwitchFadeFrames frames it fades in from segment s - 1's own
-// continuation (smoothstep weights, each bone turning along its shorter arc: blend_joints), so the
-// switch carries no jump in speed. Started from segment s - 1's last pose instead, or with the condition switched
-// mid-sequence in one pass, the model mostly keeps the old action going (docs/model.md).
+// A sequence of actions is sampled segment by segment, each the model's own motion of its action
+// from its own start (fresh GRU states, its own time counter from 0 to 1), so every segment is what
+// `generate --action` gives for that action. Between segments s - 1 and s come kTransitionFrames
+// frames of their own, labelled kTransitionLabel (data/humanact12.h): segment s - 1's own continuation past its end,
+// blended (smoothstep weights, each bone turning along its shorter arc: blend_joints) into
+// segment s's first pose, held; segment s is placed where that continuation ends (place_after).
+// So a switch carries no jump in speed, and neither segment's frames are mixed with the other
+// action's. Started from segment s - 1's last pose instead, switched mid-sequence in one pass, or
+// with the blend inside either segment, a segment is far less often named as its action by the
+// Action2Motion classifier (docs/model.md).
 constexpr int kPrefixFadeFrames = 10;
 // 15 frames: over 10, a switch between unlike poses (standing to seated, arms across) exceeded
 // the real data's p99 speed twice as often as the model's own motion over as many frames.
-constexpr int kSwitchFadeFrames = 15;
+constexpr int kTransitionFrames = 15;
 // The most frames a sequence of actions may add up to (a frame count must fit an int).
 constexpr int64_t kMaxMotionFrames = 1000000;
 // Moves `motion` (N, T, J, 3), in place and rigidly, to carry on where `before` (N, T', J, 3) ends:
@@ -95,8 +99,8 @@ struct SamplingRequest {
   std::string action;  // name or index
   int count = 1;
   int frames = 60;     // may exceed the training crop
-  // Several actions in turn (kSwitchFadeFrames says how they join); when set, `action` and
-  // `frames` are unused and the motion is the segments' total length.
+  // Several actions in turn (kTransitionFrames says how they join); when set, `action` and
+  // `frames` are unused and the motion is the segments' total length and a transition's between each two.
   std::vector<ActionSegment> segments;
   // (K, J, 3) joints in metres on the model's skeleton: the motion's first K frames, exactly, which
   // the model reads before it samples the rest (K = 1: a start pose). The motion keeps the prefix's

@@ -140,10 +140,10 @@ class ModuleTest(unittest.TestCase):
 
         cli("generate", "--actions", "walk:30,sit:40", "--count", "2", "--out", out)
         chained = self.model.generate(actions=[("walk", 30), ("sit", 40)], count=2)
-        self.assertTrue(np.array_equal(chained.reshape(2, 70, 72), np.load(out)))
+        self.assertTrue(np.array_equal(chained.reshape(2, 30 + 15 + 40, 72), np.load(out)))  # a 15-frame transition between
         self.assertTrue(np.array_equal(chained, self.model.generate(actions="walk:30,sit:40", count=2)))
         labels = np.load(out.replace(".npy", "_labels.npy"))
-        np.testing.assert_array_equal(labels[1], [1] * 30 + [6] * 40)
+        np.testing.assert_array_equal(labels[1], [1] * 30 + [-1] * 15 + [6] * 40)
 
         with self.assertRaisesRegex(posegen.Error, "^generate: give one of action or actions"):
             self.model.generate("walk", actions="sit:40")
