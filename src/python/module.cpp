@@ -403,7 +403,8 @@ PYBIND11_MODULE(posegen, m) {
            "initial_temperature: z_f's own (None: temperature). guidance: classifier-free guidance's scale, as "
            "--guidance (1: none; None: the model's own, Model.guidance; for a model trained with "
            "training.condition_dropout). actions: instead of action and frames, several "
-           "actions in turn, \"walk:40,sit:60\" or [(\"walk\", 40), (\"sit\", 60)], as --actions. start_pose: "
+           "actions in turn, \"walk:40,sit:60\" or [(\"walk\", 40), (\"sit\", 60)], as --actions (with 15 transition "
+           "frames between two segments: 40 + 15 + 60). start_pose: "
            "joints (J, 3) in metres or \"FILE[:FRAME]\", the motion's frame 0, as --start-pose. prefix: joints "
            "(K, J, 3) or a clip file, the motion's first frames (prefix_frames of them), as --prefix. With a start "
            "pose or prefix the motion keeps its position and bone lengths.")

@@ -136,8 +136,11 @@ test('the first view frames the whole body and its path, and names each segment 
       }
       assert.ok((await page.locator('.card').first().textContent()).includes('boxing > walk'));
       assert.ok((await page.locator('#frame-counter').textContent()).includes('boxing'));
+      // 40 boxing frames, a 15-frame transition, 40 walk frames.
+      await page.locator('#scrub').fill('45');
+      assert.ok((await page.locator('#frame-counter').textContent()).includes('frame 46 / 95 \u00b7 boxing to walk'));
       await page.locator('#scrub').fill('60');
-      assert.ok((await page.locator('#frame-counter').textContent()).includes('frame 61 / 80 \u00b7 walk'));
+      assert.ok((await page.locator('#frame-counter').textContent()).includes('frame 61 / 95 \u00b7 walk'));
     } finally {
       await browser.close();
     }
