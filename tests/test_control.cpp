@@ -232,6 +232,8 @@ TEST(CommandLine, BadControlRequestsAreOneLineErrors) {
       {"--action walk --prefix " + clip_path, "--prefix requires --prefix-frames"},
       {"--actions walk:40,sot:60", "--actions sot: unknown action"},
       {"--actions walk:40,sit:0", "segment 'sit:0' has no frames"},
+      {"--actions walk:40,sit:20 --transition-frames 0", "--transition-frames: must be at least 1"},
+      {"--action walk --transition-frames 5", "--transition-frames requires --actions"},
       {"--actions walk:40 --action walk", "excludes"},
       {"--action walk --start-pose " + clip_path + " --bones-from " + clip_path, "excludes"},
       {"--frames 60", "give one of --action ACTION or --actions ACTION:FRAMES"},
@@ -264,4 +266,16 @@ TEST(CommandLine, GenerateWritesPerFrameLabelsForASequenceOfActions) {
   EXPECT_EQ(named.per_frame[1][20], "walk to sit");
   EXPECT_EQ(named.per_frame[1][34], "walk to sit");
   EXPECT_EQ(named.per_frame[1][35], "sit");
+}
+
+// --transition-frames sets how long each join lasts.
+TEST(CommandLine, TheTransitionsLengthIsAnOption) {
+  const std::string quick = test::temp_path("control_quick.npy");
+  const auto result = test::run_posegen("generate --actions walk:20,sit:30,drink:10 --transition-frames 3 --out " + quick);
+  ASSERT_EQ(result.exit_code, 0) << result.output;
+  ASSERT_EQ(read_npy(quick).sizes(), (std::vector<int64_t>{1, 20 + 3 + 30 + 3 + 10, 72}));
+  const auto labels = read_npy(test::temp_path("control_quick_labels.npy"))[0];
+  for (const auto& [frame, label] : std::vector<std::pair<int, int64_t>>{
+           {19, 1}, {20, kTransitionLabel}, {22, kTransitionLabel}, {23, 6}, {52, 6}, {53, kTransitionLabel}, {56, 4}})
+    EXPECT_EQ(labels[frame].item<int64_t>(), label) << "frame " << frame;
 }

@@ -47,6 +47,10 @@ void add_motion_control_options(CLI::App* command, GenerateOptions& options) {
   auto* actions = command->add_option("--actions", options.actions,
                                       "several actions in turn, ACTION:FRAMES,... (walk:40,sit:60); instead of --action and --frames");
   actions->excludes(command->get_option("--action"))->excludes(command->get_option("--frames"));
+  command->add_option("--transition-frames", options.request.transition_frames,
+                      "frames of transition between two --actions segments, labelled -1")
+      ->capture_default_str()
+      ->needs(actions);
   auto* start_pose = command->add_option("--start-pose", options.start_pose,
                                          "FILE[:FRAME]: start from this pose (a joints .npy clip or BVH, frame 0 by default)");
   auto* prefix = command->add_option("--prefix", options.prefix, "continue this clip (.npy or BVH): its first --prefix-frames frames");

@@ -223,7 +223,8 @@ SampledMotions sample_action_motions(TrainedGenerator& generator, const Sampling
   const bool interpolating = !request.interpolate.empty(), segmented = !request.segments.empty();
   int frames = request.frames;
   if (segmented) {
-    int64_t total = kTransitionFrames * static_cast<int64_t>(request.segments.size() - 1);
+    if (request.transition_frames < 1) fail("--transition-frames", "must be at least 1");
+    int64_t total = request.transition_frames * static_cast<int64_t>(request.segments.size() - 1);
     for (const auto& segment : request.segments) {
       if (segment.frames < 1) fail("--actions", "segment '" + segment.action + "' has no frames");
       total += segment.frames;
@@ -278,10 +279,10 @@ SampledMotions sample_action_motions(TrainedGenerator& generator, const Sampling
     auto rng = at::detail::createCPUGenerator(request.seed);
     const int64_t count = request.count;
     std::vector<torch::Tensor> pieces;  // (N, L, J, 3): segment, transition, segment, ...
-    torch::Tensor continuation;         // (N, kTransitionFrames, J, 3): the last segment's, past its end
+    torch::Tensor continuation;         // (N, transition frames, J, 3): the last segment's, past its end
     for (size_t s = 0; s < sampled.segments.size(); ++s) {
       const int length = sampled.segments[s].frames;
-      const int more = s + 1 < sampled.segments.size() ? kTransitionFrames : 0;
+      const int more = s + 1 < sampled.segments.size() ? request.transition_frames : 0;
       torch::Tensor stretch = sample_stretch(generator, count, labels[s], length + more, rng, lengths, request.controls,
                                              s == 0 ? prefix : torch::Tensor(), length);
       if (s > 0) {
@@ -304,7 +305,7 @@ SampledMotions sample_action_motions(TrainedGenerator& generator, const Sampling
   } else {
     std::vector<torch::Tensor> per_frame;
     for (size_t s = 0; s < labels.size(); ++s) {
-      if (s > 0) per_frame.push_back(torch::full({kTransitionFrames}, kTransitionLabel, torch::kLong));
+      if (s > 0) per_frame.push_back(torch::full({request.transition_frames}, kTransitionLabel, torch::kLong));
       per_frame.push_back(torch::full({sampled.segments[s].frames}, labels[s], torch::kLong));
       sampled.action += (s ? " > " : "") + sampled.segments[s].action;
     }

@@ -75,8 +75,9 @@ torch::Tensor interpolate_initial_latent(TrainedGenerator& generator, int label,
 // with the blend inside either segment, a segment is far less often named as its action by the
 // Action2Motion classifier (docs/model.md).
 constexpr int kPrefixFadeFrames = 10;
-// 15 frames: over 10, a switch between unlike poses (standing to seated, arms across) exceeded
-// the real data's p99 speed twice as often as the model's own motion over as many frames.
+// The default transition, 15 frames: over 10, a switch between unlike poses (standing to seated,
+// arms across) exceeded the real data's p99 speed twice as often as the model's own motion over as
+// many frames. SamplingRequest::transition_frames chooses another.
 constexpr int kTransitionFrames = 15;
 // The most frames a sequence of actions may add up to (a frame count must fit an int).
 constexpr int64_t kMaxMotionFrames = 1000000;
@@ -102,6 +103,7 @@ struct SamplingRequest {
   // Several actions in turn (kTransitionFrames says how they join); when set, `action` and
   // `frames` are unused and the motion is the segments' total length and a transition's between each two.
   std::vector<ActionSegment> segments;
+  int transition_frames = kTransitionFrames;  // between two segments, at least 1
   // (K, J, 3) joints in metres on the model's skeleton: the motion's first K frames, exactly, which
   // the model reads before it samples the rest (K = 1: a start pose). The motion keeps the prefix's
   // position (frame 0's root is the prefix's, not the origin) and its bone lengths.

@@ -135,14 +135,20 @@ class Model {
   const std::string& directory() const { return directory_; }
   const posegen::TrainedGenerator& generator() const { return generator_; }
 
-  py::array generate(const py::handle& action, int count, int frames, uint64_t seed,
-                     const std::optional<std::string>& bones_from, double temperature,
-                     std::optional<double> initial_temperature, const py::handle& actions, const py::handle& start_pose,
-                     const py::handle& prefix, std::optional<int> prefix_frames, std::optional<double> guidance) {
+  py::object generate(const py::handle& action, int count, int frames, uint64_t seed,
+                      const std::optional<std::string>& bones_from, double temperature,
+                      std::optional<double> initial_temperature, const py::handle& actions, const py::handle& start_pose,
+                      const py::handle& prefix, std::optional<int> prefix_frames, std::optional<double> guidance,
+                      std::optional<int> transition_frames, bool return_labels) {
     posegen::SamplingRequest request;
     if (action.is_none() == actions.is_none()) fail("generate", "give one of action or actions");
     if (!action.is_none()) request.action = action_argument(action);
     if (!actions.is_none()) request.segments = segments_argument(actions);
+    if (transition_frames) {
+      if (actions.is_none()) fail("transition_frames", "joins the segments of actions; give actions");
+      if (*transition_frames < 1) fail("transition_frames", "must be at least 1");
+      request.transition_frames = *transition_frames;
+    }
     request.count = count;
     request.frames = frames;
     request.seed = seed;
@@ -183,7 +189,10 @@ class Model {
         request.prefix_source = "prefix";
       }
     }
-    return sample(request);
+    const posegen::SampledMotions sampled = sample(request);
+    py::array joints = array_from_tensor(sampled.joints);
+    if (!return_labels) return std::move(joints);
+    return py::make_tuple(joints, array_from_tensor(sampled.labels));
   }
 
   py::array interpolate(const py::handle& action, uint64_t seed_a, uint64_t seed_b, int steps, int frames) {
@@ -192,18 +201,16 @@ class Model {
     request.frames = frames;
     request.interpolate = {seed_a, seed_b};
     request.steps = steps;
-    return sample(request);
+    return array_from_tensor(sample(request).joints);
   }
 
  private:
-  py::array sample(const posegen::SamplingRequest& request) {
-    torch::Tensor joints;
-    {
-      py::gil_scoped_release release;
-      // float32, as `posegen generate` writes it, so the two agree bit for bit.
-      joints = posegen::sample_action_motions(generator_, request).joints.to(torch::kFloat32);  // (N, T, J, 3)
-    }
-    return array_from_tensor(joints);
+  // Joints as float32, as `posegen generate` writes them, so the two agree bit for bit.
+  posegen::SampledMotions sample(const posegen::SamplingRequest& request) {
+    py::gil_scoped_release release;
+    posegen::SampledMotions sampled = posegen::sample_action_motions(generator_, request);
+    sampled.joints = sampled.joints.to(torch::kFloat32);  // (N, T, J, 3)
+    return sampled;
   }
 
   std::string directory_;
@@ -396,15 +403,17 @@ PYBIND11_MODULE(posegen, m) {
            py::arg("seed") = 0, py::arg("bones_from") = py::none(), py::arg("temperature") = 1.0,
            py::arg("initial_temperature") = py::none(), py::arg("actions") = py::none(),
            py::arg("start_pose") = py::none(), py::arg("prefix") = py::none(), py::arg("prefix_frames") = py::none(),
-           py::arg("guidance") = py::none(),
+           py::arg("guidance") = py::none(), py::arg("transition_frames") = py::none(),
+           py::arg("return_labels") = false,
            "Joints (count, frames, J, 3) float32 in metres, frame 0's root at the origin; the same numbers as "
-           "`posegen generate` with the same seed. bones_from: a clip (.npy) whose frame 0 gives the bone lengths. "
+           "`posegen generate` with the same seed. return_labels=True returns (joints, labels): int64 labels "
+           "(count,), or with actions each frame's (count, frames), -1 in a transition, as generate writes them. bones_from: a clip (.npy) whose frame 0 gives the bone lengths. "
            "temperature: the noise's scale, as `posegen generate --temperature` (1: as trained); "
            "initial_temperature: z_f's own (None: temperature). guidance: classifier-free guidance's scale, as "
            "--guidance (1: none; None: the model's own, Model.guidance; for a model trained with "
            "training.condition_dropout). actions: instead of action and frames, several "
-           "actions in turn, \"walk:40,sit:60\" or [(\"walk\", 40), (\"sit\", 60)], as --actions (with 15 transition "
-           "frames between two segments: 40 + 15 + 60). start_pose: "
+           "actions in turn, \"walk:40,sit:60\" or [(\"walk\", 40), (\"sit\", 60)], as --actions (with "
+           "transition_frames between two segments, 15 unless given: 40 + 15 + 60). start_pose: "
            "joints (J, 3) in metres or \"FILE[:FRAME]\", the motion's frame 0, as --start-pose. prefix: joints "
            "(K, J, 3) or a clip file, the motion's first frames (prefix_frames of them), as --prefix. With a start "
            "pose or prefix the motion keeps its position and bone lengths.")

@@ -144,6 +144,17 @@ class ModuleTest(unittest.TestCase):
         self.assertTrue(np.array_equal(chained, self.model.generate(actions="walk:30,sit:40", count=2)))
         labels = np.load(out.replace(".npy", "_labels.npy"))
         np.testing.assert_array_equal(labels[1], [1] * 30 + [-1] * 15 + [6] * 40)
+        joined, joined_labels = self.model.generate(actions="walk:30,sit:40", count=2, return_labels=True)
+        self.assertTrue(np.array_equal(joined, chained))
+        self.assertTrue(np.array_equal(joined_labels, labels))
+        self.assertEqual(joined_labels.dtype, np.int64)
+
+        cli("generate", "--actions", "walk:30,sit:40", "--transition-frames", "4", "--count", "2", "--out", out)
+        quick, quick_labels = self.model.generate(actions="walk:30,sit:40", count=2, transition_frames=4, return_labels=True)
+        self.assertTrue(np.array_equal(quick.reshape(2, 30 + 4 + 40, 72), np.load(out)))
+        np.testing.assert_array_equal(quick_labels[0], [1] * 30 + [-1] * 4 + [6] * 40)
+        _, one_label = self.model.generate("walk", 3, return_labels=True)
+        np.testing.assert_array_equal(one_label, [1, 1, 1])
 
         with self.assertRaisesRegex(posegen.Error, "^generate: give one of action or actions"):
             self.model.generate("walk", actions="sit:40")
@@ -159,6 +170,10 @@ class ModuleTest(unittest.TestCase):
             self.model.generate(actions=[("walk", 30), ("sot", 20)])
         with self.assertRaisesRegex(posegen.Error, "needs 1 to 1000000 frames"):
             self.model.generate(actions=[("walk", 0)])
+        with self.assertRaisesRegex(posegen.Error, "^transition_frames: must be at least 1"):
+            self.model.generate(actions="walk:30,sit:40", transition_frames=0)
+        with self.assertRaisesRegex(posegen.Error, "^transition_frames: joins the segments of actions; give actions"):
+            self.model.generate("walk", transition_frames=5)
 
     def test_action_by_index_and_seeds(self):
         by_name = self.model.generate("run", 2, seed=3)
