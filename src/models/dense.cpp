@@ -649,6 +649,88 @@ void norm_activate_rows_backward(int64_t row_begin, int64_t row_end, int64_t cha
   }
 }
 
+#ifdef POSEGEN_FUSED_GATES
+// The same two passes for rows of exactly 16 channels (the MS-GCN's C), a row one AVX-512
+// register: the plain loops above cannot vectorise their sums (the compiler keeps a float sum's
+// order), and at 16 channels their scalar sums and the backward's double accumulators per element
+// were about a tenth of the `proposed-plus` step. The backward sums the weight and bias gradients in
+// float lanes over blocks of kNormRowBlock rows and adds each block's sum into the double totals.
+constexpr int64_t kNormRowBlock = 64;
+
+__attribute__((target("avx512f"))) void norm_activate_rows16(int64_t row_begin, int64_t row_end,
+                                                             const float* __restrict x, const float* __restrict weight,
+                                                             const float* __restrict bias, float eps, float slope,
+                                                             float* __restrict y, float* __restrict x_hat,
+                                                             float* __restrict inverse_sigma) {
+  const __m512 gamma = _mm512_loadu_ps(weight), beta = _mm512_loadu_ps(bias), leak = _mm512_set1_ps(slope);
+  const __m512 zero = _mm512_setzero_ps();
+  for (int64_t row = row_begin; row < row_end; ++row) {
+    const __m512 in = _mm512_loadu_ps(x + row * 16);
+    const __m512 centred = _mm512_sub_ps(in, _mm512_set1_ps(_mm512_reduce_add_ps(in) / 16.0f));
+    const float variance = _mm512_reduce_add_ps(_mm512_mul_ps(centred, centred)) / 16.0f;  // biased, as LayerNorm
+    const float inverse = 1.0f / std::sqrt(variance + eps);
+    inverse_sigma[row] = inverse;
+    const __m512 normalised = _mm512_mul_ps(centred, _mm512_set1_ps(inverse));
+    _mm512_storeu_ps(x_hat + row * 16, normalised);
+    const __m512 pre = _mm512_fmadd_ps(normalised, gamma, beta);
+    const __mmask16 negative = _mm512_cmp_ps_mask(pre, zero, _CMP_NGT_UQ);
+    _mm512_storeu_ps(y + row * 16, _mm512_mask_mul_ps(pre, negative, pre, leak));
+  }
+}
+
+__attribute__((target("avx512f"))) void norm_activate_rows16_backward(
+    int64_t row_begin, int64_t row_end, const float* __restrict dy, const float* __restrict x_hat,
+    const float* __restrict inverse_sigma, const float* __restrict weight, const float* __restrict bias, float slope,
+    float* __restrict dx, double* __restrict d_weight, double* __restrict d_bias) {
+  const __m512 gamma = _mm512_loadu_ps(weight), beta = _mm512_loadu_ps(bias), leak = _mm512_set1_ps(slope);
+  const __m512 zero = _mm512_setzero_ps();
+  for (int64_t block = row_begin; block < row_end; block += kNormRowBlock) {
+    __m512 block_d_weight = zero, block_d_bias = zero;
+    for (int64_t row = block; row < std::min(row_end, block + kNormRowBlock); ++row) {
+      const __m512 upstream = _mm512_loadu_ps(dy + row * 16), normalised = _mm512_loadu_ps(x_hat + row * 16);
+      const __mmask16 negative = _mm512_cmp_ps_mask(_mm512_fmadd_ps(normalised, gamma, beta), zero, _CMP_NGT_UQ);
+      const __m512 d_pre = _mm512_mask_mul_ps(upstream, negative, upstream, leak);
+      block_d_weight = _mm512_fmadd_ps(d_pre, normalised, block_d_weight);
+      block_d_bias = _mm512_add_ps(block_d_bias, d_pre);
+      const __m512 d_normalised = _mm512_mul_ps(d_pre, gamma);
+      const float d_mean = _mm512_reduce_add_ps(d_normalised) / 16.0f;
+      const float d_projection = _mm512_reduce_add_ps(_mm512_mul_ps(d_normalised, normalised)) / 16.0f;
+      // inverse_sigma * (d_normalised - d_mean - normalised * d_projection)
+      const __m512 centred = _mm512_sub_ps(d_normalised, _mm512_set1_ps(d_mean));
+      _mm512_storeu_ps(dx + row * 16, _mm512_mul_ps(_mm512_set1_ps(inverse_sigma[row]),
+                                                    _mm512_fnmadd_ps(normalised, _mm512_set1_ps(d_projection), centred)));
+    }
+    float sums[32];
+    _mm512_storeu_ps(sums, block_d_weight);
+    _mm512_storeu_ps(sums + 16, block_d_bias);
+    for (int c = 0; c < 16; ++c) d_weight[c] += sums[c], d_bias[c] += sums[16 + c];
+  }
+}
+#endif
+
+// Rows [row_begin, row_end) forward (norm_activate_rows), by the 16-lane pass where it serves.
+void norm_activate(int64_t row_begin, int64_t row_end, int64_t channels, const float* x, const float* weight,
+                   const float* bias, float eps, float slope, float* y, float* x_hat, float* inverse_sigma) {
+#ifdef POSEGEN_FUSED_GATES
+  if (channels == 16 && fused_gates_available())
+    return norm_activate_rows16(row_begin, row_end, x, weight, bias, eps, slope, y, x_hat, inverse_sigma);
+#endif
+  norm_activate_rows(row_begin, row_end, channels, x, weight, bias, eps, slope, y, x_hat, inverse_sigma);
+}
+
+// Rows [row_begin, row_end) backward (norm_activate_rows_backward), likewise.
+void norm_activate_backward(int64_t row_begin, int64_t row_end, int64_t channels, const float* dy,
+                            const float* x_hat, const float* inverse_sigma, const float* weight, const float* bias,
+                            float slope, float* dx, double* d_weight, double* d_bias) {
+#ifdef POSEGEN_FUSED_GATES
+  if (channels == 16 && fused_gates_available())
+    return norm_activate_rows16_backward(row_begin, row_end, dy, x_hat, inverse_sigma, weight, bias, slope, dx,
+                                         d_weight, d_bias);
+#endif
+  norm_activate_rows_backward(row_begin, row_end, channels, dy, x_hat, inverse_sigma, weight, bias, slope, dx,
+                              d_weight, d_bias);
+}
+
 struct LayerNormLeakyReLU : torch::autograd::Function<LayerNormLeakyReLU> {
   // x (N, C), weight and bias (C) -> (N, C)
   static Tensor forward(AutogradContext* ctx, const Tensor& x, const Tensor& weight, const Tensor& bias, double eps,
@@ -658,7 +740,7 @@ struct LayerNormLeakyReLU : torch::autograd::Function<LayerNormLeakyReLU> {
     auto y = torch::empty_like(input), x_hat = torch::empty_like(input);
     auto inverse_sigma = torch::empty({rows}, input.options());
     at::parallel_for(0, rows, /*grain_size=*/256, [&](int64_t begin, int64_t end) {
-      norm_activate_rows(begin, end, channels, input.data_ptr<float>(), gamma.data_ptr<float>(), beta.data_ptr<float>(),
+      norm_activate(begin, end, channels, input.data_ptr<float>(), gamma.data_ptr<float>(), beta.data_ptr<float>(),
                          static_cast<float>(eps), static_cast<float>(slope), y.data_ptr<float>(),
                          x_hat.data_ptr<float>(), inverse_sigma.data_ptr<float>());
     });
@@ -684,7 +766,7 @@ struct LayerNormLeakyReLU : torch::autograd::Function<LayerNormLeakyReLU> {
     at::parallel_for(0, chunks, /*grain_size=*/1, [&](int64_t begin, int64_t end) {
       for (int64_t chunk = begin; chunk < end; ++chunk) {
         double* sums = partial[chunk].data_ptr<double>();
-        norm_activate_rows_backward(rows * chunk / chunks, rows * (chunk + 1) / chunks, channels, dy.data_ptr<float>(),
+        norm_activate_backward(rows * chunk / chunks, rows * (chunk + 1) / chunks, channels, dy.data_ptr<float>(),
                                     x_hat.data_ptr<float>(), inverse_sigma.data_ptr<float>(), weight.data_ptr<float>(),
                                     bias.data_ptr<float>(), slope, dx.data_ptr<float>(), sums, sums + channels);
       }
