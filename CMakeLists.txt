@@ -64,6 +64,8 @@ endif()
 file(GLOB_RECURSE POSEGEN_LIB_SOURCES CONFIGURE_DEPENDS src/*.cpp)
 list(FILTER POSEGEN_LIB_SOURCES EXCLUDE REGEX ".*/src/cli/main\\.cpp$")
 list(FILTER POSEGEN_LIB_SOURCES EXCLUDE REGEX ".*/src/python/.*")
+# Linked into the programs alone, with tcmalloc (posegen_use_tcmalloc below).
+list(FILTER POSEGEN_LIB_SOURCES EXCLUDE REGEX ".*/src/util/tcmalloc_pages\\.cpp$")
 add_library(posegen_core STATIC ${POSEGEN_LIB_SOURCES})
 # Position-independent, so that the Python module (a shared object) can link the same library.
 set_target_properties(posegen_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
@@ -105,15 +107,20 @@ target_compile_definitions(posegen_core PUBLIC
 # and frees thousands of tensors, and glibc's path for the 64-byte aligned blocks libtorch asks for
 # cost about 6% of the `a2m` step (tcmalloc makes the step 4% faster). Programs only:
 # a library loaded into another process (the Python module) must keep that process's malloc.
-# Under tcmalloc retain_freed_memory's glibc settings (src/util/threads.h) are no-ops: tcmalloc
-# keeps freed pages by its own rules, and an evaluation ran as fast as with glibc's kept pages.
+# Under tcmalloc retain_freed_memory's glibc settings (src/util/threads.h) are no-ops; its own
+# release of freed pages is turned off by src/util/tcmalloc_pages.cpp, linked with it.
 option(POSEGEN_TCMALLOC "Link posegen's programs with tcmalloc where it is installed" ON)
 find_library(TCMALLOC_LIBRARY tcmalloc_minimal)
+find_path(TCMALLOC_INCLUDE_DIR gperftools/malloc_extension.h)
 function(posegen_use_tcmalloc target)
   if(POSEGEN_TCMALLOC AND TCMALLOC_LIBRARY)
-    # --no-as-needed (Debian's default, not every linker's): the program calls nothing of
-    # tcmalloc's by name, yet malloc must resolve to it.
+    # --no-as-needed (Debian's default, not every linker's): malloc must resolve to tcmalloc's
+    # even in a program that calls nothing of it by name.
     target_link_libraries(${target} PRIVATE -Wl,--no-as-needed ${TCMALLOC_LIBRARY})
+    if(TCMALLOC_INCLUDE_DIR)
+      target_sources(${target} PRIVATE ${CMAKE_SOURCE_DIR}/src/util/tcmalloc_pages.cpp)
+      target_include_directories(${target} PRIVATE ${TCMALLOC_INCLUDE_DIR})
+    endif()
   endif()
 endfunction()
 if(POSEGEN_TCMALLOC AND NOT TCMALLOC_LIBRARY)
