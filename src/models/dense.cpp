@@ -741,8 +741,8 @@ struct LayerNormLeakyReLU : torch::autograd::Function<LayerNormLeakyReLU> {
     auto inverse_sigma = torch::empty({rows}, input.options());
     at::parallel_for(0, rows, /*grain_size=*/256, [&](int64_t begin, int64_t end) {
       norm_activate(begin, end, channels, input.data_ptr<float>(), gamma.data_ptr<float>(), beta.data_ptr<float>(),
-                         static_cast<float>(eps), static_cast<float>(slope), y.data_ptr<float>(),
-                         x_hat.data_ptr<float>(), inverse_sigma.data_ptr<float>());
+                    static_cast<float>(eps), static_cast<float>(slope), y.data_ptr<float>(), x_hat.data_ptr<float>(),
+                    inverse_sigma.data_ptr<float>());
     });
     ctx->saved_data["x_hat"] = x_hat;
     ctx->saved_data["inverse_sigma"] = inverse_sigma;
@@ -767,8 +767,8 @@ struct LayerNormLeakyReLU : torch::autograd::Function<LayerNormLeakyReLU> {
       for (int64_t chunk = begin; chunk < end; ++chunk) {
         double* sums = partial[chunk].data_ptr<double>();
         norm_activate_backward(rows * chunk / chunks, rows * (chunk + 1) / chunks, channels, dy.data_ptr<float>(),
-                                    x_hat.data_ptr<float>(), inverse_sigma.data_ptr<float>(), weight.data_ptr<float>(),
-                                    bias.data_ptr<float>(), slope, dx.data_ptr<float>(), sums, sums + channels);
+                               x_hat.data_ptr<float>(), inverse_sigma.data_ptr<float>(), weight.data_ptr<float>(),
+                               bias.data_ptr<float>(), slope, dx.data_ptr<float>(), sums, sums + channels);
       }
     });
     const auto sums = partial.sum(0).to(torch::kFloat32);  // (2, C)

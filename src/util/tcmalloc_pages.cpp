@@ -5,15 +5,13 @@
 // training step. Keeping them is what retain_freed_memory does for glibc (util/threads.h), and
 // POSEGEN_RETAIN_FREED_MEMORY=0 leaves tcmalloc's default too. Set before main, so it covers
 // every allocation the program makes.
-#include <cstdlib>
-#include <string>
-
 #include <gperftools/malloc_extension.h>
+
+#include "util/threads.h"
 
 namespace {
 const bool kept_freed_pages = [] {
-  const char* setting = std::getenv("POSEGEN_RETAIN_FREED_MEMORY");
-  if (setting && std::string(setting) == "0") return false;
+  if (!posegen::freed_memory_retained()) return false;
   MallocExtension::instance()->SetMemoryReleaseRate(0.0);
   return true;
 }();

@@ -17,10 +17,14 @@ void set_thread_count(int threads) {
   torch::set_num_threads(threads);
 }
 
+bool freed_memory_retained() {
+  const char* setting = std::getenv("POSEGEN_RETAIN_FREED_MEMORY");
+  return !(setting && std::string(setting) == "0");
+}
+
 void retain_freed_memory() {
 #ifdef __GLIBC__
-  const char* setting = std::getenv("POSEGEN_RETAIN_FREED_MEMORY");
-  if (setting && std::string(setting) == "0") return;  // glibc's defaults: lower peak memory
+  if (!freed_memory_retained()) return;  // glibc's defaults: lower peak memory
   // By default glibc serves blocks over 128 KiB-32 MiB (nearly every tensor here) from fresh
   // mmaps and returns them on free, so each step faults all its pages in again. On the virtual
   // machines this project runs on a fault is expensive: a recognizer pass over 2000 crops took

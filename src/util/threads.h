@@ -16,6 +16,8 @@ void set_thread_count(int threads);
 // POSEGEN_RETAIN_FREED_MEMORY=0 in the environment keeps glibc's defaults instead (and, in a
 // program linked with tcmalloc, tcmalloc's: util/tcmalloc_pages.cpp).
 void retain_freed_memory();
+// False where POSEGEN_RETAIN_FREED_MEMORY=0 asks for the allocator's defaults.
+bool freed_memory_retained();
 // "cpu", "cuda" or "cuda:N"; a CUDA device without a CUDA build is a clear error.
 torch::Device parse_device(const std::string& name);
 

@@ -15,7 +15,8 @@ import subprocess
 import sys
 
 PATTERNS = [
-    (re.compile(r"\bsessions? [0-9]", re.IGNORECASE), "a numbered work period"),
+    # \s: also a number wrapped onto the next line of a paragraph.
+    (re.compile(r"\bsessions?\s+[0-9]", re.IGNORECASE), "a numbered work period"),
     (re.compile(r"\b(this|last|previous|next|that) session\b", re.IGNORECASE), "a work period"),
     (re.compile(r"\bissues? #[0-9]", re.IGNORECASE), "a tracker number"),
     (re.compile(r"\b[0-9]{2}:[0-9]{2}(:[0-9]{2})? ?UTC\b"), "a clock time"),
@@ -56,16 +57,12 @@ def main():
         if b"\0" in data[:4096]:
             continue  # binary
         checked += 1
-        for number, line in enumerate(data.decode("utf-8", errors="replace").splitlines(), 1):
-            for pattern, what in PATTERNS:
-                if pattern.search(line):
-                    offences.append(f"{name}:{number}: {what}: {line.strip()[:160]}")
-        # A numbered work period broken across two lines of a wrapped paragraph.
         text = data.decode("utf-8", errors="replace")
-        for match in re.finditer(r"\bsessions?\n\s*[0-9]", text, re.IGNORECASE):
-            number = text.count("\n", 0, match.start()) + 1
-            offences.append(f"{name}:{number}: a numbered work period across a line break: "
-                            f"{text[match.start():match.end()].replace(chr(10), ' ')}")
+        for pattern, what in PATTERNS:
+            for match in pattern.finditer(text):
+                number = text.count("\n", 0, match.start()) + 1
+                line = text.split("\n")[number - 1]
+                offences.append(f"{name}:{number}: {what}: {line.strip()[:160]}")
     for offence in offences:
         print(offence)
     if offences:
