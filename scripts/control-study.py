@@ -33,6 +33,7 @@ PREFIX_FRAMES = 20
 SEAM_STEPS = 3     # frame steps either side of a transition that are measured with it
 TRANSITION = 15    # the frames between two segments (kTransitionFrames)
 SPAN = TRANSITION + 2 * SEAM_STEPS  # the frames a transition is measured over
+OWN_START = 2      # a segment's first frames after frame 0 whose acceleration is the segment's own
 
 
 def step_speeds(joints):
@@ -137,7 +138,12 @@ def main():
         free.append(model.generate(label, count=args.poses_per_action, frames=WINDOW, seed=args.seed + label))
         free_labels += [label] * args.poses_per_action
     free_accuracy = accuracy(evaluator, np.concatenate(free), free_labels)
-    report["unconstrained"] = {"accuracy": free_accuracy, "motions": len(free_labels)}
+    own_start = step_accelerations(np.concatenate(free)[:, :OWN_START + 2])  # centred at frames 1..OWN_START
+    report["unconstrained"] = {
+        "accuracy": free_accuracy,
+        "motions": len(free_labels),
+        "start_over_acceleration_p99": float((own_start.max(-1) > accel_p99).mean()),
+    }
     print("unconstrained:", report["unconstrained"], flush=True)
 
     # Start pose.
@@ -211,6 +217,7 @@ def main():
     stride = WINDOW + TRANSITION  # a segment and the transition after it
     for name, plans, per_plan in (("two", pairs, args.samples_per_pair), ("three", triples, 1)):
         speed_peaks, accel_peaks, mid_speed_peaks, mid_accel_peaks = [], [], [], []
+        seam_accels, start_accels = [], []  # at a segment's frame 0, and at its frames 1..OWN_START
         windows, window_labels = [[] for _ in plans[0]], [[] for _ in plans[0]]
         for index, plan in enumerate(plans):
             segments = [(actions[label], WINDOW) for label in plan]
@@ -223,6 +230,8 @@ def main():
                     s, a = span_peaks(motions, start - TRANSITION - SEAM_STEPS)
                     speed_peaks.append(s)
                     accel_peaks.append(a)
+                    seam_accels.append(step_accelerations(motions[:, start - 1:start + 2])[:, 0])
+                    start_accels.append(step_accelerations(motions[:, start:start + OWN_START + 2]).max(-1))
                 # As many frames in the middle of the segment: the model's ordinary motion.
                 s, a = span_peaks(motions, start + (WINDOW - SPAN) // 2)
                 mid_speed_peaks.append(s)
@@ -242,6 +251,10 @@ def main():
             "transition_acceleration_max": float(accel_peaks.max()),
             "transitions_over_speed_p99": float((speed_peaks > speed_p99).mean()),
             "transitions_over_acceleration_p99": float((accel_peaks > accel_p99).mean()),
+            # Where a transition's accelerations above p99 are: at the step from the transition into
+            # the segment, or at the segment's own first frames (as unconstrained samples' start).
+            "seam_over_acceleration_p99": float((np.concatenate(seam_accels) > accel_p99).mean()),
+            "segment_start_over_acceleration_p99": float((np.concatenate(start_accels) > accel_p99).mean()),
             "mid_segment_speed_max": float(mid_speed_peaks.max()),
             "mid_segment_acceleration_max": float(mid_accel_peaks.max()),
             "mid_segment_over_speed_p99": float((mid_speed_peaks > speed_p99).mean()),

@@ -2,6 +2,8 @@
 // of actions; in every variant, and the command line's one-line errors for bad requests.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
 #include <filesystem>
 
 #include "data/humanact12.h"
@@ -162,6 +164,38 @@ TEST(Control, ALaterSegmentIsPlacedRigidlyOnThePreviousOnesEndAndFloor) {
     EXPECT_NEAR(motion[n].select(-1, 1).max().item<double>(), before[n].select(-1, 1).max().item<double>(), 1e-12);
   }
   EXPECT_GT(std::abs(moved[1][0][0][1].item<double>() - moved[0][0][0][1].item<double>()), 0.1);
+}
+
+// The lead-in into a later segment runs the segment's first step backwards, slowing, so the
+// transition meets the segment moving as the segment does, not from a standstill.
+TEST(Control, ALeadInRunsASegmentsFirstStepBackwardsAndSlowing) {
+  const Skeleton skeleton = humanact12_skeleton();
+  const auto motion = clip(5).unsqueeze(0);  // (1, 5, J, 3)
+  const auto lengths = 0.08 + 0.004 * torch::arange(24, torch::kFloat64);
+  const auto frames = lead_in(skeleton, motion, 4, lengths);  // (1, 4, J, 3)
+  ASSERT_EQ(frames.sizes(), (std::vector<int64_t>{1, 4, 24, 3}));
+  EXPECT_LT((lengths_of(frames) - lengths.narrow(0, 1, 23)).abs().max().item<double>(), 1e-9);
+  const auto root_step = motion[0][1][0] - motion[0][0][0];
+  // k frames before the segment, the root lies 0.5 + 0.25 + ... (k terms) first steps back.
+  double back = 0, step = 1;
+  for (int before = 1; before <= 4; ++before) {
+    step *= kLeadInDecay;
+    back += step;
+    const auto expected = motion[0][0][0] - back * root_step;
+    EXPECT_LT((frames[0][4 - before][0] - expected).abs().max().item<double>(), 1e-12) << before;
+  }
+  // Each bone turns back along its first step's arc: half as far in the last frame as in the step.
+  const auto angle = [&](const torch::Tensor& a, const torch::Tensor& b) {  // between bone 1's directions
+    const auto bone = [&](const torch::Tensor& joints) { return joints[1] - joints[0]; };
+    const auto u = bone(a) / bone(a).norm(), v = bone(b) / bone(b).norm();
+    return std::acos(std::clamp((u * v).sum().item<double>(), -1.0, 1.0));
+  };
+  const double first_step = angle(motion[0][0], motion[0][1]);
+  ASSERT_GT(first_step, 1e-3);
+  EXPECT_NEAR(angle(frames[0][3], motion[0][0]), kLeadInDecay * first_step, 1e-9);
+  // A one-frame segment has no first step: its pose is held.
+  const auto held = lead_in(skeleton, motion.narrow(1, 0, 1), 3, lengths);
+  EXPECT_LT((held - motion.narrow(1, 0, 1)).abs().max().item<double>(), 1e-9);
 }
 
 // A segment is sampled with the transition's frames more; its time counter still ends at its own

@@ -162,6 +162,22 @@ void place_after(torch::Tensor motion, const torch::Tensor& before) {
   motion.add_(shift.view({-1, 1, 1, 3}));
 }
 
+torch::Tensor lead_in(const Skeleton& skeleton, const torch::Tensor& motion, int64_t frames,
+                      const torch::Tensor& lengths) {
+  const std::vector<int64_t> shape = {motion.size(0), frames, motion.size(2), motion.size(3)};
+  const auto first = motion.narrow(1, 0, 1).expand(shape);
+  const auto second = motion.narrow(1, std::min<int64_t>(1, motion.size(1) - 1), 1).expand(shape);
+  std::vector<double> steps_back(frames);  // how many first steps frame i lies before the segment
+  double reach = 0, speed = 1;
+  for (int64_t before = 1; before <= frames; ++before) {
+    speed *= kLeadInDecay;
+    reach += speed;
+    steps_back[frames - before] = reach;
+  }
+  const auto weights = -torch::tensor(steps_back, motion.options().dtype(torch::kFloat64)).view({frames, 1, 1});
+  return blend_joints(skeleton, first, second, weights, lengths);  // (N, F, J, 3)
+}
+
 namespace {
 void check_prefix(const Skeleton& skeleton, const torch::Tensor& prefix, const std::string& source, int frames) {
   const int64_t joints = skeleton.num_joints();
@@ -287,7 +303,7 @@ SampledMotions sample_action_motions(TrainedGenerator& generator, const Sampling
                                              s == 0 ? prefix : torch::Tensor(), length);
       if (s > 0) {
         place_after(stretch, torch::cat({pieces.back(), continuation}, 1));
-        torch::Tensor transition = stretch.narrow(1, 0, 1).expand_as(continuation).clone();
+        torch::Tensor transition = lead_in(generator.skeleton, stretch, continuation.size(1), lengths);
         fade_in(generator.skeleton, transition, continuation, lengths);
         pieces.push_back(transition);
       }

@@ -69,7 +69,8 @@ torch::Tensor interpolate_initial_latent(TrainedGenerator& generator, int label,
 // `generate --action` gives for that action. Between segments s - 1 and s come kTransitionFrames
 // frames of their own, labelled kTransitionLabel (data/humanact12.h): segment s - 1's own continuation past its end,
 // blended (smoothstep weights, each bone turning along its shorter arc: blend_joints) into
-// segment s's first pose, held; segment s is placed where that continuation ends (place_after).
+// the lead-in to segment s's first pose (lead_in); segment s is placed where that continuation ends
+// (place_after).
 // So a switch carries no jump in speed, and neither segment's frames are mixed with the other
 // action's. Started from segment s - 1's last pose instead, switched mid-sequence in one pass, or
 // with the blend inside either segment, a segment is far less often named as its action by the
@@ -86,6 +87,17 @@ constexpr int64_t kMaxMotionFrames = 1000000;
 // reaches, the largest y in posegen's y-down axes) onto the floor of `before`, so a standing segment
 // after a sitting one neither floats nor sinks. It keeps the model's own heading for the action.
 void place_after(torch::Tensor motion, const torch::Tensor& before);
+// The `frames` frames (N, F, J, 3) that lead into `motion` (N, T, J, 3), which a transition blends
+// into: its first step run backwards, each frame's step kLeadInDecay times the next one's (bone by
+// bone, as blend_joints turns them), so the transition reaches the segment at the segment's own
+// speed. Into the segment's first pose held, it came to a standstill and then set off at once: the
+// largest acceleration at the seam. A one-frame `motion` is held.
+torch::Tensor lead_in(const Skeleton& skeleton, const torch::Tensor& motion, int64_t frames,
+                      const torch::Tensor& lengths);
+// 0.5: a lead-in one first step long in all. Rebuilt with 0.3 to 0.6, the control study's seams
+// above the real data's p99 acceleration fell alike (from 7 to 2 of 1320 two-action sequences); from
+// 0.7 on, the lead-in's own swing raised the transitions' largest acceleration.
+constexpr double kLeadInDecay = 0.5;
 // One action of a sequence of actions, held for `frames` frames.
 struct ActionSegment {
   std::string action;  // name or index
