@@ -94,8 +94,8 @@ void place_after(torch::Tensor motion, const torch::Tensor& before);
 // largest acceleration at the seam. A one-frame `motion` is held.
 torch::Tensor lead_in(const Skeleton& skeleton, const torch::Tensor& motion, int64_t frames,
                       const torch::Tensor& lengths);
-// 0.5: a lead-in one first step long in all. Rebuilt with 0.3 to 0.6, the control study's seams
-// above the real data's p99 acceleration fell alike (from 7 to 2 of 1320 two-action sequences); from
+// 0.5: a lead-in one first step long in all. With 0.3 to 0.6, the seams above the real data's p99
+// acceleration fell alike (from 7 to 2 in 1320 two-action sequences, one draw for every value); from
 // 0.7 on, the lead-in's own swing raised the transitions' largest acceleration.
 constexpr double kLeadInDecay = 0.5;
 // One action of a sequence of actions, held for `frames` frames.
