@@ -22,7 +22,15 @@ shift
 [ $# -gt 0 ] || { echo "scripts/lever-study.sh: give at least one LEVER=RUN_DIR" >&2; exit 1; }
 shared="${POSEGEN_SHARED:-../shared}"
 bin="${POSEGEN_BIN:-./build/posegen}"
+# Puts the model made in NEW_DIR at DIR, unless DIR holds the same weights already: then DIR is
+# left as it is, so the evaluations of DIR stay valid (scripts/evaluate-protocols.sh keeps an
+# evaluation of a folder while it is newer than the folder's checkpoint).
+renew() {  # NEW_DIR DIR
+  if [ -f "$2/checkpoint.pt" ] && cmp -s "$1/checkpoint.pt" "$2/checkpoint.pt"; then rm -rf "$1"
+  else rm -rf "$2" && mv "$1" "$2"; fi
+}
 rows=()
+declare -A landed  # model folder -> 1 once packaged and refitted by this study
 for lever in "$@"; do
   [[ $lever == *=* ]] || { echo "scripts/lever-study.sh: '$lever' is not LEVER=RUN_DIR" >&2; exit 1; }
   name=${lever%%=*} run=${lever#*=} guidance=
@@ -35,11 +43,17 @@ if run["iteration"] != run["loop"]["iterations"]:
     sys.exit(f"{sys.argv[1]}: at iteration {run['iteration']} of {run['loop']['iterations']}, not finished")
 EOF_PY
   model="$out/models/$(basename "$run")"
+  if [ -n "${landed[$model]:-}" ]; then rows+=("$name=$model-refit$guidance"); continue; fi
+  landed[$model]=1
   if [ ! -f "$model/checkpoint.pt" ] || [ "$run/checkpoint.pt" -nt "$model/checkpoint.pt" ]; then
-    "$bin" package --run "$run" --out "$model" > /dev/null
+    rm -rf "$model.new"
+    "$bin" package --run "$run" --out "$model.new" > /dev/null
+    renew "$model.new" "$model"
   fi
   if [ ! -f "$model-refit/checkpoint.pt" ] || [ "$model/checkpoint.pt" -nt "$model-refit/checkpoint.pt" ]; then
-    "$bin" --threads "${THREADS:-2}" fit-prior --model "$model" --data "$shared/data/HumanAct12" --out "$model-refit"
+    rm -rf "$model-refit.new"
+    "$bin" --threads "${THREADS:-2}" fit-prior --model "$model" --data "$shared/data/HumanAct12" --out "$model-refit.new"
+    renew "$model-refit.new" "$model-refit"
   fi
   rows+=("$name=$model-refit$guidance")
 done
@@ -73,18 +87,18 @@ actions = list(first["per_class"])
 real = {p: evaluation(p, "real")["metrics"] for p in ("matched", "actor")}
 settings = first["settings"]
 print(f"# Levers at {settings['model_iteration']:,} iterations\n")
-print("Each row is one training run (seed "
-      f"{settings['model_seed']}) of the shipped recipe with one lever changed, its class prior refitted after "
+print("Each row is one training run (its seed in the `seed` column) of the shipped recipe with one lever changed, "
+      "its class prior refitted after "
       f"training, scored by `posegen evaluate` ({settings['replications']} replications, mean ± 95% interval). **The chooser's "
       "criterion is `fid_gcn` under `matched`** (posegen's own GCN recognizer); FID and accuracy are the "
       "Action2Motion classifier's, reported and never used to choose. Made by `scripts/lever-study.sh`.\n")
-print("| lever | what it changes | fid_gcn, `matched` (chooser) | FID `matched` | FID `actor` | accuracy `matched` | "
+print("| lever | seed | what it changes | fid_gcn, `matched` (chooser) | FID `matched` | FID `actor` | accuracy `matched` | "
       "accuracy `actor` | multimodality `matched` (real "
       f"{real['matched']['multimodality']['mean']:.2f}) |")
-print("| --- | --- | --- | --- | --- | --- | --- | --- |")
+print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
 for name, run in levers:
     m, a = evaluation("matched", name), evaluation("actor", name)
-    print(f"| {name} | {changes(run)} | {cell(m, 'fid_gcn', 3)} | {cell(m, 'fid', 3)} | {cell(a, 'fid', 3)} | "
+    print(f"| {name} | {m['settings']['model_seed']} | {changes(run)} | {cell(m, 'fid_gcn', 3)} | {cell(m, 'fid', 3)} | {cell(a, 'fid', 3)} | "
           f"{cell(m, 'accuracy', 3)} | {cell(a, 'accuracy', 3)} | {cell(m, 'multimodality', 2)} |")
 print("\nAccuracy per action, `matched`:\n")
 print("| lever | " + " | ".join(actions) + " |")
