@@ -33,6 +33,7 @@ PREFIX_FRAMES = 20
 SEAM_STEPS = 3     # frame steps either side of a transition that are measured with it
 TRANSITION = 15    # the frames between two segments (kTransitionFrames)
 SPAN = TRANSITION + 2 * SEAM_STEPS  # the frames a transition is measured over
+SECTIONS = ("unconstrained", "start_pose", "continuation", "sequences")
 OWN_START = 2      # a segment's first frames after frame 0 whose acceleration is the segment's own
 
 
@@ -121,7 +122,13 @@ def main():
     parser.add_argument("--samples-per-pair", type=int, default=10)
     parser.add_argument("--triples", type=int, default=600)
     parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--sections", default=",".join(SECTIONS),
+                        help="comma-separated, of " + ",".join(SECTIONS) + "; the others are kept from OUT/control.json")
     args = parser.parse_args()
+    sections = args.sections.split(",")
+    unknown = [name for name in sections if name not in SECTIONS]
+    if unknown:
+        parser.error(f"--sections: unknown section '{unknown[0]}', expected some of {','.join(SECTIONS)}")
     os.makedirs(args.out, exist_ok=True)
     model = posegen.Model(args.model)
     evaluator = posegen.Evaluator(args.data, args.classifier, args.recognizer)
@@ -131,8 +138,34 @@ def main():
     real = real_statistics(clips)
     speed_p99, accel_p99 = real["speed_p99"], real["acceleration_p99"]
     report = {"model": os.path.relpath(model.path), "variant": model.variant, "real": real}
+    if set(sections) != set(SECTIONS):  # the other sections as the last full study measured them
+        kept = os.path.join(args.out, "control.json")
+        try:
+            with open(kept) as previous:
+                earlier = json.load(previous)
+        except (OSError, ValueError) as error:
+            sys.exit(f"{kept}: cannot keep its other sections ({error}); run every section")
+        if earlier.get("model") != report["model"]:
+            sys.exit(f"{kept}: measured {earlier.get('model')}, not {report['model']}; run every section")
+        report.update({name: earlier[name] for name in SECTIONS if name not in sections and name in earlier})
 
     # Unconstrained samples: the yardstick each control is compared with.
+    if "unconstrained" in sections:
+        unconstrained_section(report, model, evaluator, args, classes, accel_p99)
+    if "start_pose" in sections:
+        start_pose_section(report, model, evaluator, args, clips, actions, speed_p99)
+    if "continuation" in sections:
+        continuation_section(report, model, evaluator, args, clips, speed_p99)
+    if "sequences" in sections:
+        sequences_section(report, model, evaluator, args, actions, speed_p99, accel_p99)
+    report = {key: report[key] for key in ("model", "variant", "real") + SECTIONS if key in report}
+    with open(os.path.join(args.out, "control.json.tmp"), "w") as out:
+        json.dump(report, out, indent=2)
+    os.replace(os.path.join(args.out, "control.json.tmp"), os.path.join(args.out, "control.json"))
+    print("wrote", os.path.join(args.out, "control.json"))
+
+
+def unconstrained_section(report, model, evaluator, args, classes, accel_p99):
     free, free_labels = [], []
     for label in range(classes):
         free.append(model.generate(label, count=args.poses_per_action, frames=WINDOW, seed=args.seed + label))
@@ -146,7 +179,9 @@ def main():
     }
     print("unconstrained:", report["unconstrained"], flush=True)
 
-    # Start pose.
+
+def start_pose_section(report, model, evaluator, args, clips, actions, speed_p99):
+    classes = len(actions)
     started, started_labels, errors, distinct, real_from_there = [], [], [], {}, []
     for label in range(classes):
         poses, distinct[actions[label]] = first_poses(clips[label], args.poses_per_action)
@@ -168,9 +203,13 @@ def main():
     }
     print("start pose:", report["start_pose"], flush=True)
 
-    # Continuation: the first PREFIX_FRAMES of a real clip, then a whole classifier window sampled.
+
+def continuation_section(report, model, evaluator, args, clips, speed_p99):
+    """The first PREFIX_FRAMES of a real clip, then a whole classifier window sampled."""
+    classes = len(model.actions)
     frames = PREFIX_FRAMES + WINDOW
     continued, continued_labels, exact, seams, real_after = [], [], [], [], []
+    real_seams, after_seam = [], []  # the clip's own step at the seam's place; the 3 steps after the seam
     for label in range(classes):
         usable = [c for c in clips[label] if len(c) >= PREFIX_FRAMES]
         for index in range(args.poses_per_action):
@@ -182,6 +221,9 @@ def main():
                                     prefix=prefix)[0]
             exact.append(bool(np.array_equal(motion[:PREFIX_FRAMES], prefix.astype(np.float32))))
             seams.append(step_speeds(motion[PREFIX_FRAMES - 1:PREFIX_FRAMES + 1])[0])
+            after_seam.append(step_speeds(motion[PREFIX_FRAMES:PREFIX_FRAMES + 4]).max())
+            if start + PREFIX_FRAMES < len(clip):
+                real_seams.append(step_speeds(clip[start + PREFIX_FRAMES - 1:start + PREFIX_FRAMES + 1])[0])
             continued.append(motion[PREFIX_FRAMES:])
             continued_labels.append(label)
     # The model's own motion at the same place: frames PREFIX_FRAMES.. of unconstrained samples as long.
@@ -199,13 +241,20 @@ def main():
         "seam_speed_p99": float(np.percentile(seams, 99)),
         "seam_speed_max": float(seams.max()),
         "seams_over_real_p99": float((seams > speed_p99).mean()),
+        # Like for like: the real clips' own step at that place, where they go on past the prefix.
+        "real_clips_at_the_seam_over_real_p99": float((np.array(real_seams) > speed_p99).mean()),
+        "real_clips_at_the_seam": len(real_seams),
+        "steps_after_seam_over_real_p99": float((np.array(after_seam) > speed_p99).mean()),
         "continued_accuracy": accuracy(evaluator, np.stack(continued), continued_labels),
         "real_windows_after_these_prefixes_accuracy": accuracy(evaluator, np.stack(real_after), continued_labels),
         "unconstrained_frames_after_20_accuracy": accuracy(evaluator, np.concatenate(own_after), own_labels),
     }
     print("continuation:", report["continuation"], flush=True)
 
-    # Sequences of actions: every ordered pair, and random triples, WINDOW frames a segment.
+
+def sequences_section(report, model, evaluator, args, actions, speed_p99, accel_p99):
+    """Every ordered pair, and random triples, WINDOW frames a segment."""
+    classes = len(actions)
     rng = random.Random(args.seed)
     pairs = [(a, b) for a in range(classes) for b in range(classes) if a != b]
     triples = []
@@ -262,10 +311,6 @@ def main():
         }
         print(f"{name}-action sequences:", sequences[name], flush=True)
     report["sequences"] = sequences
-    with open(os.path.join(args.out, "control.json.tmp"), "w") as out:
-        json.dump(report, out, indent=2)
-    os.replace(os.path.join(args.out, "control.json.tmp"), os.path.join(args.out, "control.json"))
-    print("wrote", os.path.join(args.out, "control.json"))
 
 
 if __name__ == "__main__":

@@ -198,6 +198,28 @@ TEST(Control, ALeadInRunsASegmentsFirstStepBackwardsAndSlowing) {
   EXPECT_LT((held - motion.narrow(1, 0, 1)).abs().max().item<double>(), 1e-9);
 }
 
+// A continued clip's last step carries on, slowing as a lead-in does: the continuation leaves the
+// clip at the clip's own speed or less, not at the model's quicker first step.
+TEST(Control, ACarryOnRunsAClipsLastStepOnAndSlowing) {
+  const Skeleton skeleton = humanact12_skeleton();
+  const auto motion = clip(5).unsqueeze(0);  // (1, 5, J, 3)
+  const auto lengths = 0.08 + 0.004 * torch::arange(24, torch::kFloat64);
+  const auto frames = carry_on(skeleton, motion, 4, lengths);  // (1, 4, J, 3)
+  ASSERT_EQ(frames.sizes(), (std::vector<int64_t>{1, 4, 24, 3}));
+  EXPECT_LT((lengths_of(frames) - lengths.narrow(0, 1, 23)).abs().max().item<double>(), 1e-9);
+  const auto last = motion[0][4][0], root_step = motion[0][4][0] - motion[0][3][0];
+  ASSERT_GT(root_step.norm().item<double>(), 1e-3);
+  // k frames after the clip, the root lies 0.5 + 0.25 + ... (k terms) last steps on.
+  double on = 0, step = 1;
+  for (int after = 1; after <= 4; ++after) {
+    step *= kLeadInDecay;
+    on += step;
+    EXPECT_LT((frames[0][after - 1][0] - (last + on * root_step)).abs().max().item<double>(), 1e-12) << after;
+  }
+  const auto held = carry_on(skeleton, motion.narrow(1, 0, 1), 3, lengths);
+  EXPECT_LT((held - motion.narrow(1, 0, 1)).abs().max().item<double>(), 1e-9);
+}
+
 // A segment is sampled with the transition's frames more; its time counter still ends at its own
 // last frame, as over every training clip, and holds there over the extra frames.
 TEST(Control, ASegmentsTimeCounterRunsOverItsOwnFrames) {

@@ -178,6 +178,11 @@ torch::Tensor lead_in(const Skeleton& skeleton, const torch::Tensor& motion, int
   return blend_joints(skeleton, first, second, weights, lengths);  // (N, F, J, 3)
 }
 
+torch::Tensor carry_on(const Skeleton& skeleton, const torch::Tensor& clip, int64_t frames,
+                       const torch::Tensor& lengths) {
+  return lead_in(skeleton, clip.flip(1), frames, lengths).flip(1);  // (N, F, J, 3)
+}
+
 namespace {
 void check_prefix(const Skeleton& skeleton, const torch::Tensor& prefix, const std::string& source, int frames) {
   const int64_t joints = skeleton.num_joints();
@@ -226,6 +231,11 @@ torch::Tensor sample_stretch(TrainedGenerator& generator, int64_t count, int lab
                                                         PrefixReading::ground_truth, time_frames, controls.guidance_for(generator));
   fade_in(generator.skeleton, joints.narrow(1, given_frames, fade), as_ground_truth.narrow(1, given_frames, fade),
           lengths);
+  if (given_frames > 1) {
+    const auto relative = (given - root).to(joints.dtype()).expand({count, -1, -1, -1});  // (N, K, J, 3)
+    fade_in(generator.skeleton, joints.narrow(1, given_frames, fade),
+            carry_on(generator.skeleton, relative, fade, lengths), lengths);
+  }
   joints = joints + root.to(joints.dtype());
   joints.narrow(1, 0, given_frames).copy_(prefix.to(joints.dtype()).expand({count, -1, -1, -1}));
   return joints;  // (N, T, J, 3)

@@ -62,7 +62,8 @@ torch::Tensor interpolate_initial_latent(TrainedGenerator& generator, int label,
 // A motion from given first frames (a start pose, a prefix) is the model's continuation of them
 // read as its own poses (PrefixReading::own_poses), fading in over kPrefixFadeFrames frames after
 // them from the continuation of them read as ground truth: read as its own, the model keeps to the
-// action, but its first step leaves the given pose faster than real motion does.
+// action, but its first step leaves the given pose faster than real motion does. After a prefix of
+// two frames or more, that fades in in turn from the prefix's last step carried on (carry_on).
 //
 // A sequence of actions is sampled segment by segment, each the model's own motion of its action
 // from its own start (fresh GRU states, its own time counter from 0 to 1), so every segment is what
@@ -94,6 +95,12 @@ void place_after(torch::Tensor motion, const torch::Tensor& before);
 // largest acceleration at the seam. A one-frame `motion` is held.
 torch::Tensor lead_in(const Skeleton& skeleton, const torch::Tensor& motion, int64_t frames,
                       const torch::Tensor& lengths);
+// The `frames` frames (N, F, J, 3) that carry `clip` (N, K, J, 3) on past its end: its last step run
+// on, slowing as a lead-in does (lead_in of the clip reversed in time), which a continued clip
+// fades in from. Without them, the model's first steps after a given clip were about twice as
+// fast as the clip's last one. A one-frame clip (a start pose) is held.
+torch::Tensor carry_on(const Skeleton& skeleton, const torch::Tensor& clip, int64_t frames,
+                       const torch::Tensor& lengths);
 // 0.5: a lead-in one first step long in all. With 0.3 to 0.6, the seams above the real data's p99
 // acceleration fell alike (from 7 to 2 in 1320 two-action sequences, one draw for every value); from
 // 0.7 on, the lead-in's own swing raised the transitions' largest acceleration.
