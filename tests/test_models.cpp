@@ -504,23 +504,41 @@ TEST(Config, PresetFilesAreTheFourVariantsOnTheDefaults) {
   // configs/*.json set exactly the flags of the paper's two changes (and the name); every other
   // field is the struct's default, as the presets were before they became files. proposed-plus
   // is the paper's proposed plus this project's class prior for z_f and the
-  // weights' moving average.
+  // weights' moving average; proposed-plus-guided is that with 256 GRU units, trained with
+  // condition dropout and sampled with guidance.
   std::vector<std::string> names = model_preset_names();
   std::sort(names.begin(), names.end());
-  EXPECT_EQ(names, (std::vector<std::string>{"a2m", "gcn", "init", "proposed", "proposed-plus"}));
+  EXPECT_EQ(names, (std::vector<std::string>{"a2m", "gcn", "init", "proposed", "proposed-plus", "proposed-plus-guided"}));
   for (const auto& name : model_preset_names()) {
-    const bool plus = name == "proposed-plus";
+    const bool guided = name == "proposed-plus-guided", plus = name == "proposed-plus" || guided;
     ModelConfig expected;
     expected.variant = name;
     expected.initial_frame_vae = expected.learnable_initial_hidden = name == "init" || name == "proposed" || plus;
     expected.gcn_decoder = name == "gcn" || name == "proposed" || plus;
     if (plus) expected.initial_prior = "class";
+    if (guided) expected.hidden_size = 256;
     EXPECT_EQ(to_json(model_preset(name)), to_json(expected)) << name;
     const GeneratorConfigs resolved = resolve_generator_configs(name, "", {});
     TrainConfig expected_training;
     if (plus) expected_training.weight_average_decay = 0.999;
+    if (guided) expected_training.condition_dropout = 0.1;
     EXPECT_EQ(to_json(resolved.training), to_json(expected_training)) << name;
+    EXPECT_EQ(resolved.sampling.guidance, guided ? 1.5 : 1.0) << name;
   }
+}
+
+// A config's sampling section is how its runs sample by default; guidance needs condition dropout.
+TEST(Config, ASamplingSectionNeedsTheTrainingGuidanceNeeds) {
+  EXPECT_EQ(resolve_generator_configs("proposed-plus-guided", "", {"sampling.guidance=2"}).sampling.guidance, 2.0);
+  EXPECT_ERROR_CONTAINING(resolve_generator_configs("proposed-plus", "", {"sampling.guidance=1.5"}),
+                          "preset proposed-plus with --set: sampling.guidance 1.5 needs a model trained with "
+                          "training.condition_dropout above 0");
+  EXPECT_ERROR_CONTAINING(resolve_generator_configs("proposed-plus-guided", "", {"training.condition_dropout=0"}),
+                          "sampling.guidance 1.5 needs");
+  EXPECT_ERROR_CONTAINING(resolve_generator_configs("proposed-plus", "", {"sampling.scale=2"}),
+                          "unknown sampling config key 'scale'");
+  EXPECT_ERROR_CONTAINING(resolve_generator_configs("proposed-plus-guided", "", {"sampling.guidance=11"}),
+                          "guidance");
 }
 
 TEST(Config, OneIdiomForEveryKey) {

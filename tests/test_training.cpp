@@ -435,6 +435,29 @@ TEST(Package, AGuidanceScaleBecomesThePackagesDefault) {
   }
 }
 
+// A run samples with its config's guidance (a preset's sampling section), and so does its package.
+TEST(Package, ARunAndItsPackageSampleWithTheConfigsGuidance) {
+  const MotionDataset dataset = synthetic_dataset(12);
+  TrainConfig train = small_training();
+  train.condition_dropout = 0.5;
+  SamplingConfig sampling;
+  sampling.guidance = 1.5;
+  LoopConfig loop;
+  loop.iterations = 2;
+  loop.quiet = true;
+  loop.out_dir = fresh_dir("config_guidance_run");
+  {
+    GeneratorTrainingTask task(model_preset("proposed-plus"), train, dataset, torch::kCPU, sampling);
+    run_training(task, loop);
+  }
+  EXPECT_EQ(load_generator(loop.out_dir, torch::kCPU).sampling.guidance, 1.5);
+  const std::string packaged = fresh_dir("config_guidance_package");
+  const std::string summary = package_generator(loop.out_dir, packaged);
+  EXPECT_NE(summary.find("guidance 1.5 by default"), std::string::npos) << summary;
+  EXPECT_EQ(load_generator(packaged, torch::kCPU).sampling.guidance, 1.5);
+  EXPECT_EQ(read_json_file(loop.out_dir + "/config.json")["config"]["sampling"]["guidance"], 1.5);
+}
+
 TEST(Resume, WrongVariantOrExistingRunIsAClearError) {
   const MotionDataset dataset = synthetic_dataset(8);
   LoopConfig loop = trained_run("gcn", small_training(), dataset, "wrong_variant", 1);

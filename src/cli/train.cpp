@@ -63,7 +63,11 @@ void print_resolved_config(const TrainOptions& options) {
     const MotionDataset dataset = load_dataset_from(options.data_dir, options.dataset_manifest);
     configs = resolved_configs(options, &dataset);
   }
-  std::cout << nlohmann::json{{"model", to_json(configs.model)}, {"training", to_json(configs.training)}}.dump(2) << "\n";
+  std::cout << nlohmann::json{{"model", to_json(configs.model)},
+                              {"training", to_json(configs.training)},
+                              {"sampling", to_json(configs.sampling)}}
+                   .dump(2)
+            << "\n";
 }
 
 // The group options, checked before any data is read: a worker count or world size below 1, a rank
@@ -95,7 +99,7 @@ void train_generator(const TrainOptions& options) {
   const torch::Device device = parse_device(options.device);
   const TrainConfig training =
       options.loop.resume ? training_for_resume(configs.training, options.loop.out_dir) : configs.training;
-  GeneratorTrainingTask task(configs.model, training, dataset, device);
+  GeneratorTrainingTask task(configs.model, training, dataset, device, configs.sampling);
   const DistributedConfig& group = options.distributed;
   std::unique_ptr<DataParallel> parallel;
   std::vector<pid_t> workers;

@@ -67,23 +67,33 @@ GeneratorConfigs resolve_generator_configs(const std::string& preset, const std:
     json.erase("skeleton");
   }
   for (const auto& [key, value] : json.items())
-    if (key != "description" && key != "model" && key != "training")
-      fail(source, "unknown config section '" + key + "' (use description, model and training)");
-  for (const char* section : {"model", "training"}) json[section] = json.value(section, nlohmann::json::object());
-  const nlohmann::json known = {{"model", to_json(ModelConfig{})}, {"training", to_json(TrainConfig{})}};
+    if (key != "description" && key != "model" && key != "training" && key != "sampling")
+      fail(source, "unknown config section '" + key + "' (use description, model, training and sampling)");
+  for (const char* section : {"model", "training", "sampling"})
+    json[section] = json.value(section, nlohmann::json::object());
+  const nlohmann::json known = {
+      {"model", to_json(ModelConfig{})}, {"training", to_json(TrainConfig{})}, {"sampling", to_json(SamplingConfig{})}};
   for (const std::string& item : overrides) {
     const auto equals = item.find('='), dot = item.find('.');
     if (equals == std::string::npos || dot == std::string::npos || dot > equals)
-      fail("--set " + item, "expected model.KEY=VALUE or training.KEY=VALUE");
+      fail("--set " + item, "expected model.KEY=VALUE, training.KEY=VALUE or sampling.KEY=VALUE");
     const std::string section = item.substr(0, dot), key = item.substr(dot + 1, equals - dot - 1),
                       text = item.substr(equals + 1);
-    if (!known.contains(section)) fail("--set " + item, "unknown config section '" + section + "' (use model or training)");
+    if (!known.contains(section))
+      fail("--set " + item, "unknown config section '" + section + "' (use model, training or sampling)");
     if (!known[section].contains(key)) fail("--set " + item, "unknown " + section + " config key '" + key + "'");
     // A value is JSON (128, 0.01, true, [1, 2]) or else a bare string (bf16).
     json[section][key] = nlohmann::json::accept(text) ? nlohmann::json::parse(text) : nlohmann::json(text);
   }
   const std::string resolved_source = overrides.empty() ? source : source + " with --set";
-  return {model_config_from_json(json["model"], resolved_source), train_config_from_json(json["training"], resolved_source)};
+  GeneratorConfigs configs{model_config_from_json(json["model"], resolved_source),
+                           train_config_from_json(json["training"], resolved_source),
+                           sampling_config_from_json(json["sampling"], resolved_source)};
+  // Guidance samples against the model's motion of no named action, which only condition dropout teaches.
+  if (configs.sampling.guidance != 1.0 && configs.training.condition_dropout == 0)
+    fail(resolved_source, "sampling.guidance " + json["sampling"]["guidance"].dump() +
+                              " needs a model trained with training.condition_dropout above 0");
+  return configs;
 }
 
 torch::Tensor reconstruction_loss(const Skeleton& skeleton, const torch::Tensor& predicted_poses,
@@ -124,9 +134,11 @@ int checked_crop_length(const MotionDataset& dataset, int frames) {
 }  // namespace
 
 GeneratorTrainingTask::GeneratorTrainingTask(const ModelConfig& model_config, const TrainConfig& train_config,
-                                             const MotionDataset& dataset, const torch::Device& device)
+                                             const MotionDataset& dataset, const torch::Device& device,
+                                             const SamplingConfig& sampling)
     : model_config_(model_config),
       train_config_(train_config),
+      sampling_config_(sampling),
       dataset_(dataset),
       device_(device),
       sampler_(dataset, checked_crop_length(dataset, train_config.frames), train_config.seed),
@@ -288,6 +300,7 @@ void GeneratorTrainingTask::step() {
 nlohmann::json GeneratorTrainingTask::config_json() const {
   return {{"model", to_json(model_config_)},
           {"training", to_json(train_config_)},
+          {"sampling", to_json(sampling_config_)},
           {"skeleton", skeleton_to_json(dataset_.skeleton)}};
 }
 

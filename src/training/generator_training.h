@@ -51,10 +51,14 @@ TrainConfig train_config_from_json(const nlohmann::json& json, const std::string
 struct GeneratorConfigs {
   ModelConfig model;
   TrainConfig training;
+  // How the trained run samples by default (a recipe's guidance scale); `posegen package --guidance` overrides it.
+  SamplingConfig sampling;
 };
 // What `posegen train` trains: a built-in preset (configs/NAME.json) or a config FILE of the same
-// form (or a run's config.json), then each "model.KEY=VALUE" / "training.KEY=VALUE" override in
-// order (VALUE is JSON or a bare string). Exactly one of preset and config_file; an unknown section or key is an error naming it.
+// form (or a run's config.json), then each "model.KEY=VALUE" / "training.KEY=VALUE" /
+// "sampling.KEY=VALUE" override in order (VALUE is JSON or a bare string). Exactly one of preset
+// and config_file; an unknown section or key is an error naming it, and so is a guidance scale
+// other than 1 for a model trained without training.condition_dropout.
 GeneratorConfigs resolve_generator_configs(const std::string& preset, const std::string& config_file,
                                            const std::vector<std::string>& overrides);
 
@@ -70,8 +74,10 @@ torch::Tensor reconstruction_loss(const Skeleton& skeleton, const torch::Tensor&
 
 class GeneratorTrainingTask : public TrainingTask {
  public:
+  // `sampling` is saved in the run's config, so its checkpoints sample with it by default.
   GeneratorTrainingTask(const ModelConfig& model_config, const TrainConfig& train_config,
-                        const MotionDataset& dataset, const torch::Device& device);
+                        const MotionDataset& dataset, const torch::Device& device,
+                        const SamplingConfig& sampling = {});
   std::string kind() const override { return "generator"; }
   std::vector<std::string> loss_names() const override { return {"total", "recon", "kld", "kld_f"}; }
   std::map<std::string, torch::Tensor> compute_losses() override;
@@ -93,6 +99,7 @@ class GeneratorTrainingTask : public TrainingTask {
  private:
   ModelConfig model_config_;
   TrainConfig train_config_;
+  SamplingConfig sampling_config_;
   const MotionDataset& dataset_;
   torch::Device device_;
   MotionGenerator model_{nullptr};
