@@ -33,6 +33,7 @@ PREFIX_FRAMES = 20
 SEAM_STEPS = 3     # frame steps either side of a transition that are measured with it
 TRANSITION = 15    # the frames between two segments (kTransitionFrames)
 SPAN = TRANSITION + 2 * SEAM_STEPS  # the frames a transition is measured over
+FADE = 10          # the frames after given ones that fade in (kPrefixFadeFrames)
 SECTIONS = ("unconstrained", "start_pose", "continuation", "sequences")
 OWN_START = 2      # a segment's first frames after frame 0 whose acceleration is the segment's own
 
@@ -151,9 +152,9 @@ def main():
 
     # Unconstrained samples: the yardstick each control is compared with.
     if "unconstrained" in sections:
-        unconstrained_section(report, model, evaluator, args, classes, accel_p99)
+        unconstrained_section(report, model, evaluator, args, classes, speed_p99, accel_p99)
     if "start_pose" in sections:
-        start_pose_section(report, model, evaluator, args, clips, actions, speed_p99)
+        start_pose_section(report, model, evaluator, args, clips, actions, speed_p99, accel_p99)
     if "continuation" in sections:
         continuation_section(report, model, evaluator, args, clips, speed_p99)
     if "sequences" in sections:
@@ -165,7 +166,7 @@ def main():
     print("wrote", os.path.join(args.out, "control.json"))
 
 
-def unconstrained_section(report, model, evaluator, args, classes, accel_p99):
+def unconstrained_section(report, model, evaluator, args, classes, speed_p99, accel_p99):
     free, free_labels = [], []
     for label in range(classes):
         free.append(model.generate(label, count=args.poses_per_action, frames=WINDOW, seed=args.seed + label))
@@ -176,11 +177,15 @@ def unconstrained_section(report, model, evaluator, args, classes, accel_p99):
         "accuracy": free_accuracy,
         "motions": len(free_labels),
         "start_over_acceleration_p99": float((own_start.max(-1) > accel_p99).mean()),
+        # As a start pose's fade is measured: the first FADE steps and frames.
+        "first_steps_over_speed_p99": float((step_speeds(np.concatenate(free)[:, :FADE + 1]).max(-1) > speed_p99).mean()),
+        "first_frames_over_acceleration_p99":
+            float((step_accelerations(np.concatenate(free)[:, :FADE + 2]).max(-1) > accel_p99).mean()),
     }
     print("unconstrained:", report["unconstrained"], flush=True)
 
 
-def start_pose_section(report, model, evaluator, args, clips, actions, speed_p99):
+def start_pose_section(report, model, evaluator, args, clips, actions, speed_p99, accel_p99):
     classes = len(actions)
     started, started_labels, errors, distinct, real_from_there = [], [], [], {}, []
     for label in range(classes):
@@ -200,6 +205,10 @@ def start_pose_section(report, model, evaluator, args, clips, actions, speed_p99
         "accuracy": accuracy(evaluator, np.stack(started), started_labels),
         "real_windows_from_these_poses_accuracy": accuracy(evaluator, np.stack(real_from_there), started_labels),
         "start_speed_over_p99": float((step_speeds(np.stack(started)[:, :2])[:, 0] > speed_p99).mean()),
+        # Over the fade from the given pose (its first FADE steps): any step above real p99 speed,
+        # any frame above real p99 acceleration.
+        "fade_speed_over_p99": float((step_speeds(np.stack(started)[:, :FADE + 1]).max(-1) > speed_p99).mean()),
+        "fade_acceleration_over_p99": float((step_accelerations(np.stack(started)[:, :FADE + 2]).max(-1) > accel_p99).mean()),
     }
     print("start pose:", report["start_pose"], flush=True)
 

@@ -231,11 +231,9 @@ torch::Tensor sample_stretch(TrainedGenerator& generator, int64_t count, int lab
                                                         PrefixReading::ground_truth, time_frames, controls.guidance_for(generator));
   fade_in(generator.skeleton, joints.narrow(1, given_frames, fade), as_ground_truth.narrow(1, given_frames, fade),
           lengths);
-  if (given_frames > 1) {
-    const auto relative = (given - root).to(joints.dtype()).expand({count, -1, -1, -1});  // (N, K, J, 3)
-    fade_in(generator.skeleton, joints.narrow(1, given_frames, fade),
-            carry_on(generator.skeleton, relative, fade, lengths), lengths);
-  }
+  const auto relative = (given - root).to(joints.dtype()).expand({count, -1, -1, -1});  // (N, K, J, 3)
+  fade_in(generator.skeleton, joints.narrow(1, given_frames, fade), carry_on(generator.skeleton, relative, fade, lengths),
+          lengths);
   joints = joints + root.to(joints.dtype());
   joints.narrow(1, 0, given_frames).copy_(prefix.to(joints.dtype()).expand({count, -1, -1, -1}));
   return joints;  // (N, T, J, 3)

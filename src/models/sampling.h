@@ -62,8 +62,9 @@ torch::Tensor interpolate_initial_latent(TrainedGenerator& generator, int label,
 // A motion from given first frames (a start pose, a prefix) is the model's continuation of them
 // read as its own poses (PrefixReading::own_poses), fading in over kPrefixFadeFrames frames after
 // them from the continuation of them read as ground truth: read as its own, the model keeps to the
-// action, but its first step leaves the given pose faster than real motion does. After a prefix of
-// two frames or more, that fades in in turn from the prefix's last step carried on (carry_on).
+// action, but its first step leaves the given pose faster than real motion does. That fades in in
+// turn from the given frames carried on (carry_on): a prefix's last step run on and slowing, a
+// start pose held.
 //
 // A sequence of actions is sampled segment by segment, each the model's own motion of its action
 // from its own start (fresh GRU states, its own time counter from 0 to 1), so every segment is what
@@ -98,7 +99,8 @@ torch::Tensor lead_in(const Skeleton& skeleton, const torch::Tensor& motion, int
 // The `frames` frames (N, F, J, 3) that carry `clip` (N, K, J, 3) on past its end: its last step run
 // on, slowing as a lead-in does (lead_in of the clip reversed in time), which a continued clip
 // fades in from. Without them, the model's first steps after a given clip were about twice as
-// fast as the clip's last one. A one-frame clip (a start pose) is held.
+// fast as the clip's last one, and its first step from a start pose over the real data's p99
+// speed four times as often as real frames. A one-frame clip (a start pose) is held.
 torch::Tensor carry_on(const Skeleton& skeleton, const torch::Tensor& clip, int64_t frames,
                        const torch::Tensor& lengths);
 // 0.5: a lead-in one first step long in all. With 0.3 to 0.6, the seams above the real data's p99
