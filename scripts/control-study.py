@@ -276,6 +276,7 @@ def sequences_section(report, model, evaluator, args, actions, speed_p99, accel_
     for name, plans, per_plan in (("two", pairs, args.samples_per_pair), ("three", triples, 1)):
         speed_peaks, accel_peaks, mid_speed_peaks, mid_accel_peaks = [], [], [], []
         seam_accels, start_accels = [], []  # at a segment's frame 0, and at its frames 1..OWN_START
+        blend_speeds, own_speeds = [], []  # the transition's own steps; the segments' steps either side
         windows, window_labels = [[] for _ in plans[0]], [[] for _ in plans[0]]
         for index, plan in enumerate(plans):
             segments = [(actions[label], WINDOW) for label in plan]
@@ -290,6 +291,10 @@ def sequences_section(report, model, evaluator, args, actions, speed_p99, accel_
                     accel_peaks.append(a)
                     seam_accels.append(step_accelerations(motions[:, start - 1:start + 2])[:, 0])
                     start_accels.append(step_accelerations(motions[:, start:start + OWN_START + 2]).max(-1))
+                    before = start - TRANSITION - 1  # the previous segment's last frame
+                    blend_speeds.append(step_speeds(motions[:, before:start + 1]).max(-1))
+                    own_speeds.append(np.maximum(step_speeds(motions[:, before - SEAM_STEPS:before + 1]).max(-1),
+                                                 step_speeds(motions[:, start:start + SEAM_STEPS + 1]).max(-1)))
                 # As many frames in the middle of the segment: the model's ordinary motion.
                 s, a = span_peaks(motions, start + (WINDOW - SPAN) // 2)
                 mid_speed_peaks.append(s)
@@ -313,6 +318,10 @@ def sequences_section(report, model, evaluator, args, actions, speed_p99, accel_
             # the segment, or at the segment's own first frames (as unconstrained samples' start).
             "seam_over_acceleration_p99": float((np.concatenate(seam_accels) > accel_p99).mean()),
             "segment_start_over_acceleration_p99": float((np.concatenate(start_accels) > accel_p99).mean()),
+            # Where a transition's speeds above p99 are: in its own steps (from the previous segment's
+            # last frame to the next one's first), or in the segments' own steps either side.
+            "blend_over_speed_p99": float((np.concatenate(blend_speeds) > speed_p99).mean()),
+            "segments_either_side_over_speed_p99": float((np.concatenate(own_speeds) > speed_p99).mean()),
             "mid_segment_speed_max": float(mid_speed_peaks.max()),
             "mid_segment_acceleration_max": float(mid_accel_peaks.max()),
             "mid_segment_over_speed_p99": float((mid_speed_peaks > speed_p99).mean()),
