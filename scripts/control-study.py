@@ -171,16 +171,16 @@ def unconstrained_section(report, model, evaluator, args, classes, speed_p99, ac
     for label in range(classes):
         free.append(model.generate(label, count=args.poses_per_action, frames=WINDOW, seed=args.seed + label))
         free_labels += [label] * args.poses_per_action
-    free_accuracy = accuracy(evaluator, np.concatenate(free), free_labels)
-    own_start = step_accelerations(np.concatenate(free)[:, :OWN_START + 2])  # centred at frames 1..OWN_START
+    free = np.concatenate(free)
+    free_accuracy = accuracy(evaluator, free, free_labels)
+    own_start = step_accelerations(free[:, :OWN_START + 2])  # centred at frames 1..OWN_START
     report["unconstrained"] = {
         "accuracy": free_accuracy,
         "motions": len(free_labels),
         "start_over_acceleration_p99": float((own_start.max(-1) > accel_p99).mean()),
         # As a start pose's fade is measured: the first FADE steps and frames.
-        "first_steps_over_speed_p99": float((step_speeds(np.concatenate(free)[:, :FADE + 1]).max(-1) > speed_p99).mean()),
-        "first_frames_over_acceleration_p99":
-            float((step_accelerations(np.concatenate(free)[:, :FADE + 2]).max(-1) > accel_p99).mean()),
+        "first_steps_over_speed_p99": float((step_speeds(free[:, :FADE + 1]).max(-1) > speed_p99).mean()),
+        "first_frames_over_acceleration_p99": float((step_accelerations(free[:, :FADE + 2]).max(-1) > accel_p99).mean()),
     }
     print("unconstrained:", report["unconstrained"], flush=True)
 
@@ -198,17 +198,18 @@ def start_pose_section(report, model, evaluator, args, clips, actions, speed_p99
             errors.append(np.linalg.norm(motion[0] - pose.astype(np.float32), axis=-1).max())
             started.append(motion)
             started_labels.append(label)
+    started = np.stack(started)
     report["start_pose"] = {
         "motions": len(started),
         "distinct_clips_per_action": distinct,
         "frame0_max_joint_error_m": float(np.max(errors)),
-        "accuracy": accuracy(evaluator, np.stack(started), started_labels),
+        "accuracy": accuracy(evaluator, started, started_labels),
         "real_windows_from_these_poses_accuracy": accuracy(evaluator, np.stack(real_from_there), started_labels),
-        "start_speed_over_p99": float((step_speeds(np.stack(started)[:, :2])[:, 0] > speed_p99).mean()),
+        "start_speed_over_p99": float((step_speeds(started[:, :2])[:, 0] > speed_p99).mean()),
         # Over the fade from the given pose (its first FADE steps): any step above real p99 speed,
         # any frame above real p99 acceleration.
-        "fade_speed_over_p99": float((step_speeds(np.stack(started)[:, :FADE + 1]).max(-1) > speed_p99).mean()),
-        "fade_acceleration_over_p99": float((step_accelerations(np.stack(started)[:, :FADE + 2]).max(-1) > accel_p99).mean()),
+        "fade_speed_over_p99": float((step_speeds(started[:, :FADE + 1]).max(-1) > speed_p99).mean()),
+        "fade_acceleration_over_p99": float((step_accelerations(started[:, :FADE + 2]).max(-1) > accel_p99).mean()),
     }
     print("start pose:", report["start_pose"], flush=True)
 

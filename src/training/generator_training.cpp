@@ -66,13 +66,13 @@ GeneratorConfigs resolve_generator_configs(const std::string& preset, const std:
     if (!json.is_object()) fail(source, "the run's \"config\" is not a JSON object");
     json.erase("skeleton");
   }
-  for (const auto& [key, value] : json.items())
-    if (key != "description" && key != "model" && key != "training" && key != "sampling")
-      fail(source, "unknown config section '" + key + "' (use description, model, training and sampling)");
-  for (const char* section : {"model", "training", "sampling"})
-    json[section] = json.value(section, nlohmann::json::object());
+  // Each section a config may have, with its keys' defaults.
   const nlohmann::json known = {
       {"model", to_json(ModelConfig{})}, {"training", to_json(TrainConfig{})}, {"sampling", to_json(SamplingConfig{})}};
+  for (const auto& [key, value] : json.items())
+    if (key != "description" && !known.contains(key))
+      fail(source, "unknown config section '" + key + "' (use description, model, training and sampling)");
+  for (const auto& [section, defaults] : known.items()) json[section] = json.value(section, nlohmann::json::object());
   for (const std::string& item : overrides) {
     const auto equals = item.find('='), dot = item.find('.');
     if (equals == std::string::npos || dot == std::string::npos || dot > equals)
